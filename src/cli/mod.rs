@@ -1,0 +1,58 @@
+//! Command-line interface: clap definitions and dispatch to one file per subcommand. Only this
+//! module (and `main`) talks to the terminal.
+
+mod check;
+
+use clap::{Parser, Subcommand};
+use metafab::Result;
+
+/// Options shared by every subcommand.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Global {
+    /// Silence progress bars on stderr.
+    #[arg(long, global = true)]
+    pub quiet: bool,
+    /// Print the summary as JSON on stdout instead of a table.
+    #[arg(long, global = true)]
+    pub json: bool,
+}
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "metafab",
+    version,
+    about = "Wide-FOV metalens design to EBL-ready GDSII masks, with the reports that prove them"
+)]
+struct Cli {
+    #[command(flatten)]
+    global: Global,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Parse and validate a recipe; print its derived numbers.
+    Check(check::Args),
+}
+
+/// Parse the command line and run the subcommand.
+pub fn run() -> Result<()> {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            // clap prints help/version itself; usage errors exit 2 like bad input.
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            std::process::exit(code);
+        }
+    };
+    match cli.command {
+        Command::Check(a) => check::run(&cli.global, a),
+    }
+}
+
+/// Default output folder for a recipe: `out/<recipe stem>/`.
+pub fn default_out_dir(recipe: &metafab::recipe::LoadedRecipe) -> std::path::PathBuf {
+    std::path::PathBuf::from("out").join(recipe.stem())
+}

@@ -1,0 +1,7 @@
+//! The integration-test binary: one module per topic, sharing the helpers in `util`.
+
+// Helpers: temporary directories, running the binary.
+mod util;
+
+// Recipes: strict parsing, one-line errors naming file and key, exit codes.
+mod recipe;
