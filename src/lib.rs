@@ -36,6 +36,8 @@ pub mod design;
 pub mod error;
 pub mod io;
 pub mod material;
+pub mod pdk;
+pub mod plot;
 pub mod progress;
 pub mod recipe;
 

@@ -52,6 +52,7 @@ pub fn run() -> Result<()> {
     }
 }
 
+#[allow(dead_code)] // used by the stage subcommands
 /// Default output folder for a recipe: `out/<recipe stem>/`.
 pub fn default_out_dir(recipe: &metafab::recipe::LoadedRecipe) -> std::path::PathBuf {
     std::path::PathBuf::from("out").join(recipe.stem())

@@ -3,5 +3,7 @@
 //! RMS spot radius over the field of view.
 
 mod options;
+mod phase;
 
 pub use options::DesignOptions;
+pub use phase::EvenPhase;

@@ -1,0 +1,110 @@
+//! The hand-written PDK rules `pdk/rules.toml`: database unit, design rules, polygon vertex
+//! count, layer map and mask polarity. Strictly parsed like recipes.
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Version of the rules file format.
+pub const RULES_SCHEMA_VERSION: u32 = 1;
+
+/// Design rules of the process (um).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DesignRules {
+    /// Smallest post diameter the process resolves.
+    pub min_feature_um: f64,
+    /// Smallest gap between neighbouring posts.
+    pub min_gap_um: f64,
+    /// Largest height / diameter ratio the etch holds.
+    pub max_aspect_ratio: f64,
+}
+
+/// A GDS layer and datatype with a human name.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LayerSpec {
+    pub layer: i16,
+    pub datatype: i16,
+    pub name: String,
+    /// Whether the EBL tool exposes this layer (labels and outlines are not exposed).
+    pub exposed: bool,
+}
+
+/// The rules file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Rules {
+    pub schema_version: u32,
+    /// Library used when none is named (`library_<name>.json`).
+    pub default_library: String,
+    /// Database unit in nm (integer: coordinates are computed in integer dbu directly).
+    pub dbu_nm: u32,
+    /// Vertices of the polygon that stands for a circular post.
+    pub post_vertices: u32,
+    pub rules: DesignRules,
+    /// Layer map by role (`posts`, `aperture`, `marks`, `labels`, `outline`, ...).
+    pub layers: BTreeMap<String, LayerSpec>,
+    /// Mask polarity and face conventions, by key (free text a fab reads; layout interprets
+    /// the keys it knows).
+    pub mask: BTreeMap<String, String>,
+}
+
+impl Rules {
+    /// Read and check `rules.toml`.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = crate::io::read_text(path)?;
+        let rules: Rules =
+            toml::from_str(&text).map_err(|e| crate::recipe::toml_error(&text, path, &e))?;
+        if rules.schema_version != RULES_SCHEMA_VERSION {
+            return Err(Error::input(
+                path,
+                "schema_version",
+                format!(
+                    "{} is not supported (allowed: {RULES_SCHEMA_VERSION})",
+                    rules.schema_version
+                ),
+            ));
+        }
+        if !(1..=1000).contains(&rules.dbu_nm) {
+            return Err(Error::input(
+                path,
+                "dbu_nm",
+                format!("{} is out of range (allowed: 1 to 1000)", rules.dbu_nm),
+            ));
+        }
+        if !(8..=1024).contains(&rules.post_vertices) || rules.post_vertices % 8 != 0 {
+            return Err(Error::input(
+                path,
+                "post_vertices",
+                format!("{} is not allowed (allowed: a multiple of 8 from 8 to 1024, so posts keep the lattice's 8-fold symmetry)", rules.post_vertices),
+            ));
+        }
+        for (k, v) in [
+            ("rules.min_feature_um", rules.rules.min_feature_um),
+            ("rules.min_gap_um", rules.rules.min_gap_um),
+            ("rules.max_aspect_ratio", rules.rules.max_aspect_ratio),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::input(path, k, format!("{v} must be > 0")));
+            }
+        }
+        Ok(rules)
+    }
+
+    /// The layer for `role`, or an input error naming the rules file.
+    pub fn layer(&self, role: &str) -> Result<&LayerSpec> {
+        self.layers.get(role).ok_or_else(|| {
+            Error::input(
+                "pdk/rules.toml",
+                format!("layers.{role}"),
+                format!(
+                    "missing (present: {})",
+                    self.layers.keys().cloned().collect::<Vec<_>>().join(", ")
+                ),
+            )
+        })
+    }
+}
