@@ -38,7 +38,10 @@ fn unknown_key() {
 
 #[test]
 fn missing_key() {
-    expect_bad(&recipe_with("thickness_um = 700.0", ""), "thickness_um");
+    expect_bad(
+        &recipe_with("thickness_um = 700.0", ""),
+        "[substrate]: missing field `thickness_um`",
+    );
 }
 
 #[test]
@@ -83,5 +86,8 @@ fn unknown_material() {
 
 #[test]
 fn wrong_type() {
-    expect_bad(&recipe_with("na_eff = 0.167", "na_eff = \"big\""), "line");
+    expect_bad(
+        &recipe_with("na_eff = 0.167", "na_eff = \"big\""),
+        "optics.na_eff",
+    );
 }

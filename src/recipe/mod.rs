@@ -14,18 +14,65 @@ use std::path::{Path, PathBuf};
 
 /// A whole recipe file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(try_from = "RawRecipe", into = "RawRecipe")]
 pub struct Recipe {
     /// Design name (used in file names and mask labels).
     pub name: String,
     /// Recipe version string (written into reports and mask labels).
     pub version: String,
     /// The optical system.
-    #[serde(flatten)]
     pub system: System,
     /// Options of the lens-design stage.
-    #[serde(default)]
     pub design: DesignOptions,
+}
+
+/// The file's shape: system sections at top level. (`#[serde(flatten)]` would lose the spans
+/// that error messages need, so the conversion is written out.)
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRecipe {
+    name: String,
+    version: String,
+    optics: system::OpticsSpec,
+    aperture: system::ApertureSpec,
+    substrate: system::SubstrateSpec,
+    metasurface: system::MetasurfaceSpec,
+    sensor: system::SensorSpec,
+    #[serde(default)]
+    design: DesignOptions,
+}
+
+impl TryFrom<RawRecipe> for Recipe {
+    type Error = std::convert::Infallible;
+    fn try_from(r: RawRecipe) -> std::result::Result<Self, Self::Error> {
+        Ok(Recipe {
+            name: r.name,
+            version: r.version,
+            system: System {
+                optics: r.optics,
+                aperture: r.aperture,
+                substrate: r.substrate,
+                metasurface: r.metasurface,
+                sensor: r.sensor,
+            },
+            design: r.design,
+        })
+    }
+}
+
+impl From<Recipe> for RawRecipe {
+    fn from(r: Recipe) -> Self {
+        RawRecipe {
+            name: r.name,
+            version: r.version,
+            optics: r.system.optics,
+            aperture: r.system.aperture,
+            substrate: r.system.substrate,
+            metasurface: r.system.metasurface,
+            sensor: r.system.sensor,
+            design: r.design,
+        }
+    }
 }
 
 /// A recipe together with where it came from.
@@ -68,13 +115,38 @@ pub fn parse(text: &str, path: &Path) -> Result<Recipe> {
     Ok(recipe)
 }
 
-/// Turn a TOML/serde error into a one-line input error: the line and the message.
+/// Turn a TOML/serde error into a one-line input error: the line, the dotted key where it can
+/// be recovered from the span (`[section]` header plus the key text), and the message.
 pub(crate) fn toml_error(text: &str, path: &Path, e: &toml::de::Error) -> Error {
-    let line = e
-        .span()
-        .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
-    let key = match line {
-        Some(l) => format!("line {l}"),
+    let key = match e.span() {
+        Some(span) => {
+            let start = span.start.min(text.len());
+            let line_no = text[..start].matches('\n').count() + 1;
+            let line_start = text[..start].rfind('\n').map_or(0, |i| i + 1);
+            let line = text[line_start..].lines().next().unwrap_or("").trim();
+            let header = |l: &str| {
+                let l = l.trim();
+                (l.starts_with('[') && !l.starts_with("[["))
+                    .then(|| l.trim_matches(['[', ']']).trim().to_string())
+            };
+            if let Some(h) = header(line) {
+                format!("line {line_no}: in [{h}]")
+            } else {
+                let section = text[..line_start].lines().rev().find_map(header);
+                let key = line.split('=').next().unwrap_or("").trim();
+                let key = if line.contains('=') && !key.is_empty() {
+                    key
+                } else {
+                    ""
+                };
+                match (section, key) {
+                    (Some(s), k) if !k.is_empty() => format!("line {line_no}: key `{s}.{k}`"),
+                    (None, k) if !k.is_empty() => format!("line {line_no}: key `{k}`"),
+                    (Some(s), _) => format!("line {line_no}: in [{s}]"),
+                    (None, _) => format!("line {line_no}"),
+                }
+            }
+        }
         None => "recipe".to_string(),
     };
     let message = e.message().replace('\n', " ");
