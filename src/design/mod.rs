@@ -1,9 +1,180 @@
 //! Lens design stage: real-ray tracing of the aperture / substrate / metasurface / cover-glass
 //! system and optimisation of an even polynomial phase (and optionally the air gap) for minimum
-//! RMS spot radius over the field of view.
+//! RMS spot radius over the field of view. Entry point: [`run`].
 
+pub mod analysis;
+pub mod lm;
+pub mod merit;
+pub mod optimise;
 mod options;
 mod phase;
+pub mod plots;
+pub mod profile;
+pub mod pupil;
+pub mod ray;
+pub mod report;
+pub mod system;
+pub mod trace;
 
 pub use options::DesignOptions;
 pub use phase::EvenPhase;
+
+use crate::error::{Error, Result};
+use crate::progress::Progress;
+use crate::recipe::LoadedRecipe;
+use analysis::{coverage, coverage_fields, footprint, footprint_rays, local_incidence, sampling};
+use merit::spots;
+use nalgebra::Vector2;
+use optimise::{optimise, params, Optimum};
+use pupil::{rings, PupilDensity};
+use report::{ConvergenceRow, DesignReport, FieldReport, LocalIncidence, MeritReport, PupilReport};
+use std::path::Path;
+use system::LensSystem;
+use trace::{field_direction, trace};
+
+/// Pupil densities of the convergence check (rings; spokes are three per ring, at least 8).
+const CONVERGENCE_RINGS: [usize; 7] = [2, 3, 4, 6, 8, 12, 24];
+
+/// Optimise the recipe's design and build its report (nothing is written).
+pub fn design(recipe: &LoadedRecipe, progress: &Progress) -> Result<(DesignReport, Optimum)> {
+    let r = &recipe.recipe;
+    let opts = &r.design;
+    let sys0 = LensSystem::from_recipe(&r.system)?;
+    let fields_opt = opts.optimisation_fields(r.system.optics.half_fov_deg);
+    let p = params(&sys0, opts, r.system.sensor.optimise_air_gap);
+    progress.set_message("design");
+    let opt = optimise(&sys0, &p, opts.seed, &fields_opt, opts, progress)?;
+    progress.finish();
+    let report = evaluate(recipe, &opt, &fields_opt)?;
+    Ok((report, opt))
+}
+
+/// The report of a given design (phase and air gap) of a recipe.
+pub fn evaluate(recipe: &LoadedRecipe, opt: &Optimum, fields_opt: &[f64]) -> Result<DesignReport> {
+    let r = &recipe.recipe;
+    let opts = &r.design;
+    let s = &r.system;
+    let sys = LensSystem::from_recipe(s)?.with_air_gap(opt.air_gap_um);
+    let phase = &opt.phase;
+    let airy = s.airy_radius_um();
+    let pupil = rings(sys.stop_radius_um, opts.pupil);
+    let field_spots = spots(&sys, phase, &opts.fields_deg, &pupil);
+    let mut fields = Vec::with_capacity(field_spots.len());
+    for sp in &field_spots {
+        let chief =
+            trace(&sys, phase, field_direction(sp.angle_deg), Vector2::zeros()).map_err(|l| {
+                Error::numerical(
+                    "design",
+                    format!("the chief ray of {} deg is lost ({l:?})", sp.angle_deg),
+                )
+            })?;
+        let fp_rays = footprint_rays(&sys, phase, sp.angle_deg);
+        let w: f64 = sp.rays.iter().map(|x| x.1).sum();
+        let mean_inc = sp
+            .rays
+            .iter()
+            .map(|(p, wt)| wt * p.incidence_rad)
+            .sum::<f64>()
+            / w;
+        fields.push(FieldReport {
+            angle_deg: sp.angle_deg,
+            rms_spot_um: sp.rms_um,
+            airy_radius_um: airy,
+            image_height_um: sp.centroid.x.abs(),
+            chief_ray_hit_um: chief.metasurface.x,
+            chief_ray_image_um: chief.image.x,
+            footprint: footprint(&fp_rays),
+            mean_incidence_deg: mean_inc.to_degrees(),
+            lost_rays: sp.lost.len(),
+        });
+    }
+    let cov_fields = coverage_fields(s.optics.half_fov_deg);
+    let cov = coverage(&sys, phase, &cov_fields);
+    let fps: Vec<_> = cov.iter().filter_map(|c| footprint(c)).collect();
+    let samp = sampling(phase, sys.wavelength_um, opts.lattice_pitch_um, &fps);
+    let rows = local_incidence(&cov, sys.metasurface_radius_um, opts.incidence_step_um);
+    // Pupil convergence of the final design.
+    let mut conv: Vec<ConvergenceRow> = CONVERGENCE_RINGS
+        .iter()
+        .map(|&n| {
+            let d = PupilDensity {
+                rings: n,
+                spokes: (3 * n).max(8),
+            };
+            let sp = spots(&sys, phase, &opts.fields_deg, &rings(sys.stop_radius_um, d));
+            ConvergenceRow {
+                density: d,
+                rms_spot_um: sp.iter().map(|x| x.rms_um).collect(),
+                max_rel_diff_from_densest: 0.0,
+            }
+        })
+        .collect();
+    let densest = conv
+        .last()
+        .map(|c| c.rms_spot_um.clone())
+        .unwrap_or_default();
+    for c in &mut conv {
+        c.max_rel_diff_from_densest = c
+            .rms_spot_um
+            .iter()
+            .zip(&densest)
+            .map(|(a, b)| ((a - b) / b).abs())
+            .fold(0.0, f64::max);
+    }
+    Ok(DesignReport {
+        recipe: r.name.clone(),
+        version: r.version.clone(),
+        wavelength_um: sys.wavelength_um,
+        na_eff: s.optics.na_eff,
+        airy_radius_um: airy,
+        substrate_index: sys.n_substrate,
+        cover_glass_index: sys.n_cover,
+        air_gap_um: opt.air_gap_um,
+        air_gap_optimised: s.sensor.optimise_air_gap,
+        sensor_distance_um: sys.sensor_distance_um(),
+        phase: phase.clone(),
+        fields,
+        max_local_deflection: samp.max_local_deflection,
+        aliased_radius_um: samp.aliased_radius_um,
+        sampling: samp,
+        local_incidence: LocalIncidence {
+            definition: "rays of a 41 x 41 stop grid plus 128 rim rays per field, fields 0 to \
+                         half-FOV in 1 deg steps weighted equally; binned by radius on the \
+                         metasurface, bins [r - step/2, r + step/2); angle to the axis in the \
+                         substrate"
+                .to_string(),
+            step_um: opts.incidence_step_um,
+            fields_deg: cov_fields,
+            rows,
+        },
+        pupil: PupilReport {
+            scheme: "rings at Gauss-Legendre nodes in rho^2 times equally spaced spokes, \
+                     area weights"
+                .to_string(),
+            density: opts.pupil,
+            rays_per_field: opts.pupil.rays(),
+            convergence: conv,
+        },
+        merit: MeritReport {
+            definition: "sum over fields of RMS^2, RMS about the field's centroid on the \
+                         pixel plane, fields weighted equally"
+                .to_string(),
+            value_um2: opt.lm.merit,
+            fields_deg: fields_opt.to_vec(),
+            seed: opts.seed,
+            iterations: opt.lm.iterations,
+            evaluations: opt.lm.evaluations,
+            converged: opt.lm.converged,
+        },
+        plots: Vec::new(),
+    })
+}
+
+/// The stage: optimise, write `out_dir/design.json` and the figures, return the report.
+pub fn run(recipe: &LoadedRecipe, out_dir: &Path, progress: &Progress) -> Result<DesignReport> {
+    let (mut report, opt) = design(recipe, progress)?;
+    let sys = LensSystem::from_recipe(&recipe.recipe.system)?.with_air_gap(opt.air_gap_um);
+    report.plots = plots::write_all(out_dir, &recipe.recipe.design, &sys, &report)?;
+    crate::io::write_json(out_dir.join("design.json"), &report)?;
+    Ok(report)
+}

@@ -1,0 +1,53 @@
+//! `metafab design RECIPE [--out DIR]`: optimise the lens, write `DIR/design.json` and the
+//! figures, print a summary (a table, or JSON with `--json`).
+
+use super::Global;
+use metafab::progress::Progress;
+use metafab::Result;
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Recipe file.
+    #[arg(default_value = "layouts/fisheye140.toml")]
+    recipe: PathBuf,
+    /// Output folder (default `out/<recipe stem>/`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn run(global: &Global, args: Args) -> Result<()> {
+    let loaded = metafab::recipe::load(&args.recipe)?;
+    let out = args.out.unwrap_or_else(|| super::default_out_dir(&loaded));
+    let progress = Progress::bar(
+        loaded.recipe.design.optimiser.max_iterations as u64,
+        "design",
+        global.quiet,
+    );
+    let rep = metafab::design::run(&loaded, &out, &progress)?;
+    if global.json {
+        println!("{}", serde_json::to_string_pretty(&rep).expect("json"));
+        return Ok(());
+    }
+    println!("{}", out.join("design.json").display());
+    println!(
+        "  sensor distance {:.2} um (air gap {:.2} um), max local deflection {:.4} (limit {:.4}), aliased from r = {}",
+        rep.sensor_distance_um,
+        rep.air_gap_um,
+        rep.max_local_deflection,
+        rep.sampling.deflection_limit,
+        rep.aliased_radius_um
+            .map_or("none".to_string(), |r| format!("{r:.2} um")),
+    );
+    println!(
+        "  {:>8} {:>10} {:>10} {:>16}",
+        "field", "RMS (um)", "Airy (um)", "image h (um)"
+    );
+    for f in &rep.fields {
+        println!(
+            "  {:>8.1} {:>10.4} {:>10.4} {:>16.2}",
+            f.angle_deg, f.rms_spot_um, f.airy_radius_um, f.image_height_um
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,132 @@
+//! The types of `design.json`: the optimised phase (in the [`EvenPhase`] shape), the sensor
+//! position, per-field spot figures, footprints and incidence angles, the sampling check, the
+//! pupil sampling with its convergence, and the merit.
+
+use super::analysis::{Footprint, IncidenceRow, Sampling};
+use super::optimise::Seed;
+use super::pupil::PupilDensity;
+use super::EvenPhase;
+use serde::{Deserialize, Serialize};
+
+/// The whole of `design.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DesignReport {
+    /// Recipe name.
+    pub recipe: String,
+    /// Recipe version.
+    pub version: String,
+    /// Design wavelength (um).
+    pub wavelength_um: f64,
+    /// Effective NA of the recipe (sets the Airy radius).
+    pub na_eff: f64,
+    /// Airy radius 0.61 lambda / NA (um).
+    pub airy_radius_um: f64,
+    /// Substrate index at the wavelength.
+    pub substrate_index: f64,
+    /// Cover-glass index at the wavelength.
+    pub cover_glass_index: f64,
+    /// Air gap metasurface to cover glass (um), optimised or fixed.
+    pub air_gap_um: f64,
+    /// Whether the optimiser chose the air gap.
+    pub air_gap_optimised: bool,
+    /// Metasurface to pixel plane (um).
+    pub sensor_distance_um: f64,
+    /// The phase profile.
+    pub phase: EvenPhase,
+    /// Per reported field.
+    pub fields: Vec<FieldReport>,
+    /// Largest local deflection over radii rays hit (direction-cosine units).
+    pub max_local_deflection: f64,
+    /// Smallest radius rays hit where the deflection exceeds lambda / (2 p) (um), or null.
+    pub aliased_radius_um: Option<f64>,
+    /// The sampling check in full.
+    pub sampling: Sampling,
+    /// Incidence angle in the substrate by radius on the metasurface.
+    pub local_incidence: LocalIncidence,
+    /// Pupil sampling of the merit and its convergence.
+    pub pupil: PupilReport,
+    /// The merit and the optimiser's account.
+    pub merit: MeritReport,
+    /// Figures written beside design.json (file names).
+    pub plots: Vec<String>,
+}
+
+/// One reported field.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FieldReport {
+    /// Field angle in air (deg).
+    pub angle_deg: f64,
+    /// RMS spot radius about the centroid on the pixel plane (um).
+    pub rms_spot_um: f64,
+    /// Airy radius (um).
+    pub airy_radius_um: f64,
+    /// |x| of the spot centroid on the pixel plane (um).
+    pub image_height_um: f64,
+    /// x of the chief ray (stop centre) on the metasurface (um).
+    pub chief_ray_hit_um: f64,
+    /// x of the chief ray on the pixel plane (um).
+    pub chief_ray_image_um: f64,
+    /// Where the field's rays cross the metasurface.
+    pub footprint: Option<Footprint>,
+    /// Mean incidence angle of the field's rays in the substrate at the metasurface (deg).
+    pub mean_incidence_deg: f64,
+    /// Rays of the merit's pupil sampling lost on the way (outside the metasurface,
+    /// evanescent).
+    pub lost_rays: usize,
+}
+
+/// The incidence table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LocalIncidence {
+    /// How the table is made.
+    pub definition: String,
+    /// Bin width (um).
+    pub step_um: f64,
+    /// Fields whose rays enter the table (deg).
+    pub fields_deg: Vec<f64>,
+    /// Rows from r = 0 to the metasurface radius.
+    pub rows: Vec<IncidenceRow>,
+}
+
+/// Pupil sampling and its convergence.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PupilReport {
+    /// How the stop is sampled.
+    pub scheme: String,
+    /// The density used.
+    pub density: PupilDensity,
+    /// Rays per field.
+    pub rays_per_field: usize,
+    /// RMS of the final design at increasing densities.
+    pub convergence: Vec<ConvergenceRow>,
+}
+
+/// RMS of the final design at one pupil density.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConvergenceRow {
+    /// Density.
+    pub density: PupilDensity,
+    /// RMS per reported field (um), in field order.
+    pub rms_spot_um: Vec<f64>,
+    /// Largest relative difference from the densest row.
+    pub max_rel_diff_from_densest: f64,
+}
+
+/// The merit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MeritReport {
+    /// What is minimised.
+    pub definition: String,
+    /// Its final value (um^2).
+    pub value_um2: f64,
+    /// Fields it sums over (deg).
+    pub fields_deg: Vec<f64>,
+    /// The optimiser's seed.
+    pub seed: Seed,
+    /// Outer iterations.
+    pub iterations: usize,
+    /// Residual evaluations.
+    pub evaluations: usize,
+    /// Whether a stopping rule other than the iteration limit ended the run.
+    pub converged: bool,
+}
