@@ -7,6 +7,7 @@ pub mod lm;
 pub mod merit;
 pub mod optimise;
 mod options;
+pub mod penalty;
 mod phase;
 pub mod plots;
 pub mod profile;
@@ -93,6 +94,10 @@ pub fn evaluate(recipe: &LoadedRecipe, opt: &Optimum, fields_opt: &[f64]) -> Res
     let fps: Vec<_> = cov.iter().filter_map(|c| footprint(c)).collect();
     let samp = sampling(phase, sys.wavelength_um, opts.lattice_pitch_um, &fps);
     let rows = local_incidence(&cov, sys.metasurface_radius_um, opts.incidence_step_um);
+    let spot_term: f64 = spots(&sys, phase, fields_opt, &pupil)
+        .iter()
+        .map(|x| x.rms_um * x.rms_um)
+        .sum();
     // Pupil convergence of the final design.
     let mut conv: Vec<ConvergenceRow> = CONVERGENCE_RINGS
         .iter()
@@ -156,10 +161,15 @@ pub fn evaluate(recipe: &LoadedRecipe, opt: &Optimum, fields_opt: &[f64]) -> Res
             convergence: conv,
         },
         merit: MeritReport {
-            definition: "sum over fields of RMS^2, RMS about the field's centroid on the \
-                         pixel plane, fields weighted equally"
+            definition: "sum over fields of RMS^2 (RMS about the field's centroid on the \
+                         pixel plane, fields weighted equally) plus the sampling penalty \
+                         weight/M sum_j max(0, D(r_j) - (1 - margin) lambda/(2p))^2 over M \
+                         radii out to the outermost ray"
                 .to_string(),
             value_um2: opt.lm.merit,
+            spot_term_um2: spot_term,
+            sampling_term_um2: (opt.lm.merit - spot_term).max(0.0),
+            sampling_penalty: opts.sampling_penalty,
             fields_deg: fields_opt.to_vec(),
             seed: opts.seed,
             iterations: opt.lm.iterations,

@@ -2,6 +2,7 @@
 //! in deflection units `a_i / (k R)`, and the air gap in units of 100 um when it is free), the
 //! two seeds, and the run of Levenberg–Marquardt on the merit.
 
+use super::analysis::{coverage, coverage_fields, footprint};
 use super::lm::{minimise, LmResult};
 use super::merit::residuals;
 use super::pupil::{rings, PupilPoint};
@@ -155,12 +156,34 @@ pub fn optimise_from(
     progress: &Progress,
 ) -> Result<Optimum> {
     let pupil: Vec<PupilPoint> = rings(sys.stop_radius_um, opts.pupil);
+    let pen = opts.sampling_penalty;
+    let limit = sys.wavelength_um / (2.0 * opts.lattice_pitch_um);
+    // Where rays cross the metasurface does not depend on the phase or the gap.
+    let r_max = coverage(
+        sys,
+        start.0,
+        &coverage_fields(fields_deg.iter().copied().fold(0.0, f64::max)),
+    )
+    .iter()
+    .filter_map(|c| footprint(c))
+    .map(|f| f.r_max_um)
+    .fold(0.0, f64::max);
     let f = |x: &DVector<f64>| {
         let (phase, gap) = p.from_vector(x);
         if !(gap > 0.0) {
             return None;
         }
-        residuals(&sys.with_air_gap(gap), &phase, fields_deg, &pupil)
+        let r = residuals(&sys.with_air_gap(gap), &phase, fields_deg, &pupil)?;
+        if !pen.is_active() {
+            return Some(r);
+        }
+        let extra: Vec<f64> = pen
+            .residuals(&phase, sys.wavelength_um, limit, r_max)
+            .collect();
+        Some(DVector::from_iterator(
+            r.len() + extra.len(),
+            r.iter().copied().chain(extra),
+        ))
     };
     let x0 = p.to_vector(start.0, start.1);
     progress.set_len(opts.optimiser.max_iterations as u64);

@@ -3,6 +3,7 @@
 
 use super::lm::LmOptions;
 use super::optimise::Seed;
+use super::penalty::SamplingPenalty;
 use super::pupil::PupilDensity;
 use crate::error::{Error, Result};
 use crate::recipe::System;
@@ -26,6 +27,8 @@ pub struct DesignOptions {
     pub seed: Seed,
     /// Stopping rules of the optimiser.
     pub optimiser: LmOptions,
+    /// Optional soft constraint keeping the local deflection below lambda / (2 p).
+    pub sampling_penalty: SamplingPenalty,
     /// Lattice pitch of the meta-atoms (um): sets the sampling limit lambda / (2 p).
     pub lattice_pitch_um: f64,
     /// Radial step of the `local_incidence` table (um).
@@ -46,6 +49,7 @@ impl Default for DesignOptions {
             },
             seed: Seed::Quadratic,
             optimiser: LmOptions::default(),
+            sampling_penalty: SamplingPenalty::default(),
             lattice_pitch_um: 0.22,
             incidence_step_um: 5.0,
             spot_grid: 25,
@@ -122,6 +126,18 @@ impl DesignOptions {
             ("optimiser.fd_step", o.fd_step, 1e-12, 1e-1),
             ("optimiser.initial_damping", o.initial_damping, 1e-12, 1e6),
             ("lattice_pitch_um", self.lattice_pitch_um, 0.01, 10.0),
+            (
+                "sampling_penalty.weight_um2",
+                self.sampling_penalty.weight_um2,
+                0.0,
+                1e12,
+            ),
+            (
+                "sampling_penalty.margin",
+                self.sampling_penalty.margin,
+                0.0,
+                0.5,
+            ),
             ("incidence_step_um", self.incidence_step_um, 0.1, 1000.0),
         ] {
             if !(v.is_finite() && v >= lo && v <= hi) {
@@ -131,6 +147,16 @@ impl DesignOptions {
                     format!("{v} is out of range (allowed: {lo} to {hi})"),
                 ));
             }
+        }
+        if !(1..=100_000).contains(&self.sampling_penalty.radii) {
+            return Err(bad(
+                file,
+                "sampling_penalty.radii",
+                format!(
+                    "{} is out of range (allowed: 1 to 100000)",
+                    self.sampling_penalty.radii
+                ),
+            ));
         }
         if !(3..=1001).contains(&self.spot_grid) {
             return Err(bad(

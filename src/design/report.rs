@@ -4,6 +4,7 @@
 
 use super::analysis::{Footprint, IncidenceRow, Sampling};
 use super::optimise::Seed;
+use super::penalty::SamplingPenalty;
 use super::pupil::PupilDensity;
 use super::EvenPhase;
 use serde::{Deserialize, Serialize};
@@ -117,8 +118,14 @@ pub struct ConvergenceRow {
 pub struct MeritReport {
     /// What is minimised.
     pub definition: String,
-    /// Its final value (um^2).
+    /// Its final value (um^2): spot term plus sampling term.
     pub value_um2: f64,
+    /// The spot term, sum over the merit's fields of RMS^2 (um^2).
+    pub spot_term_um2: f64,
+    /// The sampling-penalty term (um^2; 0 when the penalty is off or satisfied).
+    pub sampling_term_um2: f64,
+    /// The sampling penalty's settings.
+    pub sampling_penalty: SamplingPenalty,
     /// Fields it sums over (deg).
     pub fields_deg: Vec<f64>,
     /// The optimiser's seed.
