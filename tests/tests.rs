@@ -5,3 +5,6 @@ mod util;
 
 // Recipes: strict parsing, one-line errors naming file and key, exit codes.
 mod recipe;
+
+// Lens design: tracer against exact answers, optimiser, `metafab design`.
+mod design;

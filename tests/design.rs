@@ -1,0 +1,272 @@
+//! Lens design: the tracer against exact answers (Snell through a slab, a hyperbolic lens's
+//! perfect focus, a quadratic lens's chief ray in closed form), the optimiser's return to a
+//! known optimum and its independence of the seed, and `metafab design` end to end.
+
+use crate::util::*;
+use metafab::design::merit::spot;
+use metafab::design::optimise::{optimise, optimise_from, params, Seed};
+use metafab::design::profile::{HyperbolicPhase, QuadraticPhase};
+use metafab::design::pupil::{rings, PupilDensity};
+use metafab::design::system::LensSystem;
+use metafab::design::trace::{field_direction, trace, Lost};
+use metafab::design::EvenPhase;
+use metafab::progress::Progress;
+use nalgebra::{Vector2, Vector3};
+
+fn reference() -> (metafab::recipe::LoadedRecipe, LensSystem) {
+    let r = metafab::recipe::load(default_recipe()).unwrap();
+    let s = LensSystem::from_recipe(&r.recipe.system).unwrap();
+    (r, s)
+}
+
+fn flat() -> EvenPhase {
+    EvenPhase {
+        norm_radius_um: 770.0,
+        coefficients_rad: vec![0.0; 3],
+    }
+}
+
+#[test]
+fn skew_rays_through_bare_slabs_obey_snell() {
+    let (_, sys) = reference();
+    let n = sys.n_substrate;
+    for (th_deg, az_deg) in [(0.0, 0.0), (10.0, 0.0), (40.0, 30.0), (70.0, 125.0)] {
+        let (th, az): (f64, f64) = (f64::to_radians(th_deg), f64::to_radians(az_deg));
+        let dir = Vector3::new(th.sin() * az.cos(), th.sin() * az.sin(), th.cos());
+        let stop = Vector2::new(31.0, -47.0);
+        let p = trace(&sys, &flat(), dir, stop).unwrap();
+        // Snell: sin(theta_air) = n sin(theta_substrate).
+        assert!(
+            (n * p.incidence_rad.sin() - th.sin()).abs() < 1e-12,
+            "{th_deg}"
+        );
+        // The ray stays in its plane of incidence: the lateral shift is along (cos az, sin az)
+        // with length t tan(theta_s) in the substrate.
+        let ths = (th.sin() / n).asin();
+        let shift = p.metasurface - stop;
+        let expect = Vector2::new(az.cos(), az.sin()) * (sys.substrate_um * ths.tan());
+        assert!(
+            (shift - expect).norm() < 1e-9,
+            "{th_deg}: {shift} vs {expect}"
+        );
+        // Through the air gap, the cover glass and the last gap the ray leaves parallel to how
+        // it came in; the closed-form landing point.
+        let thc = (th.sin() / sys.n_cover).asin();
+        let air = sys.air_gap_um + sys.cover_to_pixels_um;
+        let total = sys.substrate_um * ths.tan() + air * th.tan() + sys.cover_um * thc.tan();
+        let expect = stop + Vector2::new(az.cos(), az.sin()) * total;
+        assert!((p.image - expect).norm() < 1e-9, "{th_deg}");
+    }
+}
+
+#[test]
+fn hyperbolic_lens_focuses_an_axial_bundle_perfectly() {
+    let (_, sys) = reference();
+    let f = 580.0;
+    // No cover glass: air from the metasurface to the pixels, at the focal distance.
+    let sys = LensSystem {
+        cover_um: 0.0,
+        cover_to_pixels_um: 20.0,
+        air_gap_um: f - 20.0,
+        ..sys
+    };
+    let h = HyperbolicPhase {
+        focal_um: f,
+        wavelength_um: sys.wavelength_um,
+    };
+    let pupil = rings(
+        sys.stop_radius_um,
+        PupilDensity {
+            rings: 16,
+            spokes: 48,
+        },
+    );
+    let s = spot(&sys, &h, 0.0, &pupil);
+    assert!(s.lost.is_empty());
+    assert!(s.rms_um < 1e-6, "{}", s.rms_um);
+    assert!(s.centroid.norm() < 1e-9);
+}
+
+#[test]
+fn quadratic_lens_chief_ray_matches_closed_form() {
+    let (_, sys) = reference();
+    let q = QuadraticPhase {
+        focal_um: 560.0,
+        wavelength_um: sys.wavelength_um,
+    };
+    for th_deg in [5.0f64, 20.0, 45.0, 70.0] {
+        let th = th_deg.to_radians();
+        let p = trace(&sys, &q, field_direction(th_deg), Vector2::zeros()).unwrap();
+        // Chief ray: through the stop centre, across the substrate, deflected by -r/f.
+        let xm = sys.substrate_um * (th.sin() / sys.n_substrate).asin().tan();
+        let s_out = th.sin() - xm / q.focal_um;
+        let x = xm
+            + (sys.air_gap_um + sys.cover_to_pixels_um) * s_out.asin().tan()
+            + sys.cover_um * (s_out / sys.n_cover).asin().tan();
+        assert!((p.metasurface.x - xm).abs() < 1e-9);
+        assert!(
+            (p.image.x - x).abs() < 1e-9,
+            "{th_deg}: {} vs {x}",
+            p.image.x
+        );
+        assert!(p.image.y.abs() < 1e-12);
+    }
+    // The same profile as a one-term EvenPhase traces identically.
+    let e = q.to_even(770.0);
+    let a = trace(&sys, &q, field_direction(33.0), Vector2::new(20.0, 50.0)).unwrap();
+    let b = trace(&sys, &e, field_direction(33.0), Vector2::new(20.0, 50.0)).unwrap();
+    assert!((a.image - b.image).norm() < 1e-9);
+}
+
+#[test]
+fn evanescent_and_vignetted_rays_are_flagged() {
+    let (_, sys) = reference();
+    // A lens of focal length 100 um deflects the rim of a 70-degree bundle past grazing.
+    let q = QuadraticPhase {
+        focal_um: 100.0,
+        wavelength_um: sys.wavelength_um,
+    };
+    let r = trace(&sys, &q, field_direction(70.0), Vector2::new(100.0, 0.0));
+    assert_eq!(r, Err(Lost::EvanescentPhase));
+    let r = trace(
+        &sys,
+        &flat(),
+        field_direction(0.0),
+        Vector2::new(200.0, 0.0),
+    );
+    assert_eq!(r, Err(Lost::Stop));
+    let small = LensSystem {
+        metasurface_radius_um: 300.0,
+        ..sys
+    };
+    let r = trace(&small, &flat(), field_direction(70.0), Vector2::zeros());
+    assert_eq!(r, Err(Lost::Metasurface));
+}
+
+#[test]
+fn optimiser_returns_to_a_known_optimum_and_ignores_the_seed() {
+    let (rec, sys) = reference();
+    let opts = &rec.recipe.design;
+    let fields = opts.optimisation_fields(rec.recipe.system.optics.half_fov_deg);
+    let p = params(&sys, opts, true);
+    let hidden = Progress::hidden();
+    let a = optimise(&sys, &p, Seed::Quadratic, &fields, opts, &hidden).unwrap();
+    let b = optimise(&sys, &p, Seed::Hyperbolic, &fields, opts, &hidden).unwrap();
+    assert!(a.lm.converged && b.lm.converged);
+    assert!((a.lm.merit - b.lm.merit).abs() < 1e-8 * a.lm.merit);
+    assert!((a.air_gap_um - b.air_gap_um).abs() < 1e-3);
+    // Perturb the optimum (1 % in every coefficient, 10 um in the gap) and restart.
+    let mut pert = a.phase.clone();
+    for (i, c) in pert.coefficients_rad.iter_mut().enumerate() {
+        *c *= 1.0 + 0.01 * if i % 2 == 0 { 1.0 } else { -1.0 };
+    }
+    let c = optimise_from(
+        &sys,
+        &p,
+        (&pert, a.air_gap_um + 10.0),
+        &fields,
+        opts,
+        &hidden,
+    )
+    .unwrap();
+    assert!((c.lm.merit - a.lm.merit).abs() < 1e-8 * a.lm.merit);
+    assert!((c.air_gap_um - a.air_gap_um).abs() < 1e-3);
+    // The phase itself (not only the merit) is the same: compare the deflection profile.
+    for r in [100.0, 300.0, 500.0, 700.0] {
+        let (da, dc) = (a.phase.dphase_dr(r), c.phase.dphase_dr(r));
+        assert!((da - dc).abs() < 1e-5 * da.abs(), "r={r}: {da} vs {dc}");
+    }
+}
+
+#[test]
+fn design_cli_writes_a_report_under_the_airy_radius() {
+    let dir = tempdir();
+    let out = dir.path().join("d");
+    let o = metafab(
+        dir.path(),
+        &[
+            "design",
+            default_recipe().to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--json",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let printed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let text = std::fs::read_to_string(out.join("design.json")).unwrap();
+    let j: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(printed, j);
+    let airy = j["airy_radius_um"].as_f64().unwrap();
+    let fields = j["fields"].as_array().unwrap();
+    assert_eq!(fields.len(), 9);
+    for f in fields {
+        let rms = f["rms_spot_um"].as_f64().unwrap();
+        assert!(rms < airy / 3.0, "{f}");
+        for k in ["image_height_um", "chief_ray_hit_um", "mean_incidence_deg"] {
+            assert!(f[k].is_number(), "{k}");
+        }
+        assert!(f["footprint"]["y_half_width_um"].is_number());
+    }
+    for k in [
+        "wavelength_um",
+        "na_eff",
+        "sensor_distance_um",
+        "air_gap_um",
+        "max_local_deflection",
+    ] {
+        assert!(j[k].is_number(), "{k}");
+    }
+    assert!(j.get("aliased_radius_um").is_some());
+    let phase: EvenPhase = serde_json::from_value(j["phase"].clone()).unwrap();
+    assert_eq!(phase.coefficients_rad.len(), 5);
+    assert!(!j["local_incidence"]["rows"].as_array().unwrap().is_empty());
+    for p in [
+        "spot_diagrams",
+        "rms_spot",
+        "image_height",
+        "phase_profile",
+        "local_deflection",
+    ] {
+        for ext in ["png", "svg"] {
+            assert!(out.join(format!("{p}.{ext}")).is_file(), "{p}.{ext}");
+        }
+    }
+    // Same inputs, same bytes.
+    let out2 = dir.path().join("e");
+    let o = metafab(
+        dir.path(),
+        &[
+            "design",
+            default_recipe().to_str().unwrap(),
+            "--out",
+            out2.to_str().unwrap(),
+            "--quiet",
+        ],
+    );
+    assert!(o.status.success());
+    assert_eq!(
+        text,
+        std::fs::read_to_string(out2.join("design.json")).unwrap()
+    );
+}
+
+#[test]
+fn bad_design_options_are_one_line_errors() {
+    let dir = tempdir();
+    let text = recipe_with(
+        "phase_terms = 5",
+        "phase_terms = 5\npupil = { rings = 0, spokes = 8 }",
+    );
+    let p = write(dir.path(), "bad.toml", &text);
+    let o = metafab(
+        dir.path(),
+        &["design", p.to_str().unwrap(), "--out", "x", "--quiet"],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("design.pupil.rings"), "{err}");
+    assert!(!dir.path().join("x").exists());
+}
