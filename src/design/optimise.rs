@@ -170,7 +170,7 @@ pub fn optimise_from(
     .fold(0.0, f64::max);
     let f = |x: &DVector<f64>| {
         let (phase, gap) = p.from_vector(x);
-        if !(gap > 0.0) {
+        if gap.is_nan() || gap <= 0.0 {
             return None;
         }
         let r = residuals(&sys.with_air_gap(gap), &phase, fields_deg, &pupil)?;

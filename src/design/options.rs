@@ -89,7 +89,7 @@ impl DesignOptions {
             }
         }
         let s = self.optimise_field_step_deg;
-        if !(s.is_finite() && s >= 0.1 && s <= 90.0) {
+        if !(s.is_finite() && (0.1..=90.0).contains(&s)) {
             return Err(bad(
                 file,
                 "optimise_field_step_deg",
