@@ -270,3 +270,36 @@ fn bad_design_options_are_one_line_errors() {
     assert!(err.contains("design.pupil.rings"), "{err}");
     assert!(!dir.path().join("x").exists());
 }
+
+#[test]
+fn a_metasurface_too_small_for_the_field_is_a_one_line_error() {
+    let dir = tempdir();
+    let text = recipe_with("diameter_um = 1540.0", "diameter_um = 1200.0");
+    let p = write(dir.path(), "small.toml", &text);
+    let o = metafab(
+        dir.path(),
+        &["design", p.to_str().unwrap(), "--out", "x", "--quiet"],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("outside the metasurface"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!dir.path().join("x").exists());
+}
+
+#[test]
+fn a_fixed_air_gap_stays_fixed() {
+    let dir = tempdir();
+    let text = recipe_with("optimise_air_gap = true", "optimise_air_gap = false");
+    let p = write(dir.path(), "fixed.toml", &text);
+    let rec = metafab::recipe::load(&p).unwrap();
+    let out = dir.path().join("d");
+    let rep = metafab::design::run(&rec, &out, &Progress::hidden()).unwrap();
+    assert_eq!(rep.air_gap_um, 450.0);
+    assert!((rep.sensor_distance_um - 570.0).abs() < 1e-12);
+    assert!(!rep.air_gap_optimised);
+    for f in &rep.fields {
+        assert!(f.rms_spot_um < f.airy_radius_um, "{f:?}");
+    }
+}

@@ -4,11 +4,11 @@
 
 use super::analysis::{coverage, coverage_fields, footprint};
 use super::lm::{minimise, LmResult};
-use super::merit::residuals;
+use super::merit::{residuals, spots};
 use super::pupil::{rings, PupilPoint};
 use super::system::LensSystem;
 use super::{DesignOptions, EvenPhase};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::progress::Progress;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -186,6 +186,28 @@ pub fn optimise_from(
         ))
     };
     let x0 = p.to_vector(start.0, start.1);
+    if start.1.is_nan() || start.1 <= 0.0 {
+        return Err(Error::numerical(
+            "design",
+            format!("the starting air gap {} um is not positive", start.1),
+        ));
+    }
+    let start_sys = sys.with_air_gap(start.1);
+    for s in spots(&start_sys, start.0, fields_deg, &pupil) {
+        if let Some(cause) = s.lost.first() {
+            return Err(Error::numerical(
+                "design",
+                format!(
+                    "at the starting point {} of {} rays of the {} deg field are lost ({}); \
+                     check the metasurface diameter, substrate thickness and air gap",
+                    s.lost.len(),
+                    pupil.len(),
+                    s.angle_deg,
+                    cause.describe()
+                ),
+            ));
+        }
+    }
     progress.set_len(opts.optimiser.max_iterations as u64);
     let lm = minimise(&f, &x0, &opts.optimiser, |_, _| progress.inc(1))?;
     let (phase, air_gap_um) = p.from_vector(&lm.x);

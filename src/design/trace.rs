@@ -21,6 +21,18 @@ pub enum Lost {
     EvanescentCover,
 }
 
+impl Lost {
+    /// A few words for error messages.
+    pub fn describe(&self) -> &'static str {
+        match self {
+            Lost::Stop => "outside the aperture stop",
+            Lost::Metasurface => "outside the metasurface",
+            Lost::EvanescentPhase => "evanescent after the phase surface",
+            Lost::EvanescentCover => "totally internally reflected at the cover glass",
+        }
+    }
+}
+
 /// A traced ray: what later stages and the merit need.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RayPath {
