@@ -26,7 +26,8 @@ use crate::recipe::LoadedRecipe;
 use analysis::{coverage, coverage_fields, footprint, footprint_rays, local_incidence, sampling};
 use merit::spots;
 use nalgebra::Vector2;
-use optimise::{optimise, params, Optimum};
+use optimise::{optimise, optimise_from, params, Optimum};
+use penalty::PenaltyOutcome;
 use pupil::{rings, PupilDensity};
 use report::{ConvergenceRow, DesignReport, FieldReport, LocalIncidence, MeritReport, PupilReport};
 use std::path::Path;
@@ -44,14 +45,86 @@ pub fn design(recipe: &LoadedRecipe, progress: &Progress) -> Result<(DesignRepor
     let fields_opt = opts.optimisation_fields(r.system.optics.half_fov_deg);
     let p = params(&sys0, opts, r.system.sensor.optimise_air_gap);
     progress.set_message("design");
-    let opt = optimise(&sys0, &p, opts.seed, &fields_opt, opts, progress)?;
+    // Stage 1: spots only. Stage 2 (if the penalty is on): from stage 1's optimum, with the
+    // sampling penalty; kept only if the spots stay within the budget.
+    let mut plain = opts.clone();
+    plain.sampling_penalty.weight_um2 = 0.0;
+    let opt0 = optimise(&sys0, &p, opts.seed, &fields_opt, &plain, progress)?;
+    let pupil = rings(sys0.stop_radius_um, opts.pupil);
+    let max_rms = |o: &Optimum| {
+        spots(
+            &sys0.with_air_gap(o.air_gap_um),
+            &o.phase,
+            &fields_opt,
+            &pupil,
+        )
+        .iter()
+        .map(|s| s.rms_um)
+        .fold(0.0, f64::max)
+    };
+    let rms0 = max_rms(&opt0);
+    let pen = opts.sampling_penalty;
+    let (opt, outcome) = if pen.is_active() {
+        let opt1 = optimise_from(
+            &sys0,
+            &p,
+            (&opt0.phase, opt0.air_gap_um),
+            &fields_opt,
+            opts,
+            progress,
+        )?;
+        let rms1 = max_rms(&opt1);
+        let budget = pen.rms_budget_airy * r.system.airy_radius_um();
+        if rms1 <= budget {
+            let note =
+                format!("kept: largest RMS {rms1:.4} um is within the budget {budget:.4} um");
+            (
+                opt1,
+                PenaltyOutcome {
+                    applied: true,
+                    note,
+                    unpenalised_max_rms_um: rms0,
+                    penalised_max_rms_um: Some(rms1),
+                },
+            )
+        } else {
+            let note = format!(
+                "rejected: largest RMS {rms1:.4} um exceeds the budget {budget:.4} um; \
+                 the unpenalised design is reported with its aliased radius"
+            );
+            (
+                opt0,
+                PenaltyOutcome {
+                    applied: false,
+                    note,
+                    unpenalised_max_rms_um: rms0,
+                    penalised_max_rms_um: Some(rms1),
+                },
+            )
+        }
+    } else {
+        (
+            opt0,
+            PenaltyOutcome {
+                applied: false,
+                note: "off (weight 0)".to_string(),
+                unpenalised_max_rms_um: rms0,
+                penalised_max_rms_um: None,
+            },
+        )
+    };
     progress.finish();
-    let report = evaluate(recipe, &opt, &fields_opt)?;
+    let report = evaluate(recipe, &opt, &fields_opt, outcome)?;
     Ok((report, opt))
 }
 
 /// The report of a given design (phase and air gap) of a recipe.
-pub fn evaluate(recipe: &LoadedRecipe, opt: &Optimum, fields_opt: &[f64]) -> Result<DesignReport> {
+pub fn evaluate(
+    recipe: &LoadedRecipe,
+    opt: &Optimum,
+    fields_opt: &[f64],
+    penalty: PenaltyOutcome,
+) -> Result<DesignReport> {
     let r = &recipe.recipe;
     let opts = &r.design;
     let s = &r.system;
@@ -162,14 +235,15 @@ pub fn evaluate(recipe: &LoadedRecipe, opt: &Optimum, fields_opt: &[f64]) -> Res
         },
         merit: MeritReport {
             definition: "sum over fields of RMS^2 (RMS about the field's centroid on the \
-                         pixel plane, fields weighted equally) plus the sampling penalty \
-                         weight/M sum_j max(0, D(r_j) - (1 - margin) lambda/(2p))^2 over M \
-                         radii out to the outermost ray"
+                         pixel plane, fields weighted equally); when the sampling penalty is \
+                         applied, plus weight/M sum_j max(0, D(r_j) - (1 - margin) \
+                         lambda/(2p))^2 over M radii out to the outermost ray"
                 .to_string(),
             value_um2: opt.lm.merit,
             spot_term_um2: spot_term,
             sampling_term_um2: (opt.lm.merit - spot_term).max(0.0),
             sampling_penalty: opts.sampling_penalty,
+            sampling_penalty_outcome: penalty,
             fields_deg: fields_opt.to_vec(),
             seed: opts.seed,
             iterations: opt.lm.iterations,

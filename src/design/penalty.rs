@@ -6,6 +6,19 @@ use super::analysis::deflection;
 use super::EvenPhase;
 use serde::{Deserialize, Serialize};
 
+/// What became of the sampling penalty in a design.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PenaltyOutcome {
+    /// Whether the reported design is the penalised one.
+    pub applied: bool,
+    /// Why.
+    pub note: String,
+    /// Largest RMS over the merit's fields of the design without the penalty (um).
+    pub unpenalised_max_rms_um: f64,
+    /// Largest RMS over the merit's fields of the design with the penalty (um), if run.
+    pub penalised_max_rms_um: Option<f64>,
+}
+
 /// Weight and target of the sampling penalty.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -19,6 +32,10 @@ pub struct SamplingPenalty {
     pub margin: f64,
     /// Number of sample radii from 0 to the outermost ray radius.
     pub radii: usize,
+    /// The penalised design is kept only if its largest RMS spot over the merit's fields is
+    /// at most this fraction of the Airy radius; otherwise the unpenalised design is kept and
+    /// the aliased radius reported.
+    pub rms_budget_airy: f64,
 }
 
 impl Default for SamplingPenalty {
@@ -27,6 +44,7 @@ impl Default for SamplingPenalty {
             weight_um2: 1.0e6,
             margin: 0.002,
             radii: 128,
+            rms_budget_airy: 1.0 / 3.0,
         }
     }
 }

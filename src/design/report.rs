@@ -4,7 +4,7 @@
 
 use super::analysis::{Footprint, IncidenceRow, Sampling};
 use super::optimise::Seed;
-use super::penalty::SamplingPenalty;
+use super::penalty::{PenaltyOutcome, SamplingPenalty};
 use super::pupil::PupilDensity;
 use super::EvenPhase;
 use serde::{Deserialize, Serialize};
@@ -126,13 +126,16 @@ pub struct MeritReport {
     pub sampling_term_um2: f64,
     /// The sampling penalty's settings.
     pub sampling_penalty: SamplingPenalty,
+    /// Whether the penalised design was kept, and why.
+    pub sampling_penalty_outcome: PenaltyOutcome,
     /// Fields it sums over (deg).
     pub fields_deg: Vec<f64>,
     /// The optimiser's seed.
     pub seed: Seed,
-    /// Outer iterations.
+    /// Outer iterations of the optimisation that produced the reported design (the
+    /// penalised stage when the penalty is applied).
     pub iterations: usize,
-    /// Residual evaluations.
+    /// Residual evaluations of that optimisation.
     pub evaluations: usize,
     /// Whether a stopping rule other than the iteration limit ended the run.
     pub converged: bool,
