@@ -303,3 +303,39 @@ fn a_fixed_air_gap_stays_fixed() {
         assert!(f.rms_spot_um < f.airy_radius_um, "{f:?}");
     }
 }
+
+#[test]
+fn sampling_check_and_incidence_table_are_exact_for_a_quadratic_phase() {
+    use metafab::design::analysis::{footprint, footprint_rays, local_incidence, sampling};
+    let (_, sys) = reference();
+    // D(r) = r / f exactly: the limit lambda / (2p) is crossed at r = f lambda / (2p).
+    let f = 500.0;
+    let e = QuadraticPhase {
+        focal_um: f,
+        wavelength_um: sys.wavelength_um,
+    }
+    .to_even(770.0);
+    let rays70 = footprint_rays(&sys, &e, 70.0);
+    let fp0 = footprint(&footprint_rays(&sys, &e, 0.0)).unwrap();
+    let fp70 = footprint(&rays70).unwrap();
+    let s = sampling(&e, sys.wavelength_um, 0.22, &[fp0, fp70]);
+    let limit = sys.wavelength_um / 0.44;
+    assert!((s.deflection_limit - limit).abs() < 1e-15);
+    assert!((s.aliased_radius_um.unwrap() - f * limit).abs() < 1e-9);
+    assert!((s.max_local_deflection - fp70.r_max_um / f).abs() < 1e-12);
+    assert_eq!(s.ray_radii_um.len(), 2, "two separate radius intervals");
+    // A lens that never exceeds the limit where rays pass: no aliased radius.
+    let s = sampling(&e, sys.wavelength_um, 0.22, &[fp0]);
+    assert_eq!(s.aliased_radius_um, None);
+    // One field: every bin it crosses has max = mean = its substrate angle.
+    let ths = (70f64.to_radians().sin() / sys.n_substrate)
+        .asin()
+        .to_degrees();
+    let rows = local_incidence(&[rays70], 770.0, 5.0);
+    let hit: Vec<_> = rows.iter().filter(|r| r.rays > 0).collect();
+    assert!(!hit.is_empty());
+    for r in hit {
+        assert!((r.max_deg.unwrap() - ths).abs() < 1e-9);
+        assert!((r.mean_deg.unwrap() - ths).abs() < 1e-9);
+    }
+}

@@ -29,7 +29,10 @@ use nalgebra::Vector2;
 use optimise::{optimise, optimise_from, params, Optimum};
 use penalty::PenaltyOutcome;
 use pupil::{rings, PupilDensity};
-use report::{ConvergenceRow, DesignReport, FieldReport, LocalIncidence, MeritReport, PupilReport};
+use report::{
+    ConvergenceRow, Definitions, DesignReport, FieldReport, LocalIncidence, MeritReport,
+    PupilReport,
+};
 use std::path::Path;
 use system::LensSystem;
 use trace::{field_direction, trace};
@@ -251,6 +254,7 @@ pub fn evaluate(
             converged: opt.lm.converged,
         },
         plots: Vec::new(),
+        definitions: Definitions::default(),
     })
 }
 

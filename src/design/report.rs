@@ -50,6 +50,50 @@ pub struct DesignReport {
     pub merit: MeritReport,
     /// Figures written beside design.json (file names).
     pub plots: Vec<String>,
+    /// The definitions of the figures above.
+    pub definitions: Definitions,
+}
+
+/// Definitions printed beside the numbers (BRIEF: every figure carries its definition).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Definitions {
+    pub airy_radius: String,
+    pub rms_spot: String,
+    pub image_height: String,
+    pub chief_ray: String,
+    pub local_deflection: String,
+    pub aliased_radius: String,
+    pub incidence: String,
+}
+
+impl Default for Definitions {
+    fn default() -> Self {
+        Definitions {
+            airy_radius: "0.61 lambda / na_eff".into(),
+            rms_spot: "sqrt of the area-weighted mean squared distance of the rays on the pixel \
+                       plane from their weighted centroid (pupil sampling in `pupil`)"
+                .into(),
+            image_height: "|x| of the spot centroid on the pixel plane; fields tilt towards +x \
+                           (s_x = sin theta) and for this front-stop lens the image lands at \
+                           positive x, on the same side as the chief ray's crossing of the \
+                           metasurface"
+                .into(),
+            chief_ray: "the ray through the centre of the aperture stop; chief_ray_hit_um is \
+                        its x on the metasurface, chief_ray_image_um its (signed) x on the \
+                        pixel plane"
+                .into(),
+            local_deflection: "(lambda / 2 pi) |d phi / d r| in direction-cosine units: the \
+                               change of n s_t at the metasurface (generalised Snell's law)"
+                .into(),
+            aliased_radius: "smallest radius rays cross where the local deflection exceeds \
+                             lambda / (2 p), i.e. |grad phi| > pi / p (fewer than 2 lattice \
+                             sites per 2 pi); null if none"
+                .into(),
+            incidence: "angle of the ray to the axis in the substrate where it meets the \
+                        metasurface"
+                .into(),
+        }
+    }
 }
 
 /// One reported field.
