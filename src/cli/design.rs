@@ -4,6 +4,8 @@
 use super::Global;
 use metafab::progress::Progress;
 use metafab::Result;
+use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -25,12 +27,17 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
         global.quiet,
     );
     let rep = metafab::design::run(&loaded, &out, &progress)?;
+    // Written in one piece and a closed pipe (`| head`) ignored, so printing never panics.
+    let mut text = String::new();
     if global.json {
-        println!("{}", serde_json::to_string_pretty(&rep).expect("json"));
+        text = serde_json::to_string_pretty(&rep).expect("json");
+        text.push('\n');
+        let _ = std::io::stdout().write_all(text.as_bytes());
         return Ok(());
     }
-    println!("{}", out.join("design.json").display());
-    println!(
+    let _ = writeln!(text, "{}", out.join("design.json").display());
+    let _ = writeln!(
+        text,
         "  sensor distance {:.2} um (air gap {:.2} um), max local deflection {:.4} (limit {:.4}), aliased from r = {}",
         rep.sensor_distance_um,
         rep.air_gap_um,
@@ -39,15 +46,18 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
         rep.aliased_radius_um
             .map_or("none".to_string(), |r| format!("{r:.2} um")),
     );
-    println!(
+    let _ = writeln!(
+        text,
         "  {:>8} {:>10} {:>10} {:>16}",
         "field", "RMS (um)", "Airy (um)", "image h (um)"
     );
     for f in &rep.fields {
-        println!(
+        let _ = writeln!(
+            text,
             "  {:>8.1} {:>10.4} {:>10.4} {:>16.2}",
             f.angle_deg, f.rms_spot_um, f.airy_radius_um, f.image_height_um
         );
     }
+    let _ = std::io::stdout().write_all(text.as_bytes());
     Ok(())
 }
