@@ -47,7 +47,7 @@ pub fn design(recipe: &LoadedRecipe, progress: &Progress) -> Result<(DesignRepor
     let sys0 = LensSystem::from_recipe(&r.system)?;
     let fields_opt = opts.optimisation_fields(r.system.optics.half_fov_deg);
     let p = params(&sys0, opts, r.system.sensor.optimise_air_gap);
-    progress.set_message("design");
+    progress.set_message("spots");
     // Stage 1: spots only. Stage 2 (if the penalty is on): from stage 1's optimum, with the
     // sampling penalty; kept only if the spots stay within the budget.
     let mut plain = opts.clone();
@@ -68,6 +68,7 @@ pub fn design(recipe: &LoadedRecipe, progress: &Progress) -> Result<(DesignRepor
     let rms0 = max_rms(&opt0);
     let pen = opts.sampling_penalty;
     let (opt, outcome) = if pen.is_active() {
+        progress.set_message("sampling");
         let opt1 = optimise_from(
             &sys0,
             &p,
