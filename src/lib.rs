@@ -19,8 +19,9 @@
 //!   generalised Snell's law `n_out s_out = n_in s_in + (lambda / 2 pi) grad phi`.
 //! * **Optical axis** is +z, from the front aperture through the substrate to the metasurface and
 //!   on to the sensor. Off-axis fields tilt in the x–z plane towards +x: the chief ray of a field
-//!   `theta` arrives with direction cosine `s_x = sin(theta)`, and its image lands at negative x
-//!   (an inverting lens), reported as a positive image height.
+//!   `theta` arrives with direction cosine `s_x = sin(theta)`; with the stop in front of the
+//!   lens the chief ray crosses the metasurface at +x and the image also lands at +x, reported
+//!   as a positive image height.
 //! * **FFT normalisation**: forward transforms are unnormalised, inverse transforms are scaled by
 //!   `1/N` by the caller (RustFFT computes neither), so `ifft(fft(x)) = x`. Spectra are in
 //!   RustFFT's natural order (zero frequency first) unless a function says it is centred.

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 
 /// A whole recipe file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(try_from = "RawRecipe", into = "RawRecipe")]
+#[serde(from = "RawRecipe", into = "RawRecipe")]
 pub struct Recipe {
     /// Design name (used in file names and mask labels).
     pub name: String,
@@ -42,10 +42,9 @@ struct RawRecipe {
     design: DesignOptions,
 }
 
-impl TryFrom<RawRecipe> for Recipe {
-    type Error = std::convert::Infallible;
-    fn try_from(r: RawRecipe) -> std::result::Result<Self, Self::Error> {
-        Ok(Recipe {
+impl From<RawRecipe> for Recipe {
+    fn from(r: RawRecipe) -> Self {
+        Recipe {
             name: r.name,
             version: r.version,
             system: System {
@@ -56,7 +55,7 @@ impl TryFrom<RawRecipe> for Recipe {
                 sensor: r.sensor,
             },
             design: r.design,
-        })
+        }
     }
 }
 
