@@ -35,6 +35,7 @@
 pub mod design;
 pub mod error;
 pub mod io;
+pub mod layout;
 pub mod material;
 pub mod pdk;
 pub mod plot;

@@ -5,3 +5,6 @@ mod util;
 
 // Recipes: strict parsing, one-line errors naming file and key, exit codes.
 mod recipe;
+
+// Layout: GDS encoder, symmetric = flat, post polygons, golden file, KLayout read-back.
+mod layout;

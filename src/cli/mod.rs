@@ -2,6 +2,7 @@
 //! module (and `main`) talks to the terminal.
 
 mod check;
+mod layout;
 
 use clap::{Parser, Subcommand};
 use metafab::Result;
@@ -34,6 +35,8 @@ struct Cli {
 enum Command {
     /// Parse and validate a recipe; print its derived numbers.
     Check(check::Args),
+    /// Lookup and masks: metasurface.gds, aperture.gds, masks.lyp, layout.json.
+    Layout(layout::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -49,10 +52,10 @@ pub fn run() -> Result<()> {
     };
     match cli.command {
         Command::Check(a) => check::run(&cli.global, a),
+        Command::Layout(a) => layout::run(&cli.global, a),
     }
 }
 
-#[allow(dead_code)] // used by the stage subcommands
 /// Default output folder for a recipe: `out/<recipe stem>/`.
 pub fn default_out_dir(recipe: &metafab::recipe::LoadedRecipe) -> std::path::PathBuf {
     std::path::PathBuf::from("out").join(recipe.stem())

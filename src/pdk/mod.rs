@@ -8,7 +8,7 @@ mod rules;
 pub use library::{
     Library, Polarisation, PostEntry, ResponseTable, UnitCell, LIBRARY_SCHEMA_VERSION,
 };
-pub use rules::{DesignRules, LayerSpec, Rules, RULES_SCHEMA_VERSION};
+pub use rules::{DesignRules, LayerSpec, MarkRules, Rules, RULES_SCHEMA_VERSION};
 
 use crate::error::Result;
 use std::path::{Path, PathBuf};

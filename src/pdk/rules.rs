@@ -21,6 +21,40 @@ pub struct DesignRules {
     pub max_aspect_ratio: f64,
 }
 
+/// Alignment-mark design (um), used on both faces (box-in-box: a cross on the metasurface face
+/// that sits inside a square frame on the aperture face when the faces are aligned).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MarkRules {
+    /// Outer side of the square frame on the aperture face (also the mark's core box).
+    pub frame_um: f64,
+    /// Width of the frame's bars.
+    pub frame_width_um: f64,
+    /// Tip-to-tip length of the cross on the metasurface face (fits inside the frame opening).
+    pub cross_um: f64,
+    /// Width of the cross's arms.
+    pub cross_width_um: f64,
+    /// Orientation flag: a right triangle of this leg length beside the first mark only, so a
+    /// flipped or rotated wafer is recognisable.
+    pub flag_um: f64,
+    /// Keep-out margin around each mark (drawn on the keep-out layer); also the least
+    /// clearance between a keep-out and the metasurface disc.
+    pub keepout_um: f64,
+}
+
+impl Default for MarkRules {
+    fn default() -> Self {
+        MarkRules {
+            frame_um: 120.0,
+            frame_width_um: 10.0,
+            cross_um: 80.0,
+            cross_width_um: 10.0,
+            flag_um: 30.0,
+            keepout_um: 50.0,
+        }
+    }
+}
+
 /// A GDS layer and datatype with a human name.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -49,6 +83,9 @@ pub struct Rules {
     /// Mask polarity and face conventions, by key (free text a fab reads; layout interprets
     /// the keys it knows).
     pub mask: BTreeMap<String, String>,
+    /// Alignment-mark design (defaults when the section is absent).
+    #[serde(default)]
+    pub marks: MarkRules,
 }
 
 impl Rules {
@@ -90,6 +127,29 @@ impl Rules {
             if !(v.is_finite() && v > 0.0) {
                 return Err(Error::input(path, k, format!("{v} must be > 0")));
             }
+        }
+        let m = &rules.marks;
+        for (k, v) in [
+            ("marks.frame_um", m.frame_um),
+            ("marks.frame_width_um", m.frame_width_um),
+            ("marks.cross_um", m.cross_um),
+            ("marks.cross_width_um", m.cross_width_um),
+            ("marks.flag_um", m.flag_um),
+            ("marks.keepout_um", m.keepout_um),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::input(path, k, format!("{v} must be > 0")));
+            }
+        }
+        if m.cross_um >= m.frame_um - 2.0 * m.frame_width_um
+            || 2.0 * m.frame_width_um >= m.frame_um
+            || m.cross_width_um >= m.cross_um
+        {
+            return Err(Error::input(
+                path,
+                "marks",
+                "the cross must fit inside the frame opening (cross_um < frame_um - 2 frame_width_um) and be wider than its arms",
+            ));
         }
         Ok(rules)
     }

@@ -9,6 +9,7 @@ pub use system::{ApertureSpec, MetasurfaceSpec, OpticsSpec, SensorSpec, Substrat
 
 use crate::design::DesignOptions;
 use crate::error::{Error, Result};
+use crate::layout::LayoutOptions;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -24,6 +25,8 @@ pub struct Recipe {
     pub system: System,
     /// Options of the lens-design stage.
     pub design: DesignOptions,
+    /// Options of the layout stage.
+    pub layout: LayoutOptions,
 }
 
 /// The file's shape: system sections at top level. (`#[serde(flatten)]` would lose the spans
@@ -40,6 +43,8 @@ struct RawRecipe {
     sensor: system::SensorSpec,
     #[serde(default)]
     design: DesignOptions,
+    #[serde(default)]
+    layout: LayoutOptions,
 }
 
 impl TryFrom<RawRecipe> for Recipe {
@@ -56,6 +61,7 @@ impl TryFrom<RawRecipe> for Recipe {
                 sensor: r.sensor,
             },
             design: r.design,
+            layout: r.layout,
         })
     }
 }
@@ -71,6 +77,7 @@ impl From<Recipe> for RawRecipe {
             metasurface: r.system.metasurface,
             sensor: r.system.sensor,
             design: r.design,
+            layout: r.layout,
         }
     }
 }
@@ -193,6 +200,7 @@ impl Recipe {
         }
         self.system.validate(file)?;
         self.design.validate(file, &self.system)?;
+        self.layout.validate(file, &self.system)?;
         Ok(())
     }
 }

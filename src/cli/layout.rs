@@ -1,0 +1,73 @@
+//! `metafab layout RECIPE`: lookup and masks. Reads `DIR/design.json`, writes
+//! `DIR/metasurface.gds`, `DIR/aperture.gds`, `DIR/masks.lyp` and `DIR/layout.json`.
+
+use super::Global;
+use metafab::layout::LayoutInputs;
+use metafab::progress::Progress;
+use metafab::Result;
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Recipe file.
+    #[arg(default_value = "layouts/fisheye140.toml")]
+    recipe: PathBuf,
+    /// Output folder (default `out/<recipe stem>/`); `design.json` is read from it.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// `design.json` to read instead of `DIR/design.json`.
+    #[arg(long)]
+    design: Option<PathBuf>,
+    /// PDK folder instead of the recipe's `layout.pdk_dir`.
+    #[arg(long)]
+    pdk: Option<PathBuf>,
+    /// GDS timestamp `YYYY-MM-DDTHH:MM:SS` instead of the recipe's `layout.timestamp`.
+    #[arg(long)]
+    timestamp: Option<String>,
+}
+
+pub fn run(global: &Global, args: Args) -> Result<()> {
+    let loaded = metafab::recipe::load(&args.recipe)?;
+    let out_dir = args.out.unwrap_or_else(|| super::default_out_dir(&loaded));
+    let inputs = LayoutInputs {
+        out_dir,
+        design: args.design,
+        pdk_dir: args.pdk,
+        timestamp: args.timestamp,
+    };
+    let progress = Progress::bar(1, "layout", global.quiet || global.json);
+    let report = metafab::layout::run(&loaded, &inputs, &progress)?;
+    if global.json {
+        println!("{}", serde_json::to_string_pretty(&report).expect("json"));
+        return Ok(());
+    }
+    println!(
+        "{}: {} posts ({} hierarchy), {:.2} s",
+        args.recipe.display(),
+        report.posts,
+        report.hierarchy,
+        report.seconds
+    );
+    println!("  cell  diameter_um  posts        diameter error (nm)");
+    for c in &report.post_cells {
+        println!(
+            "  {:<5} {:<12.4} {:<12} {:+.3}",
+            c.cell, c.diameter_um, c.posts, c.diameter_error_nm
+        );
+    }
+    println!(
+        "  aperture: {} um disc, {} vertices, max radial error {:.3} dbu",
+        report.aperture.diameter_um,
+        report.aperture.film.disc_vertices,
+        report.aperture.film.max_radial_error_dbu
+    );
+    for f in &report.files {
+        println!(
+            "  {}  {} bytes  sha256 {}",
+            f.path,
+            f.bytes,
+            &f.sha256[..16]
+        );
+    }
+    Ok(())
+}

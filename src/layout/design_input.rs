@@ -1,0 +1,145 @@
+//! The part of `design.json` that layout reads: the even phase, the design wavelength and the
+//! optional local incidence angles (substrate) against radius. Other keys are ignored, so the
+//! design stage can add to its file freely. Also a reference-lens phase for tests and benches.
+
+use crate::design::EvenPhase;
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Local incidence angle on the metasurface at one radius (degrees, in the substrate).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LocalIncidence {
+    pub radius_um: f64,
+    pub max_deg: f64,
+    pub mean_deg: f64,
+}
+
+/// The keys of `design.json` that layout consumes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DesignInput {
+    pub phase: EvenPhase,
+    /// Design wavelength (um); when absent the recipe's `optics.wavelength_um` is used.
+    #[serde(default)]
+    pub wavelength_um: Option<f64>,
+    /// Local incidence against radius, ascending in radius (may be empty).
+    #[serde(default)]
+    pub local_incidence: Vec<LocalIncidence>,
+}
+
+impl DesignInput {
+    /// Read and check `design.json`.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = crate::io::read_text(path)?;
+        let d: DesignInput = serde_json::from_str(&text)
+            .map_err(|e| Error::input(path, format!("line {}", e.line()), e.to_string()))?;
+        let p = &d.phase;
+        if !(p.norm_radius_um.is_finite() && p.norm_radius_um > 0.0) {
+            return Err(Error::input(path, "phase.norm_radius_um", "must be > 0"));
+        }
+        if p.coefficients_rad.is_empty() || p.coefficients_rad.iter().any(|c| !c.is_finite()) {
+            return Err(Error::input(
+                path,
+                "phase.coefficients_rad",
+                "must be a non-empty list of finite numbers",
+            ));
+        }
+        if let Some(w) = d.wavelength_um {
+            if !(w.is_finite() && w > 0.0) {
+                return Err(Error::input(
+                    path,
+                    "wavelength_um",
+                    format!("{w} must be > 0"),
+                ));
+            }
+        }
+        for (i, w) in d.local_incidence.windows(2).enumerate() {
+            if !(w[1].radius_um > w[0].radius_um) {
+                return Err(Error::input(
+                    path,
+                    format!("local_incidence[{}].radius_um", i + 1),
+                    "radii must be strictly ascending",
+                ));
+            }
+        }
+        for (i, l) in d.local_incidence.iter().enumerate() {
+            if !(l.mean_deg.is_finite() && (0.0..90.0).contains(&l.mean_deg)) {
+                return Err(Error::input(
+                    path,
+                    format!("local_incidence[{i}].mean_deg"),
+                    format!("{} is out of range (allowed: 0 to 90)", l.mean_deg),
+                ));
+            }
+        }
+        Ok(d)
+    }
+
+    /// Mean local incidence (deg) at radius `r_um`, linear between samples, clamped at the ends.
+    pub fn mean_angle_deg(&self, r_um: f64) -> f64 {
+        let t = &self.local_incidence;
+        match t.len() {
+            0 => 0.0,
+            1 => t[0].mean_deg,
+            _ => {
+                if r_um <= t[0].radius_um {
+                    return t[0].mean_deg;
+                }
+                let i = t.partition_point(|l| l.radius_um <= r_um);
+                if i >= t.len() {
+                    return t[t.len() - 1].mean_deg;
+                }
+                let (a, b) = (&t[i - 1], &t[i]);
+                let f = (r_um - a.radius_um) / (b.radius_um - a.radius_um);
+                a.mean_deg + f * (b.mean_deg - a.mean_deg)
+            }
+        }
+    }
+
+    /// A reference lens for tests and benchmarks: the least-squares fit of `terms` even terms
+    /// to the hyperbolic phase `-k (sqrt(r^2 + f^2) - f)` over `0..=radius_um` (R = radius).
+    pub fn reference_lens(radius_um: f64, focal_um: f64, wavelength_um: f64, terms: usize) -> Self {
+        let k = 2.0 * std::f64::consts::PI / wavelength_um;
+        let n = 400;
+        let a = nalgebra::DMatrix::from_fn(n, terms, |i, j| {
+            let u = (i as f64 / (n - 1) as f64).powi(2);
+            u.powi(j as i32 + 1)
+        });
+        let b = nalgebra::DVector::from_fn(n, |i, _| {
+            let r = radius_um * i as f64 / (n - 1) as f64;
+            -k * ((r * r + focal_um * focal_um).sqrt() - focal_um)
+        });
+        let x = a
+            .svd(true, true)
+            .solve(&b, 1e-12)
+            .expect("least squares of a full-rank Vandermonde");
+        DesignInput {
+            phase: EvenPhase {
+                norm_radius_um: radius_um,
+                coefficients_rad: x.iter().copied().collect(),
+            },
+            wavelength_um: Some(wavelength_um),
+            local_incidence: Vec::new(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reference_lens_fits() {
+        let d = DesignInput::reference_lens(770.0, 570.0, 0.532, 5);
+        let k = 2.0 * std::f64::consts::PI / 0.532;
+        let mut worst: f64 = 0.0;
+        for i in 0..=77 {
+            let r = 10.0 * i as f64;
+            let exact = -k * ((r * r + 570.0f64 * 570.0).sqrt() - 570.0);
+            worst = worst.max((d.phase.phase(r) - exact).abs());
+        }
+        // Thousands of radians across the lens; the 5-term fit is within a few radians.
+        assert!(d.phase.phase(770.0) < -3000.0);
+        assert!(worst < 20.0, "{worst}");
+    }
+}

@@ -1,0 +1,524 @@
+//! Layout stage: the lookup (target phase at each lattice site -> library post) and the masks,
+//! streamed as GDSII by our own encoder: `metasurface.gds` (posts in an 8-fold hierarchy with
+//! arrays, or flat), `aperture.gds` (the opaque film with the clear disc, mirrored as the PDK
+//! says), alignment marks, keep-outs, die outline and polygon labels on both faces, a KLayout
+//! `masks.lyp`, and `layout.json`. Geometry is integer database units throughout; micrometres
+//! from the recipe, PDK and design are converted once, here, by integer arithmetic on `dbu_nm`.
+
+pub mod aperture;
+pub mod design_input;
+pub mod font;
+pub mod gds;
+pub mod lattice;
+pub mod lookup;
+pub mod lyp;
+pub mod marks;
+pub mod metasurface;
+mod options;
+pub mod post_cell;
+pub mod report;
+
+pub use design_input::{DesignInput, LocalIncidence};
+pub use options::{LayoutOptions, LookupRule, Symmetry};
+
+use crate::error::{Error, Result};
+use crate::pdk::{LayerSpec, Pdk};
+use crate::progress::Progress;
+use crate::recipe::LoadedRecipe;
+use gds::records;
+use gds::{GdsStream, GdsTime};
+use lattice::{Lattice, SiteChooser};
+use lookup::LookupPlan;
+use marks::{mirror_x, rect, MarkPlan, Poly};
+use metasurface::{LayerPoly, MetasurfaceJob};
+use post_cell::PostPolygon;
+use report::*;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// File names written into the output folder.
+pub const METASURFACE_GDS: &str = "metasurface.gds";
+pub const APERTURE_GDS: &str = "aperture.gds";
+pub const LYP: &str = "masks.lyp";
+pub const REPORT_JSON: &str = "layout.json";
+
+/// Where the inputs come from and where outputs go (CLI overrides of the recipe).
+#[derive(Debug, Clone, Default)]
+pub struct LayoutInputs {
+    /// Output folder (also where `design.json` is read by default).
+    pub out_dir: PathBuf,
+    /// `design.json` to read instead of `out_dir/design.json`.
+    pub design: Option<PathBuf>,
+    /// PDK folder instead of the recipe's.
+    pub pdk_dir: Option<PathBuf>,
+    /// Timestamp instead of the recipe's (`YYYY-MM-DDTHH:MM:SS`).
+    pub timestamp: Option<String>,
+}
+
+/// Micrometres to database units: to integer nanometres, then integer rounding division by
+/// `dbu_nm` (half away from zero).
+pub fn um_to_dbu(um: f64, dbu_nm: u32) -> i64 {
+    let nm = (um * 1000.0).round() as i64;
+    let d = dbu_nm as i64;
+    if nm >= 0 {
+        (nm + d / 2) / d
+    } else {
+        -((-nm + d / 2) / d)
+    }
+}
+
+/// Everything checked and derived before any file is opened.
+pub struct Prepared {
+    pub pdk: Pdk,
+    pub design: DesignInput,
+    pub wavelength_um: f64,
+    pub time: GdsTime,
+    pub lattice: Lattice,
+    pub posts: Vec<PostPolygon>,
+    pub plan: LookupPlan,
+    pub marks: MarkPlan,
+    pub half_die_dbu: (i64, i64),
+    pub aperture_radius_dbu: i64,
+    pub mirror_aperture: bool,
+    pub symmetric: bool,
+}
+
+fn layer(pdk: &Pdk, role: &str) -> Result<LayerSpec> {
+    pdk.rules.layer(role).cloned().map_err(|_| {
+        Error::input(
+            pdk.dir.join("rules.toml"),
+            format!("layers.{role}"),
+            "missing (layout needs posts, aperture, marks, keepout, outline, labels)",
+        )
+    })
+}
+
+/// Load and check every input; nothing is written.
+pub fn prepare(loaded: &LoadedRecipe, inputs: &LayoutInputs) -> Result<Prepared> {
+    let recipe = &loaded.recipe;
+    let opts = &recipe.layout;
+    let time = GdsTime::parse(inputs.timestamp.as_deref().unwrap_or(&opts.timestamp))?;
+    let pdk_dir = match (&inputs.pdk_dir, opts.pdk_dir.as_str()) {
+        (Some(d), _) => d.clone(),
+        (None, "") => crate::pdk::default_dir(),
+        (None, d) => loaded.path.parent().unwrap_or(Path::new(".")).join(d),
+    };
+    if !pdk_dir.join("rules.toml").is_file() {
+        return Err(Error::input(
+            &pdk_dir,
+            "rules.toml",
+            "PDK folder has no rules.toml (pass --pdk DIR or set layout.pdk_dir)",
+        ));
+    }
+    let lib = (!opts.library.is_empty()).then_some(opts.library.as_str());
+    let pdk = Pdk::load(&pdk_dir, lib)?;
+    let rules_path = pdk_dir.join("rules.toml");
+    let design_path = inputs
+        .design
+        .clone()
+        .unwrap_or_else(|| inputs.out_dir.join("design.json"));
+    if !design_path.is_file() {
+        return Err(Error::input(
+            &design_path,
+            "design.json",
+            "not found (run `metafab design` first or pass --design PATH)",
+        ));
+    }
+    let design = DesignInput::load(&design_path)?;
+    let wavelength_um = design
+        .wavelength_um
+        .unwrap_or(recipe.system.optics.wavelength_um);
+    if (pdk.library.design_wavelength_um - wavelength_um).abs() > 1e-6 {
+        return Err(Error::input(
+            &design_path,
+            "wavelength_um",
+            format!(
+                "design wavelength {wavelength_um} um does not match the library's design wavelength {} um",
+                pdk.library.design_wavelength_um
+            ),
+        ));
+    }
+    for role in ["posts", "aperture", "marks", "keepout", "outline", "labels"] {
+        layer(&pdk, role)?;
+    }
+    let mirror_aperture = match pdk.rules.mask.get("aperture_face_mirror").map(|s| s.trim()) {
+        Some("x") => true,
+        Some("none") | None => false,
+        Some(other) => {
+            return Err(Error::input(
+                &rules_path,
+                "mask.aperture_face_mirror",
+                format!("`{other}` is not supported (allowed: x, none)"),
+            ))
+        }
+    };
+    let dbu_nm = pdk.rules.dbu_nm;
+    let um = |v: f64| um_to_dbu(v, dbu_nm);
+    let pitch_um = pdk.library.cell.pitch_um;
+    let pitch_dbu = um(pitch_um);
+    if ((pitch_um * 1000.0 / dbu_nm as f64) - pitch_dbu as f64).abs() > 1e-6 || pitch_dbu < 2 {
+        return Err(Error::input(
+            &rules_path,
+            "dbu_nm",
+            format!("the library pitch {pitch_um} um is not a whole number of {dbu_nm} nm database units"),
+        ));
+    }
+    let mut posts = Vec::with_capacity(pdk.library.posts.len());
+    for (k, post) in pdk.library.posts.iter().enumerate() {
+        let d_dbu = post.diameter_um * 1000.0 / dbu_nm as f64;
+        let poly = PostPolygon::new(d_dbu, pdk.rules.post_vertices)?;
+        if 2 * poly.half_extent_dbu >= pitch_dbu {
+            return Err(Error::input(
+                pdk.dir.join("library"),
+                format!("posts[{k}].diameter_um"),
+                format!(
+                    "post {k} ({} um) drawn as a {}-gon is {} dbu wide, not narrower than the pitch {pitch_dbu} dbu",
+                    post.diameter_um,
+                    pdk.rules.post_vertices,
+                    2 * poly.half_extent_dbu
+                ),
+            ));
+        }
+        posts.push(poly);
+    }
+    let sys = &recipe.system;
+    let radius_dbu = um(sys.metasurface.diameter_um / 2.0);
+    let half_die_dbu = (um(opts.die_um[0] / 2.0), um(opts.die_um[1] / 2.0));
+    let rp = &loaded.path;
+    if radius_dbu > half_die_dbu.0.min(half_die_dbu.1) {
+        return Err(Error::input(
+            rp,
+            "layout.die_um",
+            format!(
+                "the metasurface (diameter {} um) is larger than the die {:?} um",
+                sys.metasurface.diameter_um, opts.die_um
+            ),
+        ));
+    }
+    records::to_i32(half_die_dbu.0.max(half_die_dbu.1))?;
+    let marks = MarkPlan::new(
+        &pdk.rules.marks,
+        (um(opts.mark_offset_um[0]), um(opts.mark_offset_um[1])),
+        um,
+    );
+    let k = marks.half_keepout_dbu;
+    let (ox, oy) = marks.centres_dbu[0];
+    if ox - k <= 0 || oy - k <= 0 {
+        return Err(Error::input(
+            rp,
+            "layout.mark_offset_um",
+            format!(
+                "the mark keep-outs (half side {} um) cross the axes",
+                k as f64 * dbu_nm as f64 / 1000.0
+            ),
+        ));
+    }
+    if ox + k >= half_die_dbu.0 || oy + k >= half_die_dbu.1 {
+        return Err(Error::input(
+            rp,
+            "layout.mark_offset_um",
+            format!(
+                "the mark keep-outs reach beyond the die {:?} um",
+                opts.die_um
+            ),
+        ));
+    }
+    let near = ((ox - k) as f64).hypot((oy - k) as f64);
+    if near < radius_dbu as f64 {
+        return Err(Error::input(
+            rp,
+            "layout.mark_offset_um",
+            format!(
+                "the mark keep-outs overlap the metasurface (radius {} um)",
+                sys.metasurface.diameter_um / 2.0
+            ),
+        ));
+    }
+    if marks.frame_width_dbu + marks.flag_dbu > k - marks.half_frame_dbu {
+        return Err(Error::input(
+            &rules_path,
+            "marks.flag_um",
+            "the flag must fit between the frame and the keep-out edge (flag_um + frame_width_um <= keepout_um)",
+        ));
+    }
+    let plan = LookupPlan::new(&pdk.library, wavelength_um, &design, opts)?;
+    Ok(Prepared {
+        aperture_radius_dbu: um(sys.aperture.diameter_um / 2.0),
+        symmetric: opts.symmetric(),
+        pdk,
+        design,
+        wavelength_um,
+        time,
+        lattice: Lattice {
+            pitch_dbu,
+            radius_dbu,
+        },
+        posts,
+        plan,
+        marks,
+        half_die_dbu,
+        mirror_aperture,
+    })
+}
+
+impl Prepared {
+    /// The site chooser for this preparation.
+    pub fn chooser<'a>(&'a self, opts: &LayoutOptions) -> SiteChooser<'a> {
+        SiteChooser {
+            plan: &self.plan,
+            phase: &self.design.phase,
+            design: &self.design,
+            pitch_um: self.pdk.library.cell.pitch_um,
+            centre_um: opts.phase_centre_um,
+        }
+    }
+}
+
+fn on(l: &LayerSpec, polys: Vec<Poly>) -> Vec<LayerPoly> {
+    polys
+        .into_iter()
+        .map(|poly| LayerPoly {
+            layer: l.layer,
+            datatype: l.datatype,
+            poly,
+        })
+        .collect()
+}
+
+fn gds_name(s: &str) -> String {
+    let mut n: String = s
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' {
+                c.to_ascii_uppercase()
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    n.truncate(20);
+    n
+}
+
+/// Run the layout stage: check inputs, write the masks, the `.lyp` and `layout.json`.
+pub fn run(
+    loaded: &LoadedRecipe,
+    inputs: &LayoutInputs,
+    progress: &Progress,
+) -> Result<LayoutReport> {
+    let start = Instant::now();
+    let prep = prepare(loaded, inputs)?;
+    let recipe = &loaded.recipe;
+    let opts = &recipe.layout;
+    let rules = &prep.pdk.rules;
+    let dbu_nm = rules.dbu_nm;
+    let (hx, hy) = prep.half_die_dbu;
+    let l_posts = layer(&prep.pdk, "posts")?;
+    let l_ap = layer(&prep.pdk, "aperture")?;
+    let l_marks = layer(&prep.pdk, "marks")?;
+    let l_keep = layer(&prep.pdk, "keepout")?;
+    let l_out = layer(&prep.pdk, "outline")?;
+    let l_lab = layer(&prep.pdk, "labels")?;
+    let name = gds_name(&recipe.name);
+    let date = prep.time.date();
+    let label_y = -(prep.lattice.radius_dbu + (hy - prep.lattice.radius_dbu) / 2);
+    let dot = um_to_dbu(4.0, dbu_nm).max(1);
+    let label_text = |face: &str| {
+        format!("{} V{} {} {}", recipe.name, recipe.version, date, face).to_uppercase()
+    };
+
+    // Metasurface face.
+    let mut extras = Vec::new();
+    extras.extend(on(&l_marks, prep.marks.crosses()));
+    extras.extend(on(&l_marks, vec![prep.marks.flag()]));
+    extras.extend(on(&l_keep, prep.marks.keepouts()));
+    extras.extend(on(&l_out, vec![rect(-hx, -hy, hx, hy)]));
+    extras.extend(on(
+        &l_lab,
+        marks::label(&label_text("METASURFACE FACE"), 0, label_y, dot, 9 * hx / 5),
+    ));
+    let ms_top = format!("{name}_METASURFACE");
+    let job = MetasurfaceJob {
+        lib_name: format!("{name}_MS"),
+        top_name: ms_top.clone(),
+        dbu_nm,
+        time: prep.time,
+        lattice: prep.lattice,
+        chooser: prep.chooser(opts),
+        posts: &prep.posts,
+        post_layer: (l_posts.layer, l_posts.datatype),
+        symmetric: prep.symmetric,
+        arrays: opts.arrays,
+        extras,
+    };
+    let out = &inputs.out_dir;
+    progress.set_message("metasurface");
+    let mut ms_stream = GdsStream::create(out.join(METASURFACE_GDS))?;
+    let stats = job.write(&mut ms_stream, progress)?;
+    let ms_pending = ms_stream.finish();
+
+    // Aperture face: planned in metasurface-face coordinates, then mirrored as the PDK says.
+    progress.set_message("aperture");
+    let mir = |p: Poly| {
+        if prep.mirror_aperture {
+            mirror_x(&p)
+        } else {
+            p
+        }
+    };
+    let windows: Vec<(i64, i64, i64, i64)> = prep
+        .marks
+        .keepouts()
+        .into_iter()
+        .map(mir)
+        .map(|p| {
+            (
+                p[0].0.min(p[2].0),
+                p[0].1.min(p[2].1),
+                p[0].0.max(p[2].0),
+                p[0].1.max(p[2].1),
+            )
+        })
+        .collect();
+    let film = aperture::film((hx, hy), prep.aperture_radius_dbu, &windows)?;
+    let mut ap_polys: Vec<LayerPoly> = Vec::new();
+    ap_polys.extend(on(&l_ap, film.polygons.iter().cloned().map(mir).collect()));
+    ap_polys.extend(on(
+        &l_marks,
+        prep.marks.frames().into_iter().map(mir).collect(),
+    ));
+    ap_polys.extend(on(&l_marks, vec![mir(prep.marks.flag())]));
+    ap_polys.extend(on(
+        &l_keep,
+        prep.marks.keepouts().into_iter().map(mir).collect(),
+    ));
+    ap_polys.extend(on(&l_out, vec![rect(-hx, -hy, hx, hy)]));
+    // Labels read correctly in the file (they are read from the face they are written on).
+    let ap_face = if prep.mirror_aperture {
+        "APERTURE FACE MIRRORED X"
+    } else {
+        "APERTURE FACE"
+    };
+    ap_polys.extend(on(
+        &l_lab,
+        marks::label(&label_text(ap_face), 0, label_y, dot, 9 * hx / 5),
+    ));
+    let ap_top = format!("{name}_APERTURE");
+    let mut buf = Vec::with_capacity(1 << 16);
+    records::library_head(&mut buf, &format!("{name}_AP"), dbu_nm, prep.time)?;
+    records::struct_begin(&mut buf, &ap_top, prep.time)?;
+    for e in &ap_polys {
+        records::boundary(&mut buf, e.layer, e.datatype, &records::pts_i32(&e.poly)?)?;
+    }
+    records::struct_end(&mut buf);
+    records::library_end(&mut buf);
+    let mut ap_stream = GdsStream::create(out.join(APERTURE_GDS))?;
+    ap_stream.write(&mut buf)?;
+    let ap_pending = ap_stream.finish();
+
+    let mut lyp_stream = GdsStream::create(out.join(LYP))?;
+    lyp_stream.write(&mut lyp::lyp(rules).into_bytes())?;
+    let lyp_pending = lyp_stream.finish();
+
+    // All complete: rename into place.
+    let mut files = Vec::new();
+    for p in [ms_pending, ap_pending, lyp_pending] {
+        let w = p.commit()?;
+        files.push(FileEntry {
+            path: w.path.display().to_string(),
+            bytes: w.bytes,
+            sha256: w.sha256,
+        });
+    }
+    progress.finish();
+
+    let nm = |dbu: f64| dbu * dbu_nm as f64;
+    let post_cells = prep
+        .posts
+        .iter()
+        .enumerate()
+        .map(|(k, p)| PostCellReport {
+            cell: metasurface::post_cell_name(k),
+            diameter_um: prep.pdk.library.posts[k].diameter_um,
+            vertices: p.vertices.len(),
+            equivalent_diameter_nm: nm(p.equivalent_diameter_dbu),
+            diameter_error_nm: nm(p.diameter_error_dbu),
+            area_rel_error: p.area_rel_error,
+            posts: stats.posts_by_cell[k],
+        })
+        .collect();
+    let ap_marks: Vec<(i64, i64)> = prep
+        .marks
+        .centres_dbu
+        .iter()
+        .map(|&(x, y)| {
+            if prep.mirror_aperture {
+                (-x, y)
+            } else {
+                (x, y)
+            }
+        })
+        .collect();
+    let report = LayoutReport {
+        name: recipe.name.clone(),
+        version: recipe.version.clone(),
+        timestamp: prep.time.iso(),
+        dbu_nm,
+        die_dbu: [2 * hx, 2 * hy],
+        hierarchy: stats.hierarchy.to_string(),
+        posts: stats.posts,
+        posts_by_cell: stats.posts_by_cell.clone(),
+        srefs: stats.srefs,
+        arefs: stats.arefs,
+        post_cells,
+        diameter_error_bound_nm: nm(PostPolygon::DIAMETER_ERROR_BOUND_DBU),
+        lookup: LookupReport {
+            rule: format!("{:?}", opts.lookup).to_lowercase(),
+            definition: match opts.lookup {
+                LookupRule::Complex => "argmin_k sum_{TE,TM} |t_k - A exp(i phi)|^2, lowest index on ties".into(),
+                LookupRule::Phase => "argmax_k cos(phi - arg(t_TE + t_TM)), lowest index on ties".into(),
+            },
+            target_amplitude: prep.plan.amplitude,
+            table_bins: opts.lookup_bins,
+            ambiguous_bins: prep.plan.ambiguous_bins,
+            angle_source: match prep.plan.angle_step_deg {
+                Some(s) => format!("design.json local_incidence mean_deg, tables every {s} deg"),
+                None if opts.use_local_angle => "normal incidence (design.json has no local_incidence)".into(),
+                None => "normal incidence".into(),
+            },
+            wavelength_um: prep.wavelength_um,
+        },
+        lattice: LatticeReport {
+            pitch_dbu: prep.lattice.pitch_dbu,
+            radius_dbu: prep.lattice.radius_dbu,
+            inclusion_rule: "site centre inside the metasurface radius: (i p)^2 + (j p)^2 <= R^2 (integer dbu)".into(),
+            phase_centre_um: opts.phase_centre_um,
+        },
+        marks: MarksReport {
+            design: "box-in-box: cross (metasurface face) inside a square frame (aperture face); triangular flag beside mark 0".into(),
+            metasurface_face_dbu: prep.marks.centres_dbu.clone(),
+            aperture_face_dbu: ap_marks,
+            flag_mark_index: 0,
+            half_frame_dbu: prep.marks.half_frame_dbu,
+            half_cross_dbu: prep.marks.half_cross_dbu,
+            half_keepout_dbu: prep.marks.half_keepout_dbu,
+        },
+        aperture: ApertureReport {
+            representation: "four quadrant polygons of the film meeting along the axes; mark windows cut in by keyholes; merged: die square with the disc and four windows as holes".into(),
+            mirror: if prep.mirror_aperture { "x -> -x".into() } else { "none".into() },
+            diameter_um: recipe.system.aperture.diameter_um,
+            film,
+        },
+        top_cells: [ms_top, ap_top],
+        layers: rules
+            .layers
+            .iter()
+            .map(|(k, l)| (k.clone(), (l.layer, l.datatype)))
+            .collect(),
+        files,
+        seconds: start.elapsed().as_secs_f64(),
+        stats: Some(stats),
+    };
+    crate::io::write_json(out.join(REPORT_JSON), &report)?;
+    Ok(report)
+}

@@ -1,0 +1,106 @@
+"""KLayout read-back of the masks written by `metafab layout` (invoked by tests/layout.rs).
+
+Usage: check_masks.py OUT_DIR X0 Y0 X1 Y1   (window in um)
+
+Prints JSON: post counts (hierarchical total from instance multiplicities; the recursive shape
+iterator over the whole lens when it is small, and per post cell in the window), the aperture
+film merged (polygons, holes, the bbox of the hole around the origin), the mark centres found on
+both faces and the orientation flags. Never flattens the layout.
+"""
+import json
+import sys
+import time
+
+import klayout.db as db
+
+
+def main():
+    out = sys.argv[1]
+    w = [float(v) for v in sys.argv[2:6]]
+    t0 = time.time()
+    rep = json.load(open(out + "/layout.json"))
+    layers = rep["layers"]
+
+    def load(name):
+        ly = db.Layout()
+        ly.read(out + "/" + name)
+        return ly
+
+    res = {}
+    ms = load("metasurface.gds")
+    ap = load("aperture.gds")
+    res["top_cells"] = {"metasurface": len(ms.top_cells()), "aperture": len(ap.top_cells())}
+    top = ms.top_cell()
+    lp = ms.find_layer(*layers["posts"])
+
+    memo = {}
+
+    def count(ci):
+        if ci in memo:
+            return memo[ci]
+        c = ms.cell(ci)
+        n = c.shapes(lp).size()
+        for inst in c.each_inst():
+            n += count(inst.cell_index) * inst.cell_inst.size()
+        memo[ci] = n
+        return n
+
+    res["posts_total"] = count(top.cell_index())
+    if res["posts_total"] < 2_000_000:
+        it = top.begin_shapes_rec(lp)
+        n = 0
+        while not it.at_end():
+            n += 1
+            it.next()
+        res["posts_total_rec"] = n
+    by_cell = {}
+    it = top.begin_shapes_rec_overlapping(lp, db.DBox(w[0], w[1], w[2], w[3]))
+    while not it.at_end():
+        name = it.cell().name
+        by_cell[name] = by_cell.get(name, 0) + 1
+        it.next()
+    res["window_by_cell"] = by_cell
+
+    # Aperture film merged: the disc and the mark windows are holes.
+    la = ap.find_layer(*layers["aperture"])
+    reg = db.Region(ap.top_cell().begin_shapes_rec(la))
+    reg.merge()
+    polys = list(reg.each())
+    res["aperture_polygons_merged"] = len(polys)
+    holes = 0
+    disc = None
+    for p in polys:
+        for h in range(p.holes()):
+            holes += 1
+            pts = list(p.each_point_hole(h))
+            xs = [q.x for q in pts]
+            ys = [q.y for q in pts]
+            bb = [min(xs), min(ys), max(xs), max(ys)]
+            if bb[0] < 0 < bb[2] and bb[1] < 0 < bb[3]:
+                disc = bb
+    res["aperture_holes"] = holes
+    res["aperture_hole_bbox_dbu"] = disc
+
+    def marks(ly, half, flag_key):
+        lm = ly.find_layer(*layers["marks"])
+        r = db.Region(ly.top_cell().begin_shapes_rec(lm))
+        r.merge()
+        centres = []
+        flag = None
+        for p in r.each():
+            b = p.bbox()
+            if b.width() == 2 * half and b.height() == 2 * half:
+                centres.append([(b.left + b.right) // 2, (b.bottom + b.top) // 2])
+            elif p.num_points() == 3:
+                flag = [(b.left + b.right) // 2, (b.bottom + b.top) // 2]
+        res[flag_key] = flag
+        return centres
+
+    m = rep["marks"]
+    res["metasurface_marks_dbu"] = marks(ms, m["half_cross_dbu"], "metasurface_flag_centre_dbu")
+    res["aperture_marks_dbu"] = marks(ap, m["half_frame_dbu"], "aperture_flag_centre_dbu")
+    res["seconds"] = time.time() - t0
+    print(json.dumps(res))
+
+
+main()
