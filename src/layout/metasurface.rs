@@ -46,6 +46,7 @@ pub struct MetasurfaceJob<'a> {
     pub post_layer: (i16, i16),
     pub symmetric: bool,
     pub arrays: bool,
+    pub diagonal_arrays: bool,
     pub extras: Vec<LayerPoly>,
 }
 
@@ -140,6 +141,29 @@ fn encode_column(
     Ok(())
 }
 
+/// Sites `(s - j, j)` for `j in j0..=j1` (an anti-diagonal), as runs along (-p, p).
+fn encode_antidiagonal(
+    job: &MetasurfaceJob,
+    names: &[String],
+    s: i64,
+    j0: i64,
+    j1: i64,
+    out: &mut RowOut,
+) -> Result<()> {
+    let p = job.lattice.pitch_dbu;
+    let mut j = j0;
+    while j <= j1 {
+        let c = job.chooser.choose(s - j, j);
+        let mut k = 1;
+        while j + k <= j1 && k < i16::MAX as i64 && job.chooser.choose(s - j - k, j + k) == c {
+            k += 1;
+        }
+        emit_run(out, names, c, ((s - j) * p, j * p), k, (-p, p), true)?;
+        j += k;
+    }
+    Ok(())
+}
+
 /// Stream columns `cols` through `f` in parallel batches, writing them in order.
 fn stream_columns(
     stream: &mut GdsStream,
@@ -206,7 +230,8 @@ impl MetasurfaceJob<'_> {
             stats.posts_in_arefs += t.in_arefs;
         };
         if self.symmetric {
-            progress.set_len(imax.max(1) as u64);
+            let split = self.arrays && self.diagonal_arrays;
+            progress.set_len(if split { 3 * imax } else { imax }.max(1) as u64);
             // Octant: columns i >= 2 (j in 1..i).
             records::struct_begin(&mut buf, OCTANT_CELL, self.time)?;
             stream.write(&mut buf)?;
@@ -218,13 +243,38 @@ impl MetasurfaceJob<'_> {
                 progress,
                 &mut oct,
                 |i, o| {
-                    let jend = l.octant_jend(i);
+                    let jend = if split {
+                        l.octant_jend(i).min(i / 2)
+                    } else {
+                        l.octant_jend(i)
+                    };
                     if jend >= 1 {
                         encode_column(self, &names, i, 1, jend, self.arrays, o)?;
                     }
                     Ok(())
                 },
             )?;
+            if split {
+                // Upper half (2 j > i) by anti-diagonals s = i + j: j from s/3 + 1 to
+                // (s - 1) / 2, inside the disc (r^2 falls as j grows along an anti-diagonal).
+                stream_columns(
+                    stream,
+                    (3..=2 * imax).collect(),
+                    n,
+                    progress,
+                    &mut oct,
+                    |s, o| {
+                        let (mut j0, j1) = (s / 3 + 1, (s - 1) / 2);
+                        while j0 <= j1 && !l.contains(s - j0, j0) {
+                            j0 += 1;
+                        }
+                        if j0 <= j1 {
+                            encode_antidiagonal(self, &names, s, j0, j1, o)?;
+                        }
+                        Ok(())
+                    },
+                )?;
+            }
             records::struct_end(&mut buf);
             // Axis (j = 0): a run along +x.
             records::struct_begin(&mut buf, AXIS_CELL, self.time)?;

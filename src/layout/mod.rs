@@ -349,6 +349,7 @@ pub fn run(
         post_layer: (l_posts.layer, l_posts.datatype),
         symmetric: prep.symmetric,
         arrays: opts.arrays,
+        diagonal_arrays: opts.diagonal_arrays,
         extras,
     };
     let out = &inputs.out_dir;

@@ -55,6 +55,10 @@ pub struct LayoutOptions {
     pub symmetry: Symmetry,
     /// Arrays (AREF) for runs of identical posts along the tangential direction.
     pub arrays: bool,
+    /// In the octant's upper half (2 j > i, near the diagonal) follow the tangential direction
+    /// along the anti-diagonal: AREFs with the non-orthogonal lattice vector (-p, p). Valid
+    /// GDSII and read by KLayout; set false for tools that accept only orthogonal arrays.
+    pub diagonal_arrays: bool,
     /// Centre of the phase profile relative to the lattice origin (um); non-zero breaks the
     /// lattice symmetry and forces a flat layout.
     pub phase_centre_um: [f64; 2],
@@ -77,6 +81,7 @@ impl Default for LayoutOptions {
             lookup_bins: 4096,
             symmetry: Symmetry::Auto,
             arrays: true,
+            diagonal_arrays: true,
             phase_centre_um: [0.0, 0.0],
             mark_offset_um: [1000.0, 1000.0],
             timestamp: "2000-01-01T00:00:00".to_string(),
