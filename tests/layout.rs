@@ -322,8 +322,10 @@ fn angle_lookup_uses_local_incidence_and_table_is_exact() {
             mean_deg: 35.0,
         },
     ];
-    let mut opts = metafab::layout::LayoutOptions::default();
-    opts.use_local_angle = true;
+    let opts = metafab::layout::LayoutOptions {
+        use_local_angle: true,
+        ..Default::default()
+    };
     let plan = LookupPlan::new(&lib, 0.532, &design, &opts).unwrap();
     assert!(plan.angle_step_deg.is_some());
     let mut differ = 0;

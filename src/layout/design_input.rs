@@ -55,7 +55,7 @@ impl DesignInput {
             }
         }
         for (i, w) in d.local_incidence.windows(2).enumerate() {
-            if !(w[1].radius_um > w[0].radius_um) {
+            if w[1].radius_um.partial_cmp(&w[0].radius_um) != Some(std::cmp::Ordering::Greater) {
                 return Err(Error::input(
                     path,
                     format!("local_incidence[{}].radius_um", i + 1),

@@ -221,9 +221,9 @@ impl MetasurfaceJob<'_> {
             posts_in_arefs: 0,
         };
         let mut add = |stats: &mut MetasurfaceStats, t: &RowOut, mult: u64| {
-            for k in 0..n {
-                stats.posts_by_cell[k] += mult * t.counts[k];
-                used[k] += t.counts[k];
+            for (k, &c) in t.counts.iter().enumerate() {
+                stats.posts_by_cell[k] += mult * c;
+                used[k] += c;
             }
             stats.srefs += t.srefs;
             stats.arefs += t.arefs;

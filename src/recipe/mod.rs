@@ -47,6 +47,7 @@ struct RawRecipe {
     layout: LayoutOptions,
 }
 
+#[allow(clippy::infallible_try_from)] // serde's `try_from` attribute needs TryFrom
 impl TryFrom<RawRecipe> for Recipe {
     type Error = std::convert::Infallible;
     fn try_from(r: RawRecipe) -> std::result::Result<Self, Self::Error> {
