@@ -395,11 +395,31 @@ fn golden_small_lens() {
     let dir = tempdir();
     let d = dir.path();
     test_pdk(d);
-    design_json(d, 30.0, true);
-    let r = small_recipe(d, &[]);
+    // A fixed design (literal coefficients, not a fit, so the golden does not move with the
+    // least-squares solver): a 30 um radius lens of focal ~22 um at 532 nm.
+    let design = serde_json::json!({
+        "phase": {"norm_radius_um": 30.0,
+                  "coefficients_rad": [-197.5, 61.25, -24.0, 8.5, -1.75]},
+        "wavelength_um": 0.532,
+        "local_incidence": (0..=10).map(|i| serde_json::json!({
+            "radius_um": 3.0 * i as f64, "max_deg": 4.0 * i as f64, "mean_deg": 3.0 * i as f64
+        })).collect::<Vec<_>>(),
+        "some_key_layout_ignores": [1, 2, 3]
+    });
     let ds = d.join("design.json");
+    std::fs::write(&ds, design.to_string()).unwrap();
+    let r = small_recipe(d, &[]);
     run_layout(d, &r, &d.join("o"), &["--design", ds.to_str().unwrap()]);
     let bytes = gds_bytes(&d.join("o"));
+    // UNITS: 1e-3 um and 1e-9 m per database unit, as exact GDS reals.
+    let units: [u8; 20] = [
+        0x00, 0x14, 0x03, 0x05, 0x3E, 0x41, 0x89, 0x37, 0x4B, 0xC6, 0xA7, 0xF0, 0x39, 0x44, 0xB8,
+        0x2F, 0xA0, 0x9B, 0x5A, 0x54,
+    ];
+    assert!(
+        bytes.windows(20).any(|w| w == units),
+        "UNITS record not found"
+    );
     let golden = repo().join("tests/data/golden_small.gds");
     let golden_sha = repo().join("tests/data/golden_small.gds.sha256");
     use sha2::Digest;
