@@ -489,6 +489,17 @@ fn bad_inputs_are_one_line_and_write_nothing() {
         },
         "rules.toml",
     );
+    // A PDK without its library.
+    expect_layout_error(
+        &[],
+        |d| {
+            let pdk = test_pdk(d);
+            std::fs::remove_file(pdk.join("library_si_lowloss.json")).unwrap();
+            design_json(&d.join("out"), 30.0, false);
+            small_recipe(d, &[("pdk_dir = \"../pdk\"", "pdk_dir = \"pdk\"")])
+        },
+        "has no library `si_lowloss`",
+    );
     // Mismatched PDK: library for another wavelength.
     expect_layout_error(
         &[],

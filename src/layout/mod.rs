@@ -111,6 +111,18 @@ pub fn prepare(loaded: &LoadedRecipe, inputs: &LayoutInputs) -> Result<Prepared>
         ));
     }
     let lib = (!opts.library.is_empty()).then_some(opts.library.as_str());
+    let rules = crate::pdk::Rules::load(pdk_dir.join("rules.toml"))?;
+    let lib_name = lib.unwrap_or(&rules.default_library);
+    let lib_path = pdk_dir.join(format!("library_{lib_name}.json"));
+    if !lib_path.is_file() {
+        return Err(Error::input(
+            &lib_path,
+            "library",
+            format!(
+                "PDK has no library `{lib_name}` (run `metafab pdk build` or set layout.library)"
+            ),
+        ));
+    }
     let pdk = Pdk::load(&pdk_dir, lib)?;
     let rules_path = pdk_dir.join("rules.toml");
     let design_path = inputs
