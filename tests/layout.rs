@@ -609,6 +609,7 @@ fn expected_window(d: &Path, recipe: &Path, out: &Path, w: [f64; 4]) -> Vec<u64>
 
 fn check_klayout_report(k: &serde_json::Value, rep: &serde_json::Value, want_window: &[u64]) {
     assert_eq!(k["posts_total"], rep["posts"], "{k}");
+    assert_eq!(k["posts_total_deep"], rep["posts"], "{k}");
     let win: Vec<u64> = (0..7)
         .map(|i| k["window_by_cell"][format!("P{i}")].as_u64().unwrap_or(0))
         .collect();

@@ -2,8 +2,10 @@
 
 Usage: check_masks.py OUT_DIR X0 Y0 X1 Y1   (window in um)
 
-Prints JSON: post counts (hierarchical total from instance multiplicities; the recursive shape
-iterator over the whole lens when it is small, and per post cell in the window), the aperture
+Prints JSON: post counts (hierarchical total from instance multiplicities; KLayout's count of a
+deep region built from the recursive shape iterator; the recursive shape iterator walked in
+Python over the whole lens when it is small (the full lens takes 134 s that way), and per post
+cell in a window), the aperture
 film merged (polygons, holes, the bbox of the hole around the origin), the mark centres found on
 both faces and the orientation flags. Never flattens the layout.
 """
@@ -46,6 +48,12 @@ def main():
         return n
 
     res["posts_total"] = count(top.cell_index())
+    # KLayout's own count through the recursive shape iterator into a deep (hierarchical)
+    # region: Region.count() is the flat number of shapes, without flattening the layout.
+    dss = db.DeepShapeStore()  # must outlive the region
+    deep = db.Region(top.begin_shapes_rec(lp), dss)
+    res["posts_total_deep"] = deep.count()
+    res["posts_hier_count_deep"] = deep.hier_count()
     if res["posts_total"] < 2_000_000:
         it = top.begin_shapes_rec(lp)
         n = 0
