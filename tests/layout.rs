@@ -369,7 +369,18 @@ fn deterministic_bytes_and_timestamp() {
     let ds = d.join("design.json");
     let ds = ds.to_str().unwrap();
     let a = run_layout(d, &r, &d.join("a"), &["--design", ds]);
-    let b = run_layout(d, &r, &d.join("b"), &["--design", ds]);
+    // The second run on one thread: row batches are encoded in parallel but written in order.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_metafab"))
+        .env("RAYON_NUM_THREADS", "1")
+        .args(["--quiet", "layout", r.to_str().unwrap(), "--out"])
+        .arg(d.join("b"))
+        .args(["--design", ds, "--pdk"])
+        .arg(d.join("pdk"))
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let b: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("b/layout.json")).unwrap()).unwrap();
     assert_eq!(gds_bytes(&d.join("a")), gds_bytes(&d.join("b")));
     assert_eq!(a["files"][0]["sha256"], b["files"][0]["sha256"]);
     assert_eq!(a["files"][1]["sha256"], b["files"][1]["sha256"]);
@@ -582,8 +593,13 @@ fn klayout_check(out: &Path, window: [f64; 4]) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).unwrap()
 }
 
-/// Posts per cell expected in a window (um) from the library's own lookup.
-fn expected_window(d: &Path, recipe: &Path, out: &Path, w: [f64; 4]) -> Vec<u64> {
+/// Posts per cell and every (x, y, post) expected in a window (um) from our own lookup.
+fn expected_window(
+    d: &Path,
+    recipe: &Path,
+    out: &Path,
+    w: [f64; 4],
+) -> (Vec<u64>, Vec<(i64, i64, u64)>) {
     let loaded = metafab::recipe::load(recipe).unwrap();
     let inputs = metafab::layout::LayoutInputs {
         out_dir: out.to_path_buf(),
@@ -595,25 +611,49 @@ fn expected_window(d: &Path, recipe: &Path, out: &Path, w: [f64; 4]) -> Vec<u64>
     let ch = prep.chooser(&loaded.recipe.layout);
     let p = 0.22;
     let mut counts = vec![0u64; 7];
+    let mut placed = Vec::new();
     let (i0, i1) = ((w[0] / p).ceil() as i64, (w[2] / p).floor() as i64);
     let (j0, j1) = ((w[1] / p).ceil() as i64, (w[3] / p).floor() as i64);
     for i in i0..=i1 {
         for j in j0..=j1 {
             if prep.lattice.contains(i, j) {
-                counts[ch.choose(i, j) as usize] += 1;
+                let c = ch.choose(i, j);
+                counts[c as usize] += 1;
+                placed.push((i * 220, j * 220, c as u64));
             }
         }
     }
-    counts
+    placed.sort();
+    (counts, placed)
 }
 
-fn check_klayout_report(k: &serde_json::Value, rep: &serde_json::Value, want_window: &[u64]) {
+fn check_klayout_report(
+    k: &serde_json::Value,
+    rep: &serde_json::Value,
+    want: &(Vec<u64>, Vec<(i64, i64, u64)>),
+) {
+    let (want_window, want_posts) = want;
+    // KLayout's reading of our STRANS and (non-orthogonal) AREFs: post for post.
+    let got: Vec<(i64, i64, u64)> = k["window_posts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            (
+                p[0].as_i64().unwrap(),
+                p[1].as_i64().unwrap(),
+                p[2].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert!(!got.is_empty());
+    assert!(&got == want_posts, "window posts differ from the lookup");
     assert_eq!(k["posts_total"], rep["posts"], "{k}");
     assert_eq!(k["posts_total_deep"], rep["posts"], "{k}");
     let win: Vec<u64> = (0..7)
         .map(|i| k["window_by_cell"][format!("P{i}")].as_u64().unwrap_or(0))
         .collect();
-    assert_eq!(win, want_window, "window counts");
+    assert_eq!(&win, want_window, "window counts");
     // Aperture: one hole centred at the origin with the recipe's diameter (within 2 dbu).
     let d_um = rep["aperture"]["diameter_um"].as_f64().unwrap();
     let hole = &k["aperture_hole_bbox_dbu"];
@@ -705,8 +745,10 @@ fn klayout_reads_full_lens() {
         &["--design", d.join("design.json").to_str().unwrap()],
     );
     assert_eq!(rep["posts"], 38_484_321);
-    // A window near the rim (x from 690 to 710 um), edges at half pitches.
-    let w = [690.03, -10.23, 710.05, 20.13];
+    // A strip near the rim from below the axis to beyond the diagonal (x from 540 to 545 um,
+    // y from -5 to 545 um): axis, column arrays, anti-diagonal arrays and the diagonal, with
+    // edges at half pitches.
+    let w = [539.99, -5.17, 545.05, 545.05];
     let k = klayout_check(&out, w);
     check_klayout_report(&k, &rep, &expected_window(d, &r, &out, w));
 }

@@ -62,12 +62,16 @@ def main():
             it.next()
         res["posts_total_rec"] = n
     by_cell = {}
+    placed = []
     it = top.begin_shapes_rec_overlapping(lp, db.DBox(w[0], w[1], w[2], w[3]))
     while not it.at_end():
         name = it.cell().name
         by_cell[name] = by_cell.get(name, 0) + 1
+        c = (it.trans() * it.shape().bbox()).center()
+        placed.append([c.x, c.y, int(name[1:])])
         it.next()
     res["window_by_cell"] = by_cell
+    res["window_posts"] = sorted(placed)
 
     # Aperture film merged: the disc and the mark windows are holes.
     la = ap.find_layer(*layers["aperture"])
