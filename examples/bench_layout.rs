@@ -232,7 +232,7 @@ fn main() {
         "note": "gdstk writes a reference with a non-orthogonal repetition as single SREFs (checked with gdstk 1.0.2), so its best hierarchy is octant + orthogonal arrays",
         "repeat": repeat,
         "posts": our_rep["posts"],
-        "library": library,
+        "library": library.strip_prefix(&repo).unwrap_or(&library),
         "ours": {
             "wall_s": ours.wall_s,
             "peak_rss_mb": ours.peak_rss_mb,
