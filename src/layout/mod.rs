@@ -16,24 +16,25 @@ pub mod marks;
 pub mod metasurface;
 mod options;
 pub mod post_cell;
+mod prepare;
 pub mod report;
 
 pub use design_input::{DesignInput, LocalIncidence};
 pub use options::{LayoutOptions, LookupRule, Symmetry};
+pub use prepare::{prepare, Prepared};
 
-use crate::error::{Error, Result};
-use crate::pdk::{LayerSpec, Pdk};
+use crate::error::Result;
+use crate::pdk::LayerSpec;
 use crate::progress::Progress;
 use crate::recipe::LoadedRecipe;
 use gds::records;
-use gds::{GdsStream, GdsTime};
-use lattice::{Lattice, SiteChooser};
-use lookup::LookupPlan;
-use marks::{mirror_x, rect, MarkPlan, Poly};
+use gds::GdsStream;
+use marks::{mirror_x, rect, Poly};
 use metasurface::{LayerPoly, MetasurfaceJob};
 use post_cell::PostPolygon;
+use prepare::layer;
 use report::*;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// File names written into the output folder.
@@ -64,225 +65,6 @@ pub fn um_to_dbu(um: f64, dbu_nm: u32) -> i64 {
         (nm + d / 2) / d
     } else {
         -((-nm + d / 2) / d)
-    }
-}
-
-/// Everything checked and derived before any file is opened.
-pub struct Prepared {
-    pub pdk: Pdk,
-    pub design: DesignInput,
-    pub wavelength_um: f64,
-    pub time: GdsTime,
-    pub lattice: Lattice,
-    pub posts: Vec<PostPolygon>,
-    pub plan: LookupPlan,
-    pub marks: MarkPlan,
-    pub half_die_dbu: (i64, i64),
-    pub aperture_radius_dbu: i64,
-    pub mirror_aperture: bool,
-    pub symmetric: bool,
-}
-
-fn layer(pdk: &Pdk, role: &str) -> Result<LayerSpec> {
-    pdk.rules.layer(role).cloned().map_err(|_| {
-        Error::input(
-            pdk.dir.join("rules.toml"),
-            format!("layers.{role}"),
-            "missing (layout needs posts, aperture, marks, keepout, outline, labels)",
-        )
-    })
-}
-
-/// Load and check every input; nothing is written.
-pub fn prepare(loaded: &LoadedRecipe, inputs: &LayoutInputs) -> Result<Prepared> {
-    let recipe = &loaded.recipe;
-    let opts = &recipe.layout;
-    let time = GdsTime::parse(inputs.timestamp.as_deref().unwrap_or(&opts.timestamp))?;
-    let pdk_dir = match (&inputs.pdk_dir, opts.pdk_dir.as_str()) {
-        (Some(d), _) => d.clone(),
-        (None, "") => crate::pdk::default_dir(),
-        (None, d) => loaded.path.parent().unwrap_or(Path::new(".")).join(d),
-    };
-    if !pdk_dir.join("rules.toml").is_file() {
-        return Err(Error::input(
-            &pdk_dir,
-            "rules.toml",
-            "PDK folder has no rules.toml (pass --pdk DIR or set layout.pdk_dir)",
-        ));
-    }
-    let lib = (!opts.library.is_empty()).then_some(opts.library.as_str());
-    let rules = crate::pdk::Rules::load(pdk_dir.join("rules.toml"))?;
-    let lib_name = lib.unwrap_or(&rules.default_library);
-    let lib_path = pdk_dir.join(format!("library_{lib_name}.json"));
-    if !lib_path.is_file() {
-        return Err(Error::input(
-            &lib_path,
-            "library",
-            format!(
-                "PDK has no library `{lib_name}` (run `metafab pdk build` or set layout.library)"
-            ),
-        ));
-    }
-    let pdk = Pdk::load(&pdk_dir, lib)?;
-    let rules_path = pdk_dir.join("rules.toml");
-    let design_path = inputs
-        .design
-        .clone()
-        .unwrap_or_else(|| inputs.out_dir.join("design.json"));
-    if !design_path.is_file() {
-        return Err(Error::input(
-            &design_path,
-            "design.json",
-            "not found (run `metafab design` first or pass --design PATH)",
-        ));
-    }
-    let design = DesignInput::load(&design_path)?;
-    let wavelength_um = design
-        .wavelength_um
-        .unwrap_or(recipe.system.optics.wavelength_um);
-    if (pdk.library.design_wavelength_um - wavelength_um).abs() > 1e-6 {
-        return Err(Error::input(
-            &design_path,
-            "wavelength_um",
-            format!(
-                "design wavelength {wavelength_um} um does not match the library's design wavelength {} um",
-                pdk.library.design_wavelength_um
-            ),
-        ));
-    }
-    for role in ["posts", "aperture", "marks", "keepout", "outline", "labels"] {
-        layer(&pdk, role)?;
-    }
-    let mirror_aperture = match pdk.rules.mask.get("aperture_face_mirror").map(|s| s.trim()) {
-        Some("x") => true,
-        Some("none") | None => false,
-        Some(other) => {
-            return Err(Error::input(
-                &rules_path,
-                "mask.aperture_face_mirror",
-                format!("`{other}` is not supported (allowed: x, none)"),
-            ))
-        }
-    };
-    let dbu_nm = pdk.rules.dbu_nm;
-    let um = |v: f64| um_to_dbu(v, dbu_nm);
-    let pitch_um = pdk.library.cell.pitch_um;
-    let pitch_dbu = um(pitch_um);
-    if ((pitch_um * 1000.0 / dbu_nm as f64) - pitch_dbu as f64).abs() > 1e-6 || pitch_dbu < 2 {
-        return Err(Error::input(
-            &rules_path,
-            "dbu_nm",
-            format!("the library pitch {pitch_um} um is not a whole number of {dbu_nm} nm database units"),
-        ));
-    }
-    let mut posts = Vec::with_capacity(pdk.library.posts.len());
-    for (k, post) in pdk.library.posts.iter().enumerate() {
-        let d_dbu = post.diameter_um * 1000.0 / dbu_nm as f64;
-        let poly = PostPolygon::new(d_dbu, pdk.rules.post_vertices)?;
-        if 2 * poly.half_extent_dbu >= pitch_dbu {
-            return Err(Error::input(
-                pdk.dir.join("library"),
-                format!("posts[{k}].diameter_um"),
-                format!(
-                    "post {k} ({} um) drawn as a {}-gon is {} dbu wide, not narrower than the pitch {pitch_dbu} dbu",
-                    post.diameter_um,
-                    pdk.rules.post_vertices,
-                    2 * poly.half_extent_dbu
-                ),
-            ));
-        }
-        posts.push(poly);
-    }
-    let sys = &recipe.system;
-    let radius_dbu = um(sys.metasurface.diameter_um / 2.0);
-    let half_die_dbu = (um(opts.die_um[0] / 2.0), um(opts.die_um[1] / 2.0));
-    let rp = &loaded.path;
-    if radius_dbu > half_die_dbu.0.min(half_die_dbu.1) {
-        return Err(Error::input(
-            rp,
-            "layout.die_um",
-            format!(
-                "the metasurface (diameter {} um) is larger than the die {:?} um",
-                sys.metasurface.diameter_um, opts.die_um
-            ),
-        ));
-    }
-    records::to_i32(half_die_dbu.0.max(half_die_dbu.1))?;
-    let marks = MarkPlan::new(
-        &pdk.rules.marks,
-        (um(opts.mark_offset_um[0]), um(opts.mark_offset_um[1])),
-        um,
-    );
-    let k = marks.half_keepout_dbu;
-    let (ox, oy) = marks.centres_dbu[0];
-    if ox - k <= 0 || oy - k <= 0 {
-        return Err(Error::input(
-            rp,
-            "layout.mark_offset_um",
-            format!(
-                "the mark keep-outs (half side {} um) cross the axes",
-                k as f64 * dbu_nm as f64 / 1000.0
-            ),
-        ));
-    }
-    if ox + k >= half_die_dbu.0 || oy + k >= half_die_dbu.1 {
-        return Err(Error::input(
-            rp,
-            "layout.mark_offset_um",
-            format!(
-                "the mark keep-outs reach beyond the die {:?} um",
-                opts.die_um
-            ),
-        ));
-    }
-    let near = ((ox - k) as f64).hypot((oy - k) as f64);
-    if near < radius_dbu as f64 {
-        return Err(Error::input(
-            rp,
-            "layout.mark_offset_um",
-            format!(
-                "the mark keep-outs overlap the metasurface (radius {} um)",
-                sys.metasurface.diameter_um / 2.0
-            ),
-        ));
-    }
-    if marks.frame_width_dbu + marks.flag_dbu > k - marks.half_frame_dbu {
-        return Err(Error::input(
-            &rules_path,
-            "marks.flag_um",
-            "the flag must fit between the frame and the keep-out edge (flag_um + frame_width_um <= keepout_um)",
-        ));
-    }
-    let plan = LookupPlan::new(&pdk.library, wavelength_um, &design, opts)?;
-    Ok(Prepared {
-        aperture_radius_dbu: um(sys.aperture.diameter_um / 2.0),
-        symmetric: opts.symmetric(),
-        pdk,
-        design,
-        wavelength_um,
-        time,
-        lattice: Lattice {
-            pitch_dbu,
-            radius_dbu,
-        },
-        posts,
-        plan,
-        marks,
-        half_die_dbu,
-        mirror_aperture,
-    })
-}
-
-impl Prepared {
-    /// The site chooser for this preparation.
-    pub fn chooser<'a>(&'a self, opts: &LayoutOptions) -> SiteChooser<'a> {
-        SiteChooser {
-            plan: &self.plan,
-            phase: &self.design.phase,
-            design: &self.design,
-            pitch_um: self.pdk.library.cell.pitch_um,
-            centre_um: opts.phase_centre_um,
-        }
     }
 }
 
