@@ -458,8 +458,20 @@ fn golden_small_lens() {
     lib.write(&mut again).unwrap();
     let lib2 = gds21::GdsLibrary::from_bytes(&again).unwrap();
     assert_eq!(lib, lib2);
-    let ap = gds21::GdsLibrary::load(d.join("o/aperture.gds")).unwrap();
+    let ap_bytes = std::fs::read(d.join("o/aperture.gds")).unwrap();
+    let ap_golden = repo().join("tests/data/golden_small_aperture.gds");
+    if std::env::var("METAFAB_BLESS").as_deref() == Ok("1") {
+        std::fs::write(&ap_golden, &ap_bytes).unwrap();
+    }
+    assert!(
+        std::fs::read(&ap_golden).unwrap() == ap_bytes,
+        "aperture.gds differs from tests/data/golden_small_aperture.gds"
+    );
+    let ap = gds21::GdsLibrary::from_bytes(&ap_bytes).unwrap();
     assert_eq!(ap.structs.len(), 1);
+    let mut again = Vec::new();
+    ap.write(&mut again).unwrap();
+    assert_eq!(ap, gds21::GdsLibrary::from_bytes(&again).unwrap());
 }
 
 fn expect_layout_error(args_extra: &[&str], setup: impl Fn(&Path) -> PathBuf, fragment: &str) {

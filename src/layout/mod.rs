@@ -165,7 +165,6 @@ pub fn run(
         .marks
         .keepouts()
         .into_iter()
-        .map(mir)
         .map(|p| {
             (
                 p[0].0.min(p[2].0),
