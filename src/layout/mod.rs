@@ -298,7 +298,11 @@ pub fn run(
             half_keepout_dbu: prep.marks.half_keepout_dbu,
         },
         aperture: ApertureReport {
-            representation: "four quadrant polygons of the film meeting along the axes; mark windows cut in by keyholes; merged: die square with the disc and four windows as holes".into(),
+            representation: if film.polygons.len() > 4 {
+                "four quadrant polygons of the film around a square of half side 1.25 r, plus sectors between that square and the disc (GDSII's 8191-point limit); mark windows cut in by keyholes; merged: die square with the disc and four windows as holes".into()
+            } else {
+                "four quadrant polygons of the film meeting along the axes; mark windows cut in by keyholes; merged: die square with the disc and four windows as holes".into()
+            },
             mirror: if prep.mirror_aperture { "x -> -x".into() } else { "none".into() },
             diameter_um: recipe.system.aperture.diameter_um,
             film,
