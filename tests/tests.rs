@@ -8,3 +8,5 @@ mod recipe;
 
 // Lens design: tracer against exact answers, optimiser, `metafab design`.
 mod design;
+// Layout: GDS encoder, symmetric = flat, post polygons, golden file, KLayout read-back.
+mod layout;

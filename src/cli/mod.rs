@@ -3,6 +3,7 @@
 
 mod check;
 mod design;
+mod layout;
 
 use clap::{Parser, Subcommand};
 use metafab::Result;
@@ -37,6 +38,8 @@ enum Command {
     Check(check::Args),
     /// Optimise the lens phase (ray trace); write design.json and figures.
     Design(design::Args),
+    /// Lookup and masks: metasurface.gds, aperture.gds, masks.lyp, layout.json.
+    Layout(layout::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -53,10 +56,10 @@ pub fn run() -> Result<()> {
     match cli.command {
         Command::Check(a) => check::run(&cli.global, a),
         Command::Design(a) => design::run(&cli.global, a),
+        Command::Layout(a) => layout::run(&cli.global, a),
     }
 }
 
-#[allow(dead_code)] // used by the stage subcommands
 /// Default output folder for a recipe: `out/<recipe stem>/`.
 pub fn default_out_dir(recipe: &metafab::recipe::LoadedRecipe) -> std::path::PathBuf {
     std::path::PathBuf::from("out").join(recipe.stem())
