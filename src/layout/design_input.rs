@@ -22,9 +22,60 @@ pub struct DesignInput {
     /// Design wavelength (um); when absent the recipe's `optics.wavelength_um` is used.
     #[serde(default)]
     pub wavelength_um: Option<f64>,
-    /// Local incidence against radius, ascending in radius (may be empty).
-    #[serde(default)]
+    /// Local incidence against radius, ascending in radius (may be empty). In the file it is
+    /// the design stage's table `{ rows: [{ radius_um, max_deg, mean_deg }] }`; rows that no ray
+    /// crosses (angles null) are dropped, so lookups clamp to the outermost crossed radius.
+    #[serde(default, with = "incidence_table")]
     pub local_incidence: Vec<LocalIncidence>,
+}
+
+/// (De)serialisation of `local_incidence` in the design stage's table shape.
+mod incidence_table {
+    use super::LocalIncidence;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    #[derive(Serialize, Deserialize)]
+    struct Table {
+        rows: Vec<Row>,
+    }
+
+    #[derive(Serialize, Deserialize)]
+    struct Row {
+        radius_um: f64,
+        #[serde(default)]
+        max_deg: Option<f64>,
+        #[serde(default)]
+        mean_deg: Option<f64>,
+    }
+
+    pub fn serialize<S: Serializer>(v: &[LocalIncidence], s: S) -> Result<S::Ok, S::Error> {
+        Table {
+            rows: v
+                .iter()
+                .map(|l| Row {
+                    radius_um: l.radius_um,
+                    max_deg: Some(l.max_deg),
+                    mean_deg: Some(l.mean_deg),
+                })
+                .collect(),
+        }
+        .serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<LocalIncidence>, D::Error> {
+        let t = Table::deserialize(d)?;
+        Ok(t.rows
+            .into_iter()
+            .filter_map(|r| match (r.max_deg, r.mean_deg) {
+                (Some(max_deg), Some(mean_deg)) => Some(LocalIncidence {
+                    radius_um: r.radius_um,
+                    max_deg,
+                    mean_deg,
+                }),
+                _ => None,
+            })
+            .collect())
+    }
 }
 
 impl DesignInput {
@@ -141,5 +192,25 @@ mod tests {
         // Thousands of radians across the lens; the 5-term fit is within a few radians.
         assert!(d.phase.phase(770.0) < -3000.0);
         assert!(worst < 20.0, "{worst}");
+    }
+
+    /// Regression: layout must read the design stage's own `local_incidence` table, whose rows
+    /// beyond the outermost ray have null angles.
+    #[test]
+    fn reads_the_design_stage_incidence_table() {
+        let json = r#"{
+            "wavelength_um": 0.532,
+            "phase": { "norm_radius_um": 770.0, "coefficients_rad": [-3000.0, 10.0] },
+            "local_incidence": { "definition": "x", "step_um": 5.0, "fields_deg": [0.0],
+                "rows": [
+                    { "radius_um": 0.0, "rays": 3, "max_deg": 8.0, "mean_deg": 4.0 },
+                    { "radius_um": 5.0, "rays": 3, "max_deg": 9.0, "mean_deg": 5.0 },
+                    { "radius_um": 10.0, "rays": 0, "max_deg": null, "mean_deg": null }
+                ] }
+        }"#;
+        let d: DesignInput = serde_json::from_str(json).unwrap();
+        assert_eq!(d.local_incidence.len(), 2);
+        assert_eq!(d.mean_angle_deg(2.5), 4.5);
+        assert_eq!(d.mean_angle_deg(50.0), 5.0);
     }
 }
