@@ -39,6 +39,7 @@ pub mod material;
 pub mod pdk;
 pub mod plot;
 pub mod progress;
+pub mod rcwa;
 pub mod recipe;
 
 pub use error::{Error, Result};

@@ -5,3 +5,6 @@ mod util;
 
 // Recipes: strict parsing, one-line errors naming file and key, exit codes.
 mod recipe;
+
+// RCWA solver against exact answers.
+mod rcwa;
