@@ -2,6 +2,7 @@
 //! module (and `main`) talks to the terminal.
 
 mod check;
+mod pdk;
 
 use clap::{Parser, Subcommand};
 use metafab::Result;
@@ -34,6 +35,8 @@ struct Cli {
 enum Command {
     /// Parse and validate a recipe; print its derived numbers.
     Check(check::Args),
+    /// Build or check the meta-atom library (RCWA).
+    Pdk(pdk::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -49,6 +52,7 @@ pub fn run() -> Result<()> {
     };
     match cli.command {
         Command::Check(a) => check::run(&cli.global, a),
+        Command::Pdk(a) => pdk::run(&cli.global, a),
     }
 }
 

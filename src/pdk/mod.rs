@@ -2,6 +2,7 @@
 //! committed) and the hand-written rules (database unit, design rules, layer map, mask
 //! polarity). Layout, verification and back-simulation read these files and never run RCWA.
 
+pub mod build;
 mod library;
 mod rules;
 

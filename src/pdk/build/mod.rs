@@ -1,0 +1,247 @@
+//! `metafab pdk build`: sweep the post diameter at the design wavelength, choose the posts,
+//! tabulate their complex zero-order transmission against wavelength and angle, and assemble
+//! the [`Library`]. Deterministic: the same inputs give the same bytes (no timing, fixed order).
+
+pub mod cell;
+pub mod convergence;
+pub mod materials;
+pub mod plots;
+pub mod select;
+pub mod sweep;
+pub mod tables;
+
+use super::{Library, PostEntry, ResponseTable, Rules, LIBRARY_SCHEMA_VERSION};
+use crate::error::Result;
+use crate::progress::Progress;
+use crate::rcwa::{Factorisation, RcwaOptions};
+use cell::CellModel;
+use faer::c64;
+use select::Chosen;
+use std::path::Path;
+use sweep::SweepPoint;
+
+/// Harmonic count of the committed libraries (see `reports/rcwa_convergence.md`: the phase of
+/// every tested post changes by < 0.02 rad from N = 5 to the N = 11 reference).
+pub const LIBRARY_HARMONICS: usize = 5;
+
+/// Options of a build.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BuildOptions {
+    /// Post material key (see [`materials::MATERIALS`]).
+    pub material: String,
+    pub harmonics: usize,
+    pub design_wavelength_um: f64,
+    /// Diameter sweep step (nm, integer).
+    pub step_nm: u32,
+    /// Fabrication error assumed by the selection (nm, a multiple of the step).
+    pub fab_error_nm: u32,
+    pub n_posts: usize,
+    /// Table wavelengths (um), ascending; the design wavelength is inserted if missing.
+    pub wavelengths_um: Vec<f64>,
+    /// Table angles in the substrate (deg), ascending from 0.
+    pub angles_deg: Vec<f64>,
+}
+
+impl Default for BuildOptions {
+    fn default() -> Self {
+        BuildOptions {
+            material: "si_lowloss".into(),
+            harmonics: LIBRARY_HARMONICS,
+            design_wavelength_um: 0.532,
+            step_nm: 1,
+            fab_error_nm: 2,
+            n_posts: 7,
+            wavelengths_um: (40..=70).map(|i| i as f64 * 0.01).collect(),
+            angles_deg: (0..=9).map(|i| i as f64 * 5.0).collect(),
+        }
+    }
+}
+
+/// Everything a build produces: the library plus the data behind its figures.
+#[derive(Debug, Clone)]
+pub struct Built {
+    pub library: Library,
+    pub sweep: Vec<SweepPoint>,
+    pub chosen: Vec<Chosen>,
+    pub phi0_rad: f64,
+    /// Mean zero-order transmission of the posts at the design wavelength, normal incidence.
+    pub mean_transmission: f64,
+    /// Number of RCWA solves.
+    pub solves: usize,
+}
+
+/// Build the library for `options`, reading rules and materials from `pdk_dir`.
+pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Result<Built> {
+    let rules = Rules::load(pdk_dir.join("rules.toml"))?;
+    let (choice, post) = materials::load(&options.material, &pdk_dir.join("materials"))?;
+    let model = CellModel::reference(choice.key, post);
+    let rcwa = RcwaOptions {
+        harmonics: options.harmonics,
+        factorisation: Factorisation::NormalVector,
+    };
+    // Check the whole wavelength range before any solve.
+    let mut wavelengths = options.wavelengths_um.clone();
+    if !wavelengths
+        .iter()
+        .any(|&w| (w - options.design_wavelength_um).abs() < 1e-12)
+    {
+        wavelengths.push(options.design_wavelength_um);
+    }
+    wavelengths.sort_by(f64::total_cmp);
+    for &w in &wavelengths {
+        model.media(w)?;
+    }
+    let pitch_nm = (model.cell.pitch_um * 1000.0).round() as u32;
+    let min_nm = (rules.rules.min_feature_um * 1000.0).round() as u32;
+    let max_nm = pitch_nm - (rules.rules.min_gap_um * 1000.0).round() as u32;
+    let fab = options.fab_error_nm;
+    let diam = sweep::diameters_um(
+        min_nm - fab,
+        (max_nm + fab).min(pitch_nm - 1),
+        options.step_nm,
+    );
+    let n_table = options.n_posts * wavelengths.len() * options.angles_deg.len();
+    progress.set_len((diam.len() + n_table) as u64);
+    progress.set_message(&format!("{} sweep", choice.key));
+    let sw = sweep::sweep(&model, options.design_wavelength_um, &diam, rcwa, progress)?;
+    let (phi0, chosen) = select::select(
+        &sw,
+        options.n_posts,
+        min_nm as f64 * 1e-3,
+        max_nm as f64 * 1e-3,
+        (fab / options.step_nm.max(1)) as usize,
+        options.step_nm as f64,
+    )?;
+    progress.set_message(&format!("{} tables", choice.key));
+    let ds: Vec<f64> = chosen.iter().map(|c| c.diameter_um).collect();
+    let raw = tables::tabulate(
+        &model,
+        &ds,
+        &wavelengths,
+        &options.angles_deg,
+        rcwa,
+        progress,
+    )?;
+    let iw = wavelengths
+        .iter()
+        .position(|&w| (w - options.design_wavelength_um).abs() < 1e-12)
+        .expect("inserted");
+    let reference = raw.te[0][iw][0];
+    let rot = c64::from_polar(1.0, -reference.arg());
+    let conv = |t: &Vec<Vec<Vec<c64>>>| -> Vec<Vec<Vec<[f64; 2]>>> {
+        t.iter()
+            .map(|w| {
+                w.iter()
+                    .map(|a| {
+                        a.iter()
+                            .map(|&v| {
+                                let z = v * rot;
+                                [z.re, z.im]
+                            })
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    let posts: Vec<PostEntry> = chosen
+        .iter()
+        .enumerate()
+        .map(|(p, c)| {
+            let a = raw.te[p][iw][0] * rot;
+            PostEntry {
+                diameter_um: c.diameter_um,
+                phase_rad: {
+                    let tau = 2.0 * std::f64::consts::PI;
+                    let ph = a.arg().rem_euclid(tau);
+                    if ph > tau - 1e-12 {
+                        0.0
+                    } else {
+                        ph
+                    }
+                },
+                transmission: a.norm_sqr(),
+                dphase_dd_rad_per_nm: c.dphase_dd_rad_per_nm,
+            }
+        })
+        .collect();
+    // Order by phase relative to post 0 (the smallest post): phase_rad ascending.
+    let mut order: Vec<usize> = (0..posts.len()).collect();
+    order.sort_by(|&a, &b| {
+        let key = |i: usize| if i == 0 { -1.0 } else { posts[i].phase_rad };
+        key(a).total_cmp(&key(b))
+    });
+    let (te, tm) = (conv(&raw.te), conv(&raw.tm));
+    let library = Library {
+        schema_version: LIBRARY_SCHEMA_VERSION,
+        material: choice.key.to_string(),
+        material_source: format!("{}; {}", choice.source, materials::SILICA_SOURCE),
+        cell: model.cell.clone(),
+        design_wavelength_um: options.design_wavelength_um,
+        harmonics: options.harmonics,
+        posts: order.iter().map(|&i| posts[i].clone()).collect(),
+        table: ResponseTable {
+            wavelengths_um: wavelengths.clone(),
+            angles_deg: options.angles_deg.clone(),
+            te: order.iter().map(|&i| te[i].clone()).collect(),
+            tm: order.iter().map(|&i| tm[i].clone()).collect(),
+        },
+    };
+    let chosen: Vec<Chosen> = order.iter().map(|&i| chosen[i].clone()).collect();
+    let mean_transmission =
+        library.posts.iter().map(|p| p.transmission).sum::<f64>() / library.posts.len() as f64;
+    progress.finish();
+    Ok(Built {
+        library,
+        sweep: sw,
+        chosen,
+        phi0_rad: phi0,
+        mean_transmission,
+        solves: diam.len() + n_table,
+    })
+}
+
+/// Differences between two libraries beyond `tol` (absolute, on every number), as lines.
+pub fn compare(a: &Library, b: &Library, tol: f64) -> Vec<String> {
+    let mut out = Vec::new();
+    if a.material != b.material || a.cell != b.cell || a.harmonics != b.harmonics {
+        out.push("material, cell or harmonic count differ".to_string());
+    }
+    if a.posts.len() != b.posts.len() {
+        out.push(format!("{} vs {} posts", a.posts.len(), b.posts.len()));
+        return out;
+    }
+    for (i, (p, q)) in a.posts.iter().zip(&b.posts).enumerate() {
+        if (p.diameter_um - q.diameter_um).abs() > 1e-9 {
+            out.push(format!(
+                "posts[{i}].diameter_um {} vs {}",
+                p.diameter_um, q.diameter_um
+            ));
+        }
+        let dp = select::wrap(p.phase_rad - q.phase_rad).abs();
+        if dp > tol || (p.transmission - q.transmission).abs() > tol {
+            out.push(format!("posts[{i}] phase/transmission differ by {dp:.3e}"));
+        }
+    }
+    let (ta, tb) = (&a.table, &b.table);
+    if ta.wavelengths_um != tb.wavelengths_um || ta.angles_deg != tb.angles_deg {
+        out.push("table axes differ".to_string());
+        return out;
+    }
+    let mut worst = 0.0f64;
+    for (x, y) in [(&ta.te, &tb.te), (&ta.tm, &tb.tm)] {
+        for (pw, qw) in x.iter().zip(y.iter()) {
+            for (pa, qa) in pw.iter().zip(qw.iter()) {
+                for (u, v) in pa.iter().zip(qa.iter()) {
+                    worst = worst.max((u[0] - v[0]).abs()).max((u[1] - v[1]).abs());
+                }
+            }
+        }
+    }
+    if worst > tol {
+        out.push(format!(
+            "table entries differ by up to {worst:.3e} (tolerance {tol:.1e})"
+        ));
+    }
+    out
+}
