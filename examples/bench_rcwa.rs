@@ -10,6 +10,7 @@
 //! runs grcwa (via `examples/peers/grcwa_post.py`, numpy single-threaded) in the same run;
 //! without it only our side is timed. Writes `reports/bench/rcwa.json`.
 
+use metafab::pdk::build::convergence::thread_cpu_seconds;
 use metafab::pdk::build::{cell::CellModel, materials};
 use metafab::rcwa::{Factorisation, Pattern, RcwaOptions};
 use std::f64::consts::PI;
@@ -23,6 +24,7 @@ struct Config {
     method: String,
     orders: usize,
     seconds_per_solve: f64,
+    cpu_seconds_per_solve: f64,
     phases_rad: Vec<f64>,
     transmissions: Vec<f64>,
     rel_phase_error_rad: f64,
@@ -51,8 +53,9 @@ fn errors(ph: &[f64], tr: &[f64], rph: &[f64], rtr: &[f64]) -> (f64, f64) {
     (e, t)
 }
 
-fn ours(model: &CellModel, n: usize, f: Factorisation) -> (f64, Vec<f64>, Vec<f64>) {
+fn ours(model: &CellModel, n: usize, f: Factorisation) -> (f64, f64, Vec<f64>, Vec<f64>) {
     let t = Instant::now();
+    let c0 = thread_cpu_seconds().unwrap_or(0.0);
     let plan = model
         .plan(
             0.532,
@@ -70,7 +73,13 @@ fn ours(model: &CellModel, n: usize, f: Factorisation) -> (f64, Vec<f64>, Vec<f6
         ph.push(r.te.t0.arg());
         tr.push(r.t0_power(false));
     }
-    (t.elapsed().as_secs_f64() / DIAMETERS.len() as f64, ph, tr)
+    let k = DIAMETERS.len() as f64;
+    (
+        t.elapsed().as_secs_f64() / k,
+        (thread_cpu_seconds().unwrap_or(0.0) - c0) / k,
+        ph,
+        tr,
+    )
 }
 
 fn main() {
@@ -111,20 +120,21 @@ fn main() {
             )
         }
         None => {
-            let (_, p, t) = ours(&model, 9, Factorisation::NormalVector);
+            let (_, _, p, t) = ours(&model, 9, Factorisation::NormalVector);
             (9, p, t)
         }
     };
     let mut configs = Vec::new();
     for f in [Factorisation::NormalVector, Factorisation::Laurent] {
         for n in 2..=8 {
-            let (secs, ph, tr) = ours(&model, n, f);
+            let (secs, cpu, ph, tr) = ours(&model, n, f);
             let (e, te) = errors(&ph, &tr, &rph, &rtr);
             configs.push(Config {
                 code: "metafab".into(),
                 method: format!("{f:?}"),
                 orders: (2 * n + 1) * (2 * n + 1),
                 seconds_per_solve: secs,
+                cpu_seconds_per_solve: cpu,
                 phases_rad: ph,
                 transmissions: tr,
                 rel_phase_error_rad: e,
@@ -183,17 +193,16 @@ fn main() {
                 .iter()
                 .map(|r| r["transmission"].as_f64().unwrap())
                 .collect();
-            let secs = rs
-                .iter()
-                .map(|r| r["seconds_per_solve"].as_f64().unwrap())
-                .sum::<f64>()
-                / rs.len() as f64;
+            let mean =
+                |k: &str| rs.iter().map(|r| r[k].as_f64().unwrap()).sum::<f64>() / rs.len() as f64;
+            let (secs, cpu) = (mean("seconds_per_solve"), mean("cpu_seconds_per_solve"));
             let (e, te) = errors(&ph, &tr, &rph, &rtr);
             configs.push(Config {
                 code: "grcwa".into(),
                 method: "grid Laurent (circular truncation)".into(),
                 orders: n as usize,
                 seconds_per_solve: secs,
+                cpu_seconds_per_solve: cpu,
                 phases_rad: ph,
                 transmissions: tr,
                 rel_phase_error_rad: e,
@@ -203,16 +212,17 @@ fn main() {
     }
     println!("reference: metafab normal-vector N = {ref_n}; peer: {peer_note}");
     println!(
-        "{:<8} {:<34} {:>6} {:>10} {:>12} {:>9}",
-        "code", "method", "orders", "s/solve", "rel.ph.err", "T err"
+        "{:<8} {:<34} {:>6} {:>10} {:>10} {:>12} {:>9}",
+        "code", "method", "orders", "wall s", "CPU s", "rel.ph.err", "T err"
     );
     for c in &configs {
         println!(
-            "{:<8} {:<34} {:>6} {:>10.4} {:>12.2e} {:>9.2e}",
+            "{:<8} {:<34} {:>6} {:>10.4} {:>10.4} {:>12.2e} {:>9.2e}",
             c.code,
             c.method,
             c.orders,
             c.seconds_per_solve,
+            c.cpu_seconds_per_solve,
             c.rel_phase_error_rad,
             c.transmission_error
         );
@@ -221,7 +231,7 @@ fn main() {
         configs
             .iter()
             .filter(|c| c.code == code && c.rel_phase_error_rad <= tol)
-            .min_by(|a, b| a.seconds_per_solve.total_cmp(&b.seconds_per_solve))
+            .min_by(|a, b| a.cpu_seconds_per_solve.total_cmp(&b.cpu_seconds_per_solve))
             .cloned()
     };
     let mut equal = Vec::new();
@@ -231,15 +241,15 @@ fn main() {
         let slowest_g = configs
             .iter()
             .filter(|c| c.code == "grcwa")
-            .map(|c| c.seconds_per_solve)
+            .map(|c| c.cpu_seconds_per_solve)
             .fold(0.0, f64::max);
         let (ratio, note) = match (&o, &g) {
             (Some(o), Some(g)) => (
-                Some(g.seconds_per_solve / o.seconds_per_solve),
+                Some(g.cpu_seconds_per_solve / o.cpu_seconds_per_solve),
                 "both reach it".to_string(),
             ),
             (Some(o), None) if slowest_g > 0.0 => (
-                Some(slowest_g / o.seconds_per_solve),
+                Some(slowest_g / o.cpu_seconds_per_solve),
                 "grcwa does not reach it at any order run: ratio is a lower bound".to_string(),
             ),
             _ => (None, "not available".to_string()),
@@ -249,11 +259,11 @@ fn main() {
             o.as_ref()
                 .map(|c| format!(
                     "{} {} orders {:.4} s",
-                    c.method, c.orders, c.seconds_per_solve
+                    c.method, c.orders, c.cpu_seconds_per_solve
                 ))
                 .unwrap_or("-".into()),
             g.as_ref()
-                .map(|c| format!("{} orders {:.4} s", c.orders, c.seconds_per_solve))
+                .map(|c| format!("{} orders {:.4} s", c.orders, c.cpu_seconds_per_solve))
                 .unwrap_or("-".into()),
             ratio
                 .map(|r| format!("{r:.1}x ({note})"))
@@ -268,7 +278,7 @@ fn main() {
         "reference_phases_rad": rph,
         "reference_transmissions": rtr,
         "peer": peer_note,
-        "machine_note": "wall time per solve, one thread each, same machine, same run",
+        "machine_note": "time per solve, one thread each, same machine, same run; the equal-accuracy ratio uses CPU time of the solving thread/process (the 2-core machine is shared), wall time is listed too",
         "configs": configs,
         "equal_accuracy": equal,
     });

@@ -5,7 +5,7 @@ Cell: substrate | post layer (disc of eps_post in eps_silica, sampled on a GRID 
 grcwa's Fourier transform of the grid) | SiO2 cap | air. Normal incidence from the
 substrate, s-polarised (E along y). Prints JSON on stdout: for every requested order count and
 diameter, the zero-order transmitted power and the phase of the zero-order amplitude, and the
-wall time per solve (numpy single-threaded is the caller's choice via OMP/OPENBLAS vars).
+wall and CPU time per solve (numpy single-threaded is the caller's choice via OMP/OPENBLAS vars).
 
 usage: grcwa_post.py --eps-post RE IM --eps-silica RE --wavelength UM --pitch UM
                      --height UM --cap UM --grid N --orders 25,49,... --diameters 0.08,...
@@ -54,8 +54,10 @@ def main():
     for n in [int(v) for v in a.orders.split(",")]:
         for d in [float(v) for v in a.diameters.split(",")]:
             t0 = time.perf_counter()
+            c0 = time.process_time()
             n_actual, trans, amp = solve(n, d, a)
             secs = time.perf_counter() - t0
+            cpu = time.process_time() - c0
             rows.append({
                 "orders_requested": n,
                 "orders": n_actual,
@@ -63,6 +65,7 @@ def main():
                 "transmission": trans,
                 "phase_rad": float(np.angle(amp)),
                 "seconds_per_solve": secs,
+                "cpu_seconds_per_solve": cpu,
             })
     print(json.dumps({"code": "grcwa " + getattr(grcwa, "__version__", "?"), "grid": a.grid, "rows": rows}))
 

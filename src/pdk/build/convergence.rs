@@ -25,6 +25,16 @@ pub struct Row {
     pub transmission_error: f64,
     /// Wall time of one solve (plan amortised), sequential, this machine.
     pub seconds_per_solve: f64,
+    /// CPU time of the solving thread per solve (robust to other load on the machine; absent
+    /// where `/proc/thread-self/schedstat` is not available).
+    pub cpu_seconds_per_solve: Option<f64>,
+}
+
+/// CPU time consumed by the calling thread so far (Linux `/proc/thread-self/schedstat`).
+pub fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
 }
 
 /// The whole study.
@@ -55,6 +65,7 @@ pub fn run(
                 factorisation: f,
             };
             let t = Instant::now();
+            let c0 = thread_cpu_seconds();
             let plan = model.plan(wavelength_um, angle_deg, opts)?;
             let mut out = Vec::new();
             for &d in diameters_um {
@@ -62,6 +73,10 @@ pub fn run(
                 out.push((d, r.te.t0.arg(), r.t0_power(false)));
             }
             let secs = t.elapsed().as_secs_f64() / diameters_um.len() as f64;
+            let cpu = match (c0, thread_cpu_seconds()) {
+                (Some(a), Some(b)) => Some((b - a) / diameters_um.len() as f64),
+                _ => None,
+            };
             for (d, p, tr) in out {
                 rows.push(Row {
                     factorisation: f,
@@ -73,6 +88,7 @@ pub fn run(
                     phase_error_rad: 0.0,
                     transmission_error: 0.0,
                     seconds_per_solve: secs,
+                    cpu_seconds_per_solve: cpu,
                 });
             }
             progress.inc(1);
@@ -118,10 +134,10 @@ impl Study {
         let mut s = format!(
             "# RCWA convergence: {} post, {} nm, {} deg, TE zero order\n\n\
              Phase error = |wrap(phase - reference)|, reference = normal-vector method at N = {} \
-             ((2N+1)^2 orders). Time = wall time per solve, sequential, one core, plan amortised \
-             over the diameters.\n\n\
-             | method | N | orders | d (nm) | phase (rad) | T | phase error (rad) | T error | s/solve |\n\
-             | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+             ((2N+1)^2 orders). Time = wall and thread-CPU time per solve, sequential, one thread, \
+             plan amortised over the diameters (wall time includes waiting for a shared core).\n\n\
+             | method | N | orders | d (nm) | phase (rad) | T | phase error (rad) | T error | wall s/solve | CPU s/solve |\n\
+             | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
             self.material,
             self.wavelength_um * 1000.0,
             self.angle_deg,
@@ -129,7 +145,7 @@ impl Study {
         );
         for r in &self.rows {
             s += &format!(
-                "| {:?} | {} | {} | {:.0} | {:.5} | {:.5} | {:.2e} | {:.2e} | {:.3} |\n",
+                "| {:?} | {} | {} | {:.0} | {:.5} | {:.5} | {:.2e} | {:.2e} | {:.3} | {} |\n",
                 r.factorisation,
                 r.harmonics,
                 r.orders,
@@ -138,7 +154,10 @@ impl Study {
                 r.transmission,
                 r.phase_error_rad,
                 r.transmission_error,
-                r.seconds_per_solve
+                r.seconds_per_solve,
+                r.cpu_seconds_per_solve
+                    .map(|c| format!("{c:.3}"))
+                    .unwrap_or_else(|| "-".into())
             );
         }
         s
