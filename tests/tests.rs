@@ -8,3 +8,6 @@ mod recipe;
 
 // RCWA solver against exact answers.
 mod rcwa;
+
+// PDK build: materials, determinism, the committed libraries.
+mod pdk;

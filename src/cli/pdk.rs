@@ -64,6 +64,12 @@ struct ConvArgs {
     /// Output folder.
     #[arg(long, default_value = "reports")]
     out: PathBuf,
+    /// Wavelength (um).
+    #[arg(long, default_value_t = 0.532)]
+    wavelength: f64,
+    /// Incidence angle in the substrate (deg, x-z plane).
+    #[arg(long, default_value_t = 0.0)]
+    angle: f64,
 }
 
 pub fn run(global: &Global, args: Args) -> Result<()> {
@@ -168,7 +174,7 @@ fn run_convergence(global: &Global, a: ConvArgs) -> Result<()> {
     let ns: Vec<usize> = (1..=a.max_harmonics).collect();
     let diameters = [0.08, 0.13, 0.18];
     let progress = Progress::bar(1, "convergence", global.quiet);
-    let study = convergence::run(&model, 0.532, 0.0, &diameters, &ns, &progress)?;
+    let study = convergence::run(&model, a.wavelength, a.angle, &diameters, &ns, &progress)?;
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     metafab::io::write_json(a.out.join("rcwa_convergence.json"), &study)?;
     let mut md = study.markdown();
@@ -224,8 +230,11 @@ fn run_convergence(global: &Global, a: ConvArgs) -> Result<()> {
     line_chart(
         a.out.join("rcwa_convergence"),
         &format!(
-            "Phase error vs harmonics N, {} post, 532 nm (ref: normal vector N={})",
-            c.key, study.reference_harmonics
+            "Phase error vs harmonics N, {} post, {:.0} nm, {} deg (ref: normal vector N={})",
+            c.key,
+            a.wavelength * 1000.0,
+            a.angle,
+            study.reference_harmonics
         ),
         "harmonics N ((2N+1)^2 orders)",
         "log10 phase error (rad)",
@@ -233,8 +242,8 @@ fn run_convergence(global: &Global, a: ConvArgs) -> Result<()> {
     )?;
     line_chart(
         a.out.join("rcwa_convergence_time"),
-        "Phase error vs time per solve (one core)",
-        "log10 seconds per solve",
+        "Phase error vs wall time per solve (one thread)",
+        "log10 wall seconds per solve",
         "log10 phase error (rad)",
         &by_t,
     )?;

@@ -154,7 +154,7 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
                 phase_rad: {
                     let tau = 2.0 * std::f64::consts::PI;
                     let ph = a.arg().rem_euclid(tau);
-                    if ph > tau - 1e-12 {
+                    if ph < 1e-12 || ph > tau - 1e-12 {
                         0.0
                     } else {
                         ph
@@ -224,7 +224,11 @@ pub fn compare(a: &Library, b: &Library, tol: f64) -> Vec<String> {
         }
     }
     let (ta, tb) = (&a.table, &b.table);
-    if ta.wavelengths_um != tb.wavelengths_um || ta.angles_deg != tb.angles_deg {
+    // serde_json's default float parser may be one ulp off: compare axes with a tolerance.
+    let same = |x: &[f64], y: &[f64]| {
+        x.len() == y.len() && x.iter().zip(y).all(|(u, v)| (u - v).abs() <= 1e-12)
+    };
+    if !same(&ta.wavelengths_um, &tb.wavelengths_um) || !same(&ta.angles_deg, &tb.angles_deg) {
         out.push("table axes differ".to_string());
         return out;
     }

@@ -203,36 +203,59 @@ pub fn write_all(built: &Built, dir: &Path) -> Result<Vec<PathBuf>> {
             },
         )?);
     }
-    let series: Vec<Series> = lib
-        .table
-        .te
-        .iter()
-        .enumerate()
-        .map(|(p, w)| {
-            let mut prev: Option<f64> = None;
-            let pts = w
-                .iter()
-                .zip(&lib.table.wavelengths_um)
-                .map(|(a, &wl)| {
-                    let mut ph = a[0][1].atan2(a[0][0]);
-                    if let Some(q) = prev {
-                        ph += std::f64::consts::TAU * ((q - ph) / std::f64::consts::TAU).round();
-                    } else {
-                        ph = ph.rem_euclid(std::f64::consts::TAU);
-                    }
-                    prev = Some(ph);
-                    (wl * 1000.0, ph)
-                })
-                .collect();
-            Series::line(format!("post {p}"), pts)
-        })
-        .collect();
+    let wl = &lib.table.wavelengths_um;
+    let tau = std::f64::consts::TAU;
+    // Unwrap outwards from the design wavelength, where the phases are the posts' entries.
+    let unwrap_from = |ph: &[f64], start: usize, first: f64| -> Vec<f64> {
+        let mut out = vec![0.0; ph.len()];
+        out[start] = first;
+        for i in start + 1..ph.len() {
+            out[i] = ph[i] + tau * ((out[i - 1] - ph[i]) / tau).round();
+        }
+        for i in (0..start).rev() {
+            out[i] = ph[i] + tau * ((out[i + 1] - ph[i]) / tau).round();
+        }
+        out
+    };
+    let arg = |v: &[f64; 2]| v[1].atan2(v[0]);
+    let mut absolute = Vec::new();
+    let mut relative = Vec::new();
+    for (p, w) in lib.table.te.iter().enumerate() {
+        let ph: Vec<f64> = w.iter().map(|a| arg(&a[0])).collect();
+        let un = unwrap_from(&ph, iw, lib.posts[p].phase_rad);
+        absolute.push(Series::line(
+            format!("post {p}"),
+            wl.iter().zip(&un).map(|(&x, &y)| (x * 1000.0, y)).collect(),
+        ));
+        let rel: Vec<f64> = w
+            .iter()
+            .zip(&lib.table.te[0])
+            .map(|(a, b)| select_wrap_pos(arg(&a[0]) - arg(&b[0])))
+            .collect();
+        let un = unwrap_from(&rel, iw, lib.posts[p].phase_rad);
+        relative.push(Series::line(
+            format!("post {p}"),
+            wl.iter().zip(&un).map(|(&x, &y)| (x * 1000.0, y)).collect(),
+        ));
+    }
     files.extend(line_chart(
         dir.join("phase_vs_wavelength"),
         &format!("{key}: post phase vs wavelength, normal incidence, TE (rel. post 0 at 532 nm)"),
         "wavelength (nm)",
-        "phase (rad, unwrapped)",
-        &series,
+        "phase (rad, unwrapped from 532 nm)",
+        &absolute,
+    )?);
+    files.extend(line_chart(
+        dir.join("phase_vs_wavelength_relative"),
+        &format!("{key}: post phase minus post 0 phase at the same wavelength, normal, TE"),
+        "wavelength (nm)",
+        "relative phase (rad, unwrapped from 532 nm)",
+        &relative,
     )?);
     Ok(files)
+}
+
+/// Wrap to `[0, 2 pi)`.
+fn select_wrap_pos(x: f64) -> f64 {
+    x.rem_euclid(std::f64::consts::TAU)
 }

@@ -1,0 +1,177 @@
+//! The PDK build: material choice and its errors, determinism, the committed libraries'
+//! contract with layout (shape, reference phase, ordering), and the `--check` comparison.
+
+use crate::util;
+use metafab::pdk::build::{self, materials, select, sweep::SweepPoint, BuildOptions};
+use metafab::pdk::{Library, Pdk, Polarisation};
+use metafab::progress::Progress;
+
+fn tiny(material: &str) -> BuildOptions {
+    BuildOptions {
+        material: material.into(),
+        harmonics: 1,
+        wavelengths_um: vec![0.5, 0.6],
+        angles_deg: vec![0.0, 20.0],
+        ..BuildOptions::default()
+    }
+}
+
+#[test]
+fn unknown_material_is_a_clear_error() {
+    let e = materials::choice("unobtainium").unwrap_err().to_string();
+    assert!(
+        e.contains("unknown material") && e.contains("si_green2008"),
+        "{e}"
+    );
+    let dir = util::tempdir();
+    let out = util::metafab(
+        &util::repo(),
+        &[
+            "--quiet",
+            "pdk",
+            "build",
+            "--material",
+            "unobtainium",
+            "--out",
+            dir.path().to_str().unwrap(),
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown material"));
+}
+
+#[test]
+fn wavelength_outside_material_data_is_an_error() {
+    let mut o = tiny("si_green2008");
+    o.wavelengths_um = vec![0.5, 1.6]; // Green 2008 ends at 1.45 um
+    let e = build::build(&metafab::pdk::default_dir(), &o, &Progress::hidden())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("si_green2008") && e.contains("1.6"), "{e}");
+}
+
+#[test]
+fn build_is_deterministic_and_well_formed() {
+    let pdk = metafab::pdk::default_dir();
+    let a = build::build(&pdk, &tiny("si_lowloss"), &Progress::hidden()).unwrap();
+    let b = build::build(&pdk, &tiny("si_lowloss"), &Progress::hidden()).unwrap();
+    let ja = serde_json::to_string(&a.library).unwrap();
+    assert_eq!(ja, serde_json::to_string(&b.library).unwrap());
+    let lib = &a.library;
+    assert_eq!(lib.posts.len(), 7);
+    // Design wavelength inserted into the table axis.
+    assert!(lib.table.wavelengths_um.contains(&0.532));
+    assert_eq!(lib.posts[0].phase_rad, 0.0);
+    let t = lib.transmission(0, 0.532, 0.0, Polarisation::Te);
+    assert!(
+        t.im.abs() < 1e-12 && t.re > 0.0,
+        "post 0 reference phase: {t}"
+    );
+    assert!(lib
+        .posts
+        .windows(2)
+        .all(|w| w[0].phase_rad < w[1].phase_rad));
+    assert!(build::compare(lib, &b.library, 1e-12).is_empty());
+    let mut c = b.library.clone();
+    c.table.tm[3][1][1][0] += 1e-3;
+    assert!(!build::compare(lib, &c, 1e-6).is_empty());
+}
+
+#[test]
+fn selection_picks_equal_phase_steps_on_an_ideal_sweep() {
+    // Phase linear in diameter over 2 pi, T = 1: the picks are evenly spaced.
+    let sweep: Vec<SweepPoint> = (0..=140)
+        .map(|i| {
+            let p = 2.0 * std::f64::consts::PI * i as f64 / 140.0;
+            SweepPoint {
+                diameter_um: 0.05 + i as f64 * 1e-3,
+                amplitude: faer::c64::from_polar(1.0, p),
+                transmission: 1.0,
+                phase_rad: p,
+            }
+        })
+        .collect();
+    let (_, chosen) = select::select(&sweep, 7, 0.05, 0.19, 2, 1.0).unwrap();
+    assert_eq!(chosen.len(), 7);
+    for c in &chosen {
+        assert!(c.phase_error_rad.abs() < 0.05, "{c:?}");
+    }
+}
+
+#[test]
+fn committed_libraries_load_for_layout() {
+    let pdk = Pdk::load(metafab::pdk::default_dir(), None).unwrap();
+    assert_eq!(pdk.library.material, pdk.rules.default_library);
+    for name in ["si_lowloss", "si_green2008"] {
+        let lib = Library::load(metafab::pdk::default_dir().join(format!("library_{name}.json")))
+            .unwrap();
+        assert_eq!(lib.posts.len(), 7);
+        assert_eq!(lib.harmonics, build::LIBRARY_HARMONICS);
+        let d_min = pdk.rules.rules.min_feature_um;
+        let d_max = lib.cell.pitch_um - pdk.rules.rules.min_gap_um;
+        for p in &lib.posts {
+            assert!(p.diameter_um >= d_min - 1e-9 && p.diameter_um <= d_max + 1e-9);
+            let t = lib.transmission(0, lib.design_wavelength_um, 0.0, Polarisation::Tm);
+            assert!(t.norm() > 0.0);
+        }
+        // Table at the design wavelength, normal incidence, reproduces the post entries.
+        for (i, p) in lib.posts.iter().enumerate() {
+            let t = lib.transmission(i, lib.design_wavelength_um, 0.0, Polarisation::Te);
+            assert!((t.norm_sqr() - p.transmission).abs() < 1e-12);
+            assert!(select::wrap(t.arg() - p.phase_rad).abs() < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn check_flag_accepts_a_fresh_build_and_rejects_an_edited_one() {
+    // N = 1 keeps this fast; the committed libraries are checked the same way with N = 5.
+    let dir = util::tempdir();
+    let d = dir.path().to_str().unwrap();
+    let reports = dir.path().join("reports");
+    let args = |check: bool| {
+        let mut v = vec![
+            "--quiet",
+            "pdk",
+            "build",
+            "--material",
+            "si_green2008",
+            "--harmonics",
+            "1",
+            "--out",
+            d,
+            "--reports",
+            reports.to_str().unwrap(),
+        ];
+        if check {
+            v.push("--check");
+        }
+        v.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let run = |a: Vec<String>| {
+        let r: Vec<&str> = a.iter().map(|s| s.as_str()).collect();
+        util::metafab(&util::repo(), &r)
+    };
+    let out = run(args(false));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let path = dir.path().join("library_si_green2008.json");
+    let first = std::fs::read(&path).unwrap();
+    assert!(run(args(true)).status.success());
+    let mut lib = Library::load(&path).unwrap();
+    lib.table.te[2][5][3][1] += 1e-4;
+    metafab::io::write_json(&path, &lib).unwrap();
+    let out = run(args(true));
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // A rebuild gives the same bytes.
+    assert!(run(args(false)).status.success());
+    assert_eq!(first, std::fs::read(&path).unwrap());
+}
