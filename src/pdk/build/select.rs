@@ -66,7 +66,9 @@ pub fn select(
             / idx.len() as f64
     };
     let steps = 2000usize;
-    let mut best: Option<(f64, f64, Vec<(usize, f64)>)> = None;
+    // (total cost, phi0, picks of (sweep index, target phase))
+    type Best = (f64, f64, Vec<(usize, f64)>);
+    let mut best: Option<Best> = None;
     for s in 0..steps {
         let phi0 = 2.0 * PI / n as f64 * s as f64 / steps as f64;
         let mut total = 0.0;
