@@ -48,6 +48,12 @@ pub struct PostEntry {
 /// Complex zero-order transmission tables: index `[post][wavelength][angle]`, each `[re, im]`
 /// of the field transmission coefficient, phase referenced so that post 0 at the design
 /// wavelength and normal incidence has phase 0 for all tables.
+///
+/// As written by `metafab pdk build`: amplitudes are normalised so that `|t|^2` is the
+/// zero-order power transmission (substrate to exit medium); the plane of incidence is x-z, TE
+/// has E along y and TM has E in the x-z plane (amplitude along `p = s x k`); angles are in the
+/// substrate. Beyond the exit's critical angle (43.2 deg for SiO2 to air) `|t|` is 0 and the
+/// phase is meaningless.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ResponseTable {
