@@ -10,3 +10,8 @@ mod recipe;
 mod design;
 // Layout: GDS encoder, symmetric = flat, post polygons, golden file, KLayout read-back.
 mod layout;
+// RCWA solver against exact answers.
+mod rcwa;
+
+// PDK build: materials, determinism, the committed libraries.
+mod pdk;

@@ -4,6 +4,7 @@
 mod check;
 mod design;
 mod layout;
+mod pdk;
 
 use clap::{Parser, Subcommand};
 use metafab::Result;
@@ -40,6 +41,8 @@ enum Command {
     Design(design::Args),
     /// Lookup and masks: metasurface.gds, aperture.gds, masks.lyp, layout.json.
     Layout(layout::Args),
+    /// Build or check the meta-atom library (RCWA).
+    Pdk(pdk::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -57,6 +60,7 @@ pub fn run() -> Result<()> {
         Command::Check(a) => check::run(&cli.global, a),
         Command::Design(a) => design::run(&cli.global, a),
         Command::Layout(a) => layout::run(&cli.global, a),
+        Command::Pdk(a) => pdk::run(&cli.global, a),
     }
 }
 
