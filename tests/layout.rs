@@ -412,9 +412,10 @@ fn golden_small_lens() {
         "phase": {"norm_radius_um": 30.0,
                   "coefficients_rad": [-197.5, 61.25, -24.0, 8.5, -1.75]},
         "wavelength_um": 0.532,
-        "local_incidence": (0..=10).map(|i| serde_json::json!({
+        // The design stage's table shape.
+        "local_incidence": {"step_um": 3.0, "rows": (0..=10).map(|i| serde_json::json!({
             "radius_um": 3.0 * i as f64, "max_deg": 4.0 * i as f64, "mean_deg": 3.0 * i as f64
-        })).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>()},
         "some_key_layout_ignores": [1, 2, 3]
     });
     let ds = d.join("design.json");
