@@ -40,5 +40,6 @@ pub mod pdk;
 pub mod plot;
 pub mod progress;
 pub mod recipe;
+pub mod verify;
 
 pub use error::{Error, Result};

@@ -5,3 +5,6 @@ mod util;
 
 // Recipes: strict parsing, one-line errors naming file and key, exit codes.
 mod recipe;
+
+// Verification from the GDS as written: reader robustness, design rules on broken masks.
+mod verify;
