@@ -2,6 +2,7 @@
 //! module (and `main`) talks to the terminal.
 
 mod check;
+mod verify;
 
 use clap::{Parser, Subcommand};
 use metafab::Result;
@@ -34,6 +35,8 @@ struct Cli {
 enum Command {
     /// Parse and validate a recipe; print its derived numbers.
     Check(check::Args),
+    /// Verify the masks as written: design rules and phase error (exit 3 when a rule fails).
+    Verify(verify::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -49,6 +52,7 @@ pub fn run() -> Result<()> {
     };
     match cli.command {
         Command::Check(a) => check::run(&cli.global, a),
+        Command::Verify(a) => verify::run(&cli.global, a),
     }
 }
 

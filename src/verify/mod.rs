@@ -1,5 +1,401 @@
 //! Verification from the GDS as written: reads `metasurface.gds` and `aperture.gds` back with
-//! our own reader, walks the hierarchy without flattening, and checks design rules and the
-//! phase error against the design. **Invariant:** never uses the in-memory layout.
+//! our own reader ([`gds_read`]), walks the hierarchy once without flattening to place every
+//! post on a site grid ([`drc::sites`]), then checks the design rules ([`drc`]) and the phase
+//! error against `design.json` ([`phase_error`]), and writes `drc.json`, `phase_error.json`,
+//! `verify.md` and figures ([`report`], [`plots`]).
+//!
+//! **Invariant:** the verifier reads the GDS as written, never the in-memory layout: it uses
+//! only the files, the PDK and the design's phase.
 
+pub mod drc;
 pub mod gds_read;
+pub mod geometry;
+pub mod options;
+pub mod phase_error;
+pub mod plots;
+pub mod report;
+
+pub use options::{NeighbourSearch, VerifyOptions};
+
+use crate::design::EvenPhase;
+use crate::error::{Error, Result};
+use crate::pdk::Pdk;
+use crate::progress::Progress;
+use drc::sites::{self, OtherPoly, PlaceLimits, Posts, SiteGrid};
+use drc::spacing::Units;
+use drc::Findings;
+use gds_read::{GdsLibrary, Hierarchy};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// File names read and written.
+pub const METASURFACE_GDS: &str = "metasurface.gds";
+pub const APERTURE_GDS: &str = "aperture.gds";
+pub const DESIGN_JSON: &str = "design.json";
+pub const DRC_JSON: &str = "drc.json";
+pub const PHASE_JSON: &str = "phase_error.json";
+pub const VERIFY_MD: &str = "verify.md";
+
+/// The part of `design.json` the verifier needs.
+#[derive(Debug, Clone, Deserialize)]
+pub struct DesignPhase {
+    pub wavelength_um: f64,
+    pub phase: EvenPhase,
+}
+
+impl DesignPhase {
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = crate::io::read_text(path)?;
+        serde_json::from_str(&text)
+            .map_err(|e| Error::input(path, format!("line {}", e.line()), e.to_string()))
+    }
+}
+
+/// What the stage needs besides the files in `dir`.
+pub struct VerifyInputs<'a> {
+    pub pdk: &'a Pdk,
+    /// Metasurface diameter (um).
+    pub metasurface_diameter_um: f64,
+    /// Aperture diameter (um).
+    pub aperture_diameter_um: f64,
+    /// Folder with the masks and `design.json`; reports are written here.
+    pub dir: PathBuf,
+}
+
+/// Seconds spent per step.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Timings {
+    pub read_s: f64,
+    pub place_s: f64,
+    pub rules_s: f64,
+    pub gaps_s: f64,
+    pub aperture_s: f64,
+    pub phase_s: f64,
+    pub reports_s: f64,
+    pub total_s: f64,
+}
+
+/// The stage's outcome.
+pub struct VerifyOutcome {
+    pub drc: drc::DrcReport,
+    pub phase: Option<phase_error::PhaseErrorReport>,
+    pub timings: Timings,
+    pub files: Vec<PathBuf>,
+}
+
+/// Both reports computed in memory, before writing.
+pub struct Checked {
+    pub drc: drc::DrcReport,
+    pub phase: Option<phase_error::PhaseErrorReport>,
+    pub timings: Timings,
+}
+
+fn layer_of(pdk: &Pdk, role: &str) -> Result<(i16, i16)> {
+    let l = pdk.rules.layer(role)?;
+    Ok((l.layer, l.datatype))
+}
+
+fn read_gds(path: &Path, opts: &VerifyOptions, dbu_nm: f64) -> Result<GdsLibrary> {
+    let lib = GdsLibrary::read(path, &opts.read)?;
+    if (lib.dbu_nm() - dbu_nm).abs() > 1e-9 * dbu_nm {
+        return Err(Error::input(
+            path,
+            "UNITS",
+            format!(
+                "database unit {} nm differs from the PDK's dbu_nm = {dbu_nm}",
+                lib.dbu_nm()
+            ),
+        ));
+    }
+    Ok(lib)
+}
+
+/// Collect every placed polygon of a file (for the aperture face).
+fn all_polygons(h: &Hierarchy, opts: &VerifyOptions) -> (Vec<OtherPoly>, u64) {
+    let shapes = drc::shapes::ShapeTable {
+        shapes: Vec::new(),
+        shape_of: h
+            .lib
+            .cells
+            .iter()
+            .map(|c| vec![u32::MAX; c.polygons.len()])
+            .collect(),
+        max_reach: 0.0,
+    };
+    let grid = SiteGrid::new(1, 0);
+    let placed = sites::place(
+        h,
+        &shapes,
+        &grid,
+        &PlaceLimits {
+            lattice_tol_dbu: 0.0,
+            max_irregular: 0,
+            max_other: opts.max_other_polygons,
+        },
+        &opts.walk,
+    );
+    (placed.others, placed.others_overflow)
+}
+
+/// Run every check on the masks in `inputs.dir` (design.json optional: without it no phase
+/// report). Nothing is written.
+pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -> Result<Checked> {
+    let t0 = Instant::now();
+    let mut tm = Timings::default();
+    let pdk = inputs.pdk;
+    let dbu_nm = pdk.rules.dbu_nm as f64;
+    let u = Units { dbu_nm };
+    let dbu_um = dbu_nm * 1e-3;
+    let pitch_nm = pdk.library.cell.pitch_um * 1000.0;
+    let pitch = (pitch_nm / dbu_nm).round() as i64;
+    if ((pitch as f64) * dbu_nm - pitch_nm).abs() > 1e-6 || pitch <= 0 {
+        return Err(Error::input(
+            pdk.dir.join("rules.toml"),
+            "dbu_nm",
+            format!("the lattice pitch {pitch_nm} nm is not a whole number of database units"),
+        ));
+    }
+    let radius = inputs.metasurface_diameter_um / 2.0 / dbu_um;
+    let posts_layer = layer_of(pdk, "posts")?;
+    let ms_path = inputs.dir.join(METASURFACE_GDS);
+    progress.set_message("read GDS");
+    let lib = read_gds(&ms_path, opts, dbu_nm)?;
+    let h = Hierarchy::new(&lib, None, &opts.walk).map_err(|e| gds_read::gds_error(&ms_path, e))?;
+    tm.read_s = t0.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    progress.set_message("place posts");
+    let pv = pdk.rules.post_vertices as usize;
+    let shapes = drc::shapes::ShapeTable::build(
+        &lib,
+        posts_layer,
+        &pdk.library,
+        pv,
+        opts.library_match_tol_nm,
+        dbu_nm,
+    );
+    let half = (radius / pitch as f64).floor() as i64 + 2;
+    let grid = SiteGrid::new(pitch, half);
+    let lattice_tol = opts.lattice_tol_nm / dbu_nm;
+    let placed = sites::place(
+        &h,
+        &shapes,
+        &grid,
+        &PlaceLimits {
+            lattice_tol_dbu: lattice_tol,
+            max_irregular: opts.max_irregular,
+            max_other: opts.max_other_polygons,
+        },
+        &opts.walk,
+    );
+    let posts = Posts::new(&shapes, grid, placed.irregular);
+    tm.place_s = t.elapsed().as_secs_f64();
+    progress.inc(1);
+
+    let t = Instant::now();
+    progress.set_message("post rules");
+    let mut f = Findings::new(opts.max_examples);
+    let names: Vec<String> = lib.cells.iter().map(|c| c.name.clone()).collect();
+    let r = &pdk.rules.rules;
+    let post_rules = drc::posts::PostRules {
+        min_feature_nm: r.min_feature_um * 1000.0,
+        max_aspect: r.max_aspect_ratio,
+        height_nm: pdk.library.cell.post_height_um * 1000.0,
+        library: &pdk.library,
+        post_vertices: pv,
+        match_tol_nm: opts.library_match_tol_nm,
+        grid_tol_dbu: opts.grid_tol_dbu,
+    };
+    drc::posts::run(&posts, &shapes, &names, &post_rules, u, &mut f);
+    drc::occupancy::run(&posts, radius, lattice_tol, u, &mut f);
+    let keep_l = layer_of(pdk, "keepout")?;
+    let marks_l = layer_of(pdk, "marks")?;
+    let known: Vec<(i16, i16)> = pdk
+        .rules
+        .layers
+        .values()
+        .map(|l| (l.layer, l.datatype))
+        .collect();
+    let keepouts: Vec<&OtherPoly> = placed.others.iter().filter(|p| p.layer == keep_l).collect();
+    drc::keepout::run(&posts, &keepouts, u, &mut f);
+    for p in placed.others.iter().filter(|p| !known.contains(&p.layer)) {
+        let c = geometry::centroid(&p.verts);
+        f.push(drc::Violation {
+            rule: "unknown_layer",
+            position_um: u.um(c),
+            lattice_index: None,
+            measured: p.layer.0 as f64,
+            limit: 0.0,
+            unit: "layer",
+            note: format!(
+                "layer {}/{} is not in the PDK layer map",
+                p.layer.0, p.layer.1
+            ),
+        });
+    }
+    let skipped: u64 = lib.cells.iter().map(|c| c.skipped).sum();
+    if skipped > 0 {
+        f.add_count("unsupported_element", skipped);
+    }
+    if placed.irregular_overflow > 0 {
+        f.add_count("irregular_overflow", placed.irregular_overflow);
+    }
+    tm.rules_s = t.elapsed().as_secs_f64();
+    progress.inc(1);
+
+    let t = Instant::now();
+    progress.set_message("gaps");
+    let min_gap = r.min_gap_um * 1000.0 / dbu_nm;
+    let offsets = drc::spacing::neighbour_offsets(pitch as f64, shapes.max_reach, min_gap);
+    let exact = match opts.neighbour {
+        NeighbourSearch::Lattice => drc::spacing::lattice(&posts, min_gap, u, &mut f),
+        NeighbourSearch::RTree => drc::spacing::rtree(&posts, min_gap, u, &mut f),
+    };
+    tm.gaps_s = t.elapsed().as_secs_f64();
+    progress.inc(1);
+
+    let t = Instant::now();
+    progress.set_message("aperture");
+    let ap_path = inputs.dir.join(APERTURE_GDS);
+    let ap_lib = read_gds(&ap_path, opts, dbu_nm)?;
+    let ap_h =
+        Hierarchy::new(&ap_lib, None, &opts.walk).map_err(|e| gds_read::gds_error(&ap_path, e))?;
+    let (ap_polys, _) = all_polygons(&ap_h, opts);
+    let mirror_x = match pdk.rules.mask.get("aperture_face_mirror").map(|s| s.trim()) {
+        Some("x") => -1.0,
+        _ => 1.0,
+    };
+    let film_l = layer_of(pdk, "aperture")?;
+    let film: Vec<&OtherPoly> = ap_polys.iter().filter(|p| p.layer == film_l).collect();
+    let fit = drc::aperture::run(
+        &film,
+        &drc::aperture::ApertureRules {
+            diameter_um: inputs.aperture_diameter_um,
+            diameter_tol_um: opts.aperture_diameter_tol_um,
+            centre_tol_um: opts.aperture_centre_tol_um,
+            rays: opts.aperture_rays,
+            mirror_x,
+            dbu_um,
+        },
+        &mut f,
+    );
+    let front: Vec<&OtherPoly> = placed
+        .others
+        .iter()
+        .filter(|p| p.layer == marks_l)
+        .collect();
+    let back: Vec<&OtherPoly> = ap_polys.iter().filter(|p| p.layer == marks_l).collect();
+    let marks = drc::marks::run(
+        &front,
+        &back,
+        mirror_x,
+        dbu_um,
+        opts.mark_cluster_um,
+        opts.mark_tol_um,
+        &mut f,
+    );
+    for p in ap_polys.iter().filter(|p| !known.contains(&p.layer)) {
+        let c = geometry::centroid(&p.verts);
+        f.push(drc::Violation {
+            rule: "unknown_layer",
+            position_um: u.um(c),
+            lattice_index: None,
+            measured: p.layer.0 as f64,
+            limit: 0.0,
+            unit: "layer",
+            note: format!(
+                "aperture face: layer {}/{} is not in the PDK layer map",
+                p.layer.0, p.layer.1
+            ),
+        });
+    }
+    tm.aperture_s = t.elapsed().as_secs_f64();
+    progress.inc(1);
+
+    let t = Instant::now();
+    progress.set_message("phase error");
+    let design_path = inputs.dir.join(DESIGN_JSON);
+    let phase = if design_path.exists() {
+        let d = DesignPhase::load(&design_path)?;
+        Some(phase_error::run(
+            &posts,
+            &phase_error::PhaseInputs {
+                phase: &d.phase,
+                library: &pdk.library,
+                wavelength_um: d.wavelength_um,
+                radius_um: inputs.metasurface_diameter_um / 2.0,
+                dbu_um,
+            },
+            &phase_error::PhaseGrid {
+                map_pixels: opts.map_pixels,
+                histogram_bins: opts.histogram_bins,
+                radial_bins: opts.radial_bins,
+            },
+        ))
+    } else {
+        None
+    };
+    tm.phase_s = t.elapsed().as_secs_f64();
+    progress.inc(1);
+
+    f.finish();
+    let shape_entries = report::shape_entries(&posts, &shapes, &names, &pdk.library, dbu_nm);
+    let (violations, warnings) = drc::entries(&f);
+    let pass = violations.iter().all(|e| e.count == 0);
+    let drc = drc::DrcReport {
+        posts_checked: placed.posts,
+        violations,
+        warnings,
+        pass,
+        neighbour_search: format!("{:?}", opts.neighbour),
+        exact_pair_checks: exact,
+        neighbour_offsets: offsets,
+        aperture: fit,
+        marks,
+        shapes: shape_entries,
+        limits: serde_json::json!({
+            "min_feature_um": r.min_feature_um,
+            "min_gap_um": r.min_gap_um,
+            "max_aspect_ratio": r.max_aspect_ratio,
+            "post_height_um": pdk.library.cell.post_height_um,
+            "pitch_um": pdk.library.cell.pitch_um,
+            "metasurface_radius_um": inputs.metasurface_diameter_um / 2.0,
+            "aperture_diameter_um": inputs.aperture_diameter_um,
+            "library_match_tol_nm": opts.library_match_tol_nm,
+            "lattice_tol_nm": opts.lattice_tol_nm,
+            "aperture_diameter_tol_um": opts.aperture_diameter_tol_um,
+            "aperture_centre_tol_um": opts.aperture_centre_tol_um,
+            "mark_tol_um": opts.mark_tol_um,
+            "dbu_nm": dbu_nm,
+        }),
+    };
+    tm.total_s = t0.elapsed().as_secs_f64();
+    Ok(Checked {
+        drc,
+        phase,
+        timings: tm,
+    })
+}
+
+/// The stage: check, write the reports and figures, and return the outcome. A failed rule is
+/// not an error here: the caller decides (the CLI exits 3 through [`Error::CheckFailed`]).
+pub fn run(
+    inputs: &VerifyInputs,
+    opts: &VerifyOptions,
+    progress: &Progress,
+) -> Result<VerifyOutcome> {
+    let c = check(inputs, opts, progress)?;
+    let t = Instant::now();
+    progress.set_message("reports");
+    let files = report::write(&inputs.dir, &c)?;
+    let mut timings = c.timings;
+    timings.reports_s = t.elapsed().as_secs_f64();
+    progress.inc(1);
+    Ok(VerifyOutcome {
+        drc: c.drc,
+        phase: c.phase,
+        timings,
+        files,
+    })
+}

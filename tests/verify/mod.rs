@@ -2,5 +2,7 @@
 //! and phase error on crafted masks (good and deliberately broken), and a fixed-seed mutation
 //! stress test of the reader.
 
+mod drc;
 mod encoder;
+mod mini;
 mod reader;

@@ -1,0 +1,123 @@
+//! `metafab verify RECIPE [--out DIR]`: read the masks in DIR back, check the design rules and
+//! the phase error, write `drc.json`, `phase_error.json`, `verify.md`; exit 3 when a rule fails.
+
+use super::Global;
+use metafab::verify::{NeighbourSearch, VerifyInputs, VerifyOptions};
+use metafab::{Error, Result};
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Recipe file.
+    #[arg(default_value = "layouts/fisheye140.toml")]
+    recipe: PathBuf,
+    /// Folder with metasurface.gds, aperture.gds and design.json (default out/<recipe stem>/).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// PDK folder (default: the repository's pdk/).
+    #[arg(long)]
+    pdk: Option<PathBuf>,
+    /// Library name (library_<name>.json; default: the PDK's default_library).
+    #[arg(long)]
+    library: Option<String>,
+    /// Neighbour search of the gap rule: the lattice (fast) or an R-tree (reference).
+    #[arg(long, default_value = "lattice", value_parser = ["lattice", "rtree"])]
+    neighbours: String,
+}
+
+pub fn run(global: &Global, args: Args) -> Result<()> {
+    let loaded = metafab::recipe::load(&args.recipe)?;
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| super::default_out_dir(&loaded));
+    let pdk_dir = args.pdk.clone().unwrap_or_else(metafab::pdk::default_dir);
+    let pdk = metafab::pdk::Pdk::load(&pdk_dir, args.library.as_deref())?;
+    let s = &loaded.recipe.system;
+    let inputs = VerifyInputs {
+        pdk: &pdk,
+        metasurface_diameter_um: s.metasurface.diameter_um,
+        aperture_diameter_um: s.aperture.diameter_um,
+        dir: dir.clone(),
+    };
+    let opts = VerifyOptions {
+        neighbour: if args.neighbours == "rtree" {
+            NeighbourSearch::RTree
+        } else {
+            NeighbourSearch::Lattice
+        },
+        ..VerifyOptions::default()
+    };
+    let progress = metafab::progress::Progress::bar(6, "verify", global.quiet);
+    let out = metafab::verify::run(&inputs, &opts, &progress)?;
+    progress.finish();
+    let d = &out.drc;
+    let failed: Vec<String> = d
+        .violations
+        .iter()
+        .filter(|e| e.count > 0)
+        .map(|e| format!("{} x{}", e.rule, e.count))
+        .collect();
+    if global.json {
+        let summary = serde_json::json!({
+            "dir": dir,
+            "pass": d.pass,
+            "posts_checked": d.posts_checked,
+            "errors": d.violations.iter().filter(|e| e.count > 0).map(|e| (e.rule, e.count)).collect::<std::collections::BTreeMap<_, _>>(),
+            "warnings": d.warnings.iter().filter(|e| e.count > 0).map(|e| (e.rule, e.count)).collect::<std::collections::BTreeMap<_, _>>(),
+            "phase_error": out.phase.as_ref().map(|p| serde_json::json!({"rms_rad": p.rms_rad, "max_rad": p.max_rad, "marechal_strehl": p.marechal_strehl, "aliased_area_fraction": p.aliased_area_fraction})),
+            "timings_s": out.timings,
+            "files": out.files,
+        });
+        println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
+    } else {
+        println!(
+            "{}: {}",
+            dir.display(),
+            if d.pass { "PASS" } else { "FAIL" }
+        );
+        println!("  posts checked                {}", d.posts_checked);
+        for e in d
+            .violations
+            .iter()
+            .chain(&d.warnings)
+            .filter(|e| e.count > 0)
+        {
+            let ex = e
+                .examples
+                .first()
+                .map(|v| {
+                    format!(
+                        " first at ({:.3}, {:.3}) um, measured {:.3} {} (limit {:.3})",
+                        v.position_um[0], v.position_um[1], v.measured, v.unit, v.limit
+                    )
+                })
+                .unwrap_or_default();
+            println!("  {:<28} {:>9} {:?}{ex}", e.rule, e.count, e.severity);
+        }
+        if let Some(p) = &out.phase {
+            println!(
+                "  phase error RMS / max        {:.4} / {:.4} rad",
+                p.rms_rad, p.max_rad
+            );
+            println!("  Marechal Strehl exp(-s^2)    {:.4}", p.marechal_strehl);
+            println!(
+                "  aliased area fraction        {:.4}",
+                p.aliased_area_fraction
+            );
+        }
+        println!("  time                         {:.2} s (read {:.2}, place {:.2}, gaps {:.2}, phase {:.2})", out.timings.total_s + out.timings.reports_s, out.timings.read_s, out.timings.place_s, out.timings.gaps_s, out.timings.phase_s);
+        println!(
+            "  report                       {}",
+            dir.join("verify.md").display()
+        );
+    }
+    if d.pass {
+        Ok(())
+    } else {
+        Err(Error::CheckFailed(format!(
+            "design rules failed: {}",
+            failed.join(", ")
+        )))
+    }
+}

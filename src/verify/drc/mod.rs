@@ -1,0 +1,96 @@
+//! Design-rule checks from the GDS as written: the rule families (one file each), the site
+//! grid they share, and the report `drc.json`. Errors fail the check; warnings are kept apart.
+
+pub mod aperture;
+pub mod findings;
+pub mod keepout;
+pub mod marks;
+pub mod occupancy;
+pub mod posts;
+pub mod rules;
+pub mod shapes;
+pub mod sites;
+pub mod spacing;
+
+pub use findings::{Findings, Severity, Violation};
+
+use serde::Serialize;
+
+/// One rule's entry in `drc.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct RuleEntry {
+    pub rule: &'static str,
+    pub severity: Severity,
+    pub definition: &'static str,
+    pub count: u64,
+    pub examples: Vec<Violation>,
+}
+
+/// Per post cell: drawn polygon against the library's circle.
+#[derive(Debug, Clone, Serialize)]
+pub struct ShapeEntry {
+    pub cell: String,
+    pub vertices: usize,
+    /// Posts using it (lattice and irregular).
+    pub instances: u64,
+    /// Area-equivalent diameter (nm).
+    pub diameter_nm: f64,
+    /// Matched library post, if any.
+    pub library_post: Option<usize>,
+    /// Library diameter (nm).
+    pub library_diameter_nm: Option<f64>,
+    /// Drawn area minus the library circle's area, relative.
+    pub area_error_rel: Option<f64>,
+    /// Polygon part: ideal regular n-gon with the drawn mean vertex radius minus the circle.
+    pub polygon_area_error_rel: Option<f64>,
+    /// Snapping part: drawn area minus that ideal n-gon.
+    pub snapping_area_error_rel: Option<f64>,
+    /// Diameter error (nm) and its phase consequence through dphase/dd (rad).
+    pub diameter_error_nm: Option<f64>,
+    pub phase_error_rad: Option<f64>,
+    /// Projection-metric width (nm).
+    pub width_nm: f64,
+    /// Why it matches no library post.
+    pub no_match: Option<String>,
+}
+
+/// `drc.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct DrcReport {
+    pub posts_checked: u64,
+    /// Errors (fail the check).
+    pub violations: Vec<RuleEntry>,
+    /// Warnings (reported only).
+    pub warnings: Vec<RuleEntry>,
+    pub pass: bool,
+    pub neighbour_search: String,
+    /// Post pairs measured exactly by the gap rule (not cleared by the bound).
+    pub exact_pair_checks: u64,
+    /// Site offsets checked per lattice post.
+    pub neighbour_offsets: Vec<(i64, i64)>,
+    pub aperture: Option<aperture::ApertureFit>,
+    pub marks: marks::MarkReport,
+    pub shapes: Vec<ShapeEntry>,
+    /// Rules and limits used.
+    pub limits: serde_json::Value,
+}
+
+/// Split findings into error and warning entries (every catalogue rule listed, zero or not).
+pub fn entries(f: &Findings) -> (Vec<RuleEntry>, Vec<RuleEntry>) {
+    let (mut e, mut w) = (Vec::new(), Vec::new());
+    for r in rules::RULES {
+        let t = f.by_rule.get(r.name);
+        let entry = RuleEntry {
+            rule: r.name,
+            severity: r.severity,
+            definition: r.definition,
+            count: t.map_or(0, |t| t.count),
+            examples: t.map(|t| t.examples.clone()).unwrap_or_default(),
+        };
+        match r.severity {
+            Severity::Error => e.push(entry),
+            Severity::Warning => w.push(entry),
+        }
+    }
+    (e, w)
+}

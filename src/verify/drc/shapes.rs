@@ -1,0 +1,137 @@
+//! Post shapes: every polygon on the posts layer of any cell, measured once (area-equivalent
+//! diameter, projection-metric width, convexity, centroid, circumradius) and matched to the
+//! PDK library by diameter. Instances then only carry a shape id and a transform.
+
+use crate::pdk::Library;
+use crate::verify::gds_read::GdsLibrary;
+use crate::verify::geometry::{self as geo, P};
+
+/// Why a shape matches no library post.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Match {
+    /// Library post index and diameter error (nm, drawn - library).
+    Post(usize, f64),
+    /// Not a post-like polygon or no diameter within tolerance; the reason.
+    None(String),
+}
+
+/// Measures of one shape (database units unless named).
+#[derive(Debug, Clone)]
+pub struct Shape {
+    pub cell: usize,
+    pub poly: usize,
+    /// Vertices in the cell's coordinates.
+    pub verts: Vec<P>,
+    /// Area (dbu^2, positive).
+    pub area: f64,
+    pub centroid: P,
+    /// Largest vertex distance from the cell origin.
+    pub reach: f64,
+    /// Projection-metric width.
+    pub width: f64,
+    pub convex: bool,
+    /// Area-equivalent diameter (nm).
+    pub diameter_nm: f64,
+    pub matched: Match,
+}
+
+/// Measure a polygon (vertices in dbu) with database unit `dbu_nm`.
+pub fn measure(verts: &[P], dbu_nm: f64) -> (f64, P, f64, bool, f64) {
+    let a = geo::area(verts).abs();
+    let c = geo::centroid(verts);
+    let w = geo::min_width(verts);
+    let cv = geo::convex(verts);
+    let d = 2.0 * (a / std::f64::consts::PI).sqrt() * dbu_nm;
+    (a, c, w, cv, d)
+}
+
+/// Match a measured post to the library.
+pub fn match_library(
+    lib: &Library,
+    d_nm: f64,
+    n: usize,
+    convex: bool,
+    post_vertices: usize,
+    tol_nm: f64,
+) -> Match {
+    if n != post_vertices || !convex {
+        return Match::None(format!(
+            "{n}-gon{} (posts are convex {post_vertices}-gons)",
+            if convex { "" } else { ", not convex" }
+        ));
+    }
+    let best = lib
+        .posts
+        .iter()
+        .enumerate()
+        .map(|(k, p)| (k, d_nm - p.diameter_um * 1000.0))
+        .min_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
+    match best {
+        Some((k, e)) if e.abs() <= tol_nm => Match::Post(k, e),
+        Some((k, e)) => Match::None(format!(
+            "diameter {d_nm:.2} nm, nearest library post {k} off by {e:+.2} nm"
+        )),
+        None => Match::None("empty library".into()),
+    }
+}
+
+/// All post shapes of a file, with a per-cell index from polygon to shape id.
+pub struct ShapeTable {
+    pub shapes: Vec<Shape>,
+    /// `shape_of[cell][poly]`: shape id or `u32::MAX` for polygons on other layers.
+    pub shape_of: Vec<Vec<u32>>,
+    /// Largest `reach` over shapes.
+    pub max_reach: f64,
+}
+
+impl ShapeTable {
+    /// Measure every posts-layer polygon of `gds`.
+    pub fn build(
+        gds: &GdsLibrary,
+        posts_layer: (i16, i16),
+        lib: &Library,
+        post_vertices: usize,
+        tol_nm: f64,
+        dbu_nm: f64,
+    ) -> Self {
+        let mut shapes = Vec::new();
+        let mut shape_of = Vec::with_capacity(gds.cells.len());
+        for (ci, cell) in gds.cells.iter().enumerate() {
+            let mut ids = Vec::with_capacity(cell.polygons.len());
+            for (pi, p) in cell.polygons.iter().enumerate() {
+                if (p.layer, p.datatype) != posts_layer {
+                    ids.push(u32::MAX);
+                    continue;
+                }
+                let verts: Vec<P> = p
+                    .points
+                    .iter()
+                    .map(|&(x, y)| (x as f64, y as f64))
+                    .collect();
+                let (area, centroid, width, convex, d) = measure(&verts, dbu_nm);
+                let reach = geo::circumradius(&verts, (0.0, 0.0));
+                let matched = match_library(lib, d, verts.len(), convex, post_vertices, tol_nm);
+                ids.push(shapes.len() as u32);
+                shapes.push(Shape {
+                    cell: ci,
+                    poly: pi,
+                    verts,
+                    area,
+                    centroid,
+                    reach,
+                    width,
+                    convex,
+                    diameter_nm: d,
+                    matched,
+                });
+            }
+            shape_of.push(ids);
+        }
+        let max_reach = shapes.iter().map(|s| s.reach).fold(0.0, f64::max);
+        ShapeTable {
+            shapes,
+            shape_of,
+            max_reach,
+        }
+    }
+}

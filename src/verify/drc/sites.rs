@@ -1,0 +1,271 @@
+//! The lattice of sites and the one pass over the hierarchy that places every post: a post whose
+//! cell origin lands exactly on a site, under one of the 8 lattice symmetries, with its shape
+//! centred on the origin, is stored in the site grid as `shape * 8 + orientation + 1` (one
+//! atomic u32 per site); every other post (shifted, rotated by another angle, magnified, a
+//! second post on a site, outside the grid) is kept individually as an irregular post. Other
+//! layers' polygons are collected (bounded) for the mark and keep-out rules.
+
+use super::shapes::ShapeTable;
+use crate::verify::gds_read::{GdsLibrary, Hierarchy, Placement, Transform, WalkLimits};
+use crate::verify::geometry::P;
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicU32, Ordering};
+
+/// Dense grid of sites (i, j), |i|, |j| <= half.
+pub struct SiteGrid {
+    pub pitch: i64,
+    pub half: i64,
+    pub codes: Vec<AtomicU32>,
+}
+
+impl SiteGrid {
+    pub fn new(pitch: i64, half: i64) -> Self {
+        let side = (2 * half + 1) as usize;
+        let mut codes = Vec::with_capacity(side * side);
+        codes.resize_with(side * side, || AtomicU32::new(0));
+        SiteGrid { pitch, half, codes }
+    }
+
+    pub fn side(&self) -> i64 {
+        2 * self.half + 1
+    }
+
+    /// Index of site (i, j), `None` outside the grid.
+    pub fn index(&self, i: i64, j: i64) -> Option<usize> {
+        let h = self.half;
+        (i.abs() <= h && j.abs() <= h).then(|| ((j + h) * (2 * h + 1) + (i + h)) as usize)
+    }
+
+    /// Code at site (0 = empty).
+    pub fn get(&self, i: i64, j: i64) -> u32 {
+        self.index(i, j)
+            .map_or(0, |k| self.codes[k].load(Ordering::Relaxed))
+    }
+
+    /// Nearest site of a point (dbu).
+    pub fn nearest(&self, p: P) -> (i64, i64) {
+        let q = self.pitch as f64;
+        ((p.0 / q).round() as i64, (p.1 / q).round() as i64)
+    }
+}
+
+/// Why a post is irregular.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Irregularity {
+    /// Origin not on a site, or the shape not centred on its cell origin.
+    OffSite,
+    /// A general (non-lattice-symmetry) transform.
+    Transform,
+    /// A second post on an occupied site.
+    Duplicate,
+    /// Outside the site grid.
+    OutsideGrid,
+}
+
+/// A post kept individually.
+#[derive(Debug, Clone)]
+pub struct Irregular {
+    pub shape: u32,
+    pub xf: Transform,
+    pub why: Irregularity,
+}
+
+/// A placed non-post polygon (absolute dbu vertices).
+#[derive(Debug, Clone)]
+pub struct OtherPoly {
+    pub layer: (i16, i16),
+    pub verts: Vec<P>,
+}
+
+/// What the walk collects per thread.
+pub struct Placed {
+    pub posts: u64,
+    pub irregular: Vec<Irregular>,
+    pub irregular_overflow: u64,
+    pub others: Vec<OtherPoly>,
+    pub others_overflow: u64,
+}
+
+impl Placed {
+    fn new() -> Self {
+        Placed {
+            posts: 0,
+            irregular: Vec::new(),
+            irregular_overflow: 0,
+            others: Vec::new(),
+            others_overflow: 0,
+        }
+    }
+
+    fn merge(mut self, o: Placed) -> Placed {
+        self.posts += o.posts;
+        self.irregular.extend(o.irregular);
+        self.irregular_overflow += o.irregular_overflow;
+        self.others.extend(o.others);
+        self.others_overflow += o.others_overflow;
+        self
+    }
+}
+
+/// Limits of what the pass keeps.
+pub struct PlaceLimits {
+    pub lattice_tol_dbu: f64,
+    pub max_irregular: usize,
+    pub max_other: usize,
+}
+
+/// Place every post of the hierarchy into `grid` (irregular ones into the list).
+pub fn place(
+    h: &Hierarchy,
+    shapes: &ShapeTable,
+    grid: &SiteGrid,
+    limits: &PlaceLimits,
+    walk: &WalkLimits,
+) -> Placed {
+    let lib: &GdsLibrary = h.lib;
+    let centred: Vec<bool> = shapes
+        .shapes
+        .iter()
+        .map(|s| s.centroid.0.hypot(s.centroid.1) <= limits.lattice_tol_dbu)
+        .enumerate()
+        .map(|(k, ok)| ok && k < (1 << 28))
+        .collect();
+    // Per-thread caps are approximate (each thread keeps up to the limit; trimmed after).
+    let visit = |st: &mut Placed, p: &Placement| {
+        let sid = shapes.shape_of[p.cell][p.poly];
+        if sid == u32::MAX {
+            if st.others.len() < limits.max_other {
+                let poly = &lib.cells[p.cell].polygons[p.poly];
+                let verts = poly
+                    .points
+                    .iter()
+                    .map(|&(x, y)| p.xf.apply((x as f64, y as f64)))
+                    .collect();
+                st.others.push(OtherPoly {
+                    layer: (poly.layer, poly.datatype),
+                    verts,
+                });
+            } else {
+                st.others_overflow += 1;
+            }
+            return;
+        }
+        st.posts += 1;
+        let why = match (p.xf.orient(), p.xf.offset_i()) {
+            (Some(o), Some((tx, ty))) if centred[sid as usize] => {
+                let q = grid.pitch;
+                if tx % q == 0 && ty % q == 0 {
+                    match grid.index(tx / q, ty / q) {
+                        Some(k) => {
+                            let code = sid * 8 + o as u32 + 1;
+                            if grid.codes[k]
+                                .compare_exchange(0, code, Ordering::Relaxed, Ordering::Relaxed)
+                                .is_ok()
+                            {
+                                return;
+                            }
+                            Irregularity::Duplicate
+                        }
+                        None => Irregularity::OutsideGrid,
+                    }
+                } else {
+                    Irregularity::OffSite
+                }
+            }
+            (Some(_), Some(_)) => Irregularity::OffSite,
+            _ => Irregularity::Transform,
+        };
+        if st.irregular.len() < limits.max_irregular {
+            st.irregular.push(Irregular {
+                shape: sid,
+                xf: p.xf,
+                why,
+            });
+        } else {
+            st.irregular_overflow += 1;
+        }
+    };
+    let mut placed = h.walk(walk, Placed::new, visit, Placed::merge);
+    if placed.irregular.len() > limits.max_irregular {
+        placed.irregular_overflow += (placed.irregular.len() - limits.max_irregular) as u64;
+        placed.irregular.truncate(limits.max_irregular);
+    }
+    if placed.others.len() > limits.max_other {
+        placed.others_overflow += (placed.others.len() - limits.max_other) as u64;
+        placed.others.truncate(limits.max_other);
+    }
+    placed
+}
+
+/// All placed posts: the grid plus the irregular ones; gives any post's absolute vertices.
+pub struct Posts<'a> {
+    pub shapes: &'a ShapeTable,
+    pub grid: SiteGrid,
+    pub irregular: Vec<Irregular>,
+    /// Irregular posts by nearest site.
+    pub irregular_at: HashMap<(i64, i64), Vec<usize>>,
+}
+
+/// A post, either on the grid or irregular.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PostId {
+    Site(i64, i64, u32),
+    Irr(usize),
+}
+
+impl<'a> Posts<'a> {
+    pub fn new(shapes: &'a ShapeTable, grid: SiteGrid, irregular: Vec<Irregular>) -> Self {
+        let mut irregular_at: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
+        for (k, p) in irregular.iter().enumerate() {
+            let c = p.xf.apply(shapes.shapes[p.shape as usize].centroid);
+            irregular_at.entry(grid.nearest(c)).or_default().push(k);
+        }
+        Posts {
+            shapes,
+            grid,
+            irregular,
+            irregular_at,
+        }
+    }
+
+    /// Shape id and transform of a post.
+    pub fn shape_xf(&self, id: PostId) -> (u32, Transform) {
+        match id {
+            PostId::Site(i, j, code) => {
+                let (s, o) = decode(code);
+                let q = self.grid.pitch;
+                (
+                    s,
+                    Transform::Exact {
+                        m: crate::verify::gds_read::transform::D4[o as usize],
+                        t: [i * q, j * q],
+                    },
+                )
+            }
+            PostId::Irr(k) => (self.irregular[k].shape, self.irregular[k].xf),
+        }
+    }
+
+    /// Absolute vertices of a post into `buf`.
+    pub fn vertices(&self, id: PostId, buf: &mut Vec<P>) {
+        let (s, xf) = self.shape_xf(id);
+        buf.clear();
+        buf.extend(
+            self.shapes.shapes[s as usize]
+                .verts
+                .iter()
+                .map(|&v| xf.apply(v)),
+        );
+    }
+
+    /// Centroid of a post (dbu).
+    pub fn centroid(&self, id: PostId) -> P {
+        let (s, xf) = self.shape_xf(id);
+        xf.apply(self.shapes.shapes[s as usize].centroid)
+    }
+}
+
+/// Shape id and orientation of a site code.
+pub fn decode(code: u32) -> (u32, u8) {
+    ((code - 1) / 8, ((code - 1) % 8) as u8)
+}

@@ -1,0 +1,274 @@
+//! Phase error of the masks as drawn: for each post, the realised phase (the library phase of
+//! the post its polygon matches, corrected to first order by the library's dphase/dd for the
+//! drawn diameter's error) against the designed phase at its site, after removing the optimal
+//! global phase offset c = arg sum exp(i (realised - designed)) (the circular mean, which
+//! maximises sum cos(error)). RMS and maximum error, histogram, radial profile, a downsampled
+//! map, the Marechal Strehl estimate exp(-sigma^2), and the local sampling 2 pi / (p |dphi/dr|)
+//! with the aliased area (< 2 posts per 2 pi).
+
+use super::drc::shapes::{Match, ShapeTable};
+use super::drc::sites::{decode, PostId, Posts};
+use crate::design::EvenPhase;
+use crate::pdk::Library;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::f64::consts::{PI, TAU};
+
+/// Resolutions of the phase-error report.
+pub struct PhaseGrid {
+    pub map_pixels: usize,
+    pub histogram_bins: usize,
+    pub radial_bins: usize,
+}
+
+/// `phase_error.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct PhaseErrorReport {
+    pub rms_rad: f64,
+    pub max_rad: f64,
+    pub marechal_strehl: f64,
+    pub aliased_area_fraction: f64,
+    /// Global offset removed (rad).
+    pub offset_rad: f64,
+    pub offset_definition: &'static str,
+    pub posts: u64,
+    /// Posts left out (no library match).
+    pub posts_unmatched: u64,
+    /// Histogram of the error: bin edges from -pi to pi, counts.
+    pub histogram_edges_rad: Vec<f64>,
+    pub histogram_counts: Vec<u64>,
+    /// Radial profile: bin centre radius (um), RMS error (rad), posts.
+    pub radial_um: Vec<f64>,
+    pub radial_rms_rad: Vec<f64>,
+    pub radial_posts: Vec<u64>,
+    /// Local sampling: radius (um) and posts per 2 pi.
+    pub sampling_radius_um: Vec<f64>,
+    pub sampling_posts_per_2pi: Vec<f64>,
+    /// Smallest radius where the sampling falls below 2 posts per 2 pi (um).
+    pub aliased_from_radius_um: Option<f64>,
+    /// RMS error map (rad), `map_pixels^2`, row-major from (-R, -R); NaN where empty.
+    #[serde(skip)]
+    pub map_rms_rad: Vec<f64>,
+    #[serde(skip)]
+    pub map_pixels: usize,
+    pub wavelength_um: f64,
+    pub pitch_um: f64,
+    pub radius_um: f64,
+}
+
+fn wrap(x: f64) -> f64 {
+    (x + PI).rem_euclid(TAU) - PI
+}
+
+/// Realised phase per shape (None when unmatched).
+fn shape_phase(shapes: &ShapeTable, lib: &Library) -> Vec<Option<f64>> {
+    shapes
+        .shapes
+        .iter()
+        .map(|s| match s.matched {
+            Match::Post(k, e) => {
+                Some(lib.posts[k].phase_rad + lib.posts[k].dphase_dd_rad_per_nm * e)
+            }
+            Match::None(_) => None,
+        })
+        .collect()
+}
+
+struct Acc {
+    n: u64,
+    miss: u64,
+    sum2: f64,
+    max: f64,
+    hist: Vec<u64>,
+    rad2: Vec<f64>,
+    radn: Vec<u64>,
+    map2: Vec<f64>,
+    mapn: Vec<u32>,
+    z: (f64, f64),
+}
+
+impl Acc {
+    fn new(g: &PhaseGrid, with_bins: bool) -> Self {
+        let (h, r, m) = if with_bins {
+            (g.histogram_bins, g.radial_bins, g.map_pixels * g.map_pixels)
+        } else {
+            (0, 0, 0)
+        };
+        Acc {
+            n: 0,
+            miss: 0,
+            sum2: 0.0,
+            max: 0.0,
+            hist: vec![0; h],
+            rad2: vec![0.0; r],
+            radn: vec![0; r],
+            map2: vec![0.0; m],
+            mapn: vec![0; m],
+            z: (0.0, 0.0),
+        }
+    }
+    fn merge(mut self, o: Acc) -> Acc {
+        self.n += o.n;
+        self.miss += o.miss;
+        self.sum2 += o.sum2;
+        self.max = self.max.max(o.max);
+        self.z = (self.z.0 + o.z.0, self.z.1 + o.z.1);
+        for (a, b) in self.hist.iter_mut().zip(o.hist) {
+            *a += b;
+        }
+        for (a, b) in self.rad2.iter_mut().zip(o.rad2) {
+            *a += b;
+        }
+        for (a, b) in self.radn.iter_mut().zip(o.radn) {
+            *a += b;
+        }
+        for (a, b) in self.map2.iter_mut().zip(o.map2) {
+            *a += b;
+        }
+        for (a, b) in self.mapn.iter_mut().zip(o.mapn) {
+            *a += b;
+        }
+        self
+    }
+}
+
+/// Inputs of the phase-error computation.
+pub struct PhaseInputs<'a> {
+    pub phase: &'a EvenPhase,
+    pub library: &'a Library,
+    pub wavelength_um: f64,
+    pub radius_um: f64,
+    pub dbu_um: f64,
+}
+
+/// Compute the report over every post.
+pub fn run(posts: &Posts, inp: &PhaseInputs, g: &PhaseGrid) -> PhaseErrorReport {
+    let shapes = posts.shapes;
+    let sp = shape_phase(shapes, inp.library);
+    let grid = &posts.grid;
+    let q_um = grid.pitch as f64 * inp.dbu_um;
+    let r_um = inp.radius_um;
+    // Each post: (site position um, realised phase or None).
+    let visit = |acc: &mut Acc, x: f64, y: f64, psi: Option<f64>, c: f64, bins: bool| {
+        let Some(psi) = psi else {
+            acc.miss += 1;
+            return;
+        };
+        let e = psi - inp.phase.phase_r2(x * x + y * y);
+        if !bins {
+            acc.z.0 += e.cos();
+            acc.z.1 += e.sin();
+            acc.n += 1;
+            return;
+        }
+        let e = wrap(e - c);
+        acc.n += 1;
+        acc.sum2 += e * e;
+        acc.max = acc.max.max(e.abs());
+        let hb = (((e + PI) / TAU) * g.histogram_bins as f64) as usize;
+        acc.hist[hb.min(g.histogram_bins - 1)] += 1;
+        let rb = ((x.hypot(y) / r_um) * g.radial_bins as f64) as usize;
+        let rb = rb.min(g.radial_bins - 1);
+        acc.rad2[rb] += e * e;
+        acc.radn[rb] += 1;
+        let m = g.map_pixels;
+        let px = (((x + r_um) / (2.0 * r_um)) * m as f64).clamp(0.0, m as f64 - 1.0) as usize;
+        let py = (((y + r_um) / (2.0 * r_um)) * m as f64).clamp(0.0, m as f64 - 1.0) as usize;
+        acc.map2[py * m + px] += e * e;
+        acc.mapn[py * m + px] += 1;
+    };
+    let pass = |c: f64, bins: bool| -> Acc {
+        let h = grid.half;
+        let mut acc = (-h..=h)
+            .into_par_iter()
+            .fold(
+                || Acc::new(g, bins),
+                |mut acc, j| {
+                    for i in -h..=h {
+                        let code = grid.get(i, j);
+                        if code != 0 {
+                            visit(
+                                &mut acc,
+                                i as f64 * q_um,
+                                j as f64 * q_um,
+                                sp[decode(code).0 as usize],
+                                c,
+                                bins,
+                            );
+                        }
+                    }
+                    acc
+                },
+            )
+            .reduce(|| Acc::new(g, bins), Acc::merge);
+        for k in 0..posts.irregular.len() {
+            let p = posts.centroid(PostId::Irr(k));
+            let (i, j) = grid.nearest(p);
+            let psi = sp[posts.irregular[k].shape as usize];
+            visit(&mut acc, i as f64 * q_um, j as f64 * q_um, psi, c, bins);
+        }
+        acc
+    };
+    let z = pass(0.0, false);
+    let offset = z.z.1.atan2(z.z.0);
+    let acc = pass(offset, true);
+    let rms = if acc.n > 0 {
+        (acc.sum2 / acc.n as f64).sqrt()
+    } else {
+        f64::NAN
+    };
+    // Local sampling on a fine radial grid; aliased area by integration.
+    let nr = 400;
+    let (mut srad, mut spp) = (Vec::with_capacity(nr), Vec::with_capacity(nr));
+    let (mut aliased, mut total) = (0.0, 0.0);
+    let mut first = None;
+    for k in 0..nr {
+        let r = (k as f64 + 0.5) / nr as f64 * r_um;
+        let gph = inp.phase.dphase_dr(r).abs();
+        let ppp = if gph > 0.0 {
+            TAU / (q_um * gph)
+        } else {
+            f64::INFINITY
+        };
+        srad.push(r);
+        spp.push(ppp.min(1e6));
+        total += r;
+        if ppp < 2.0 {
+            aliased += r;
+            first.get_or_insert(r);
+        }
+    }
+    let m = g.map_pixels;
+    let map: Vec<f64> = (0..m * m)
+        .map(|k| {
+            if acc.mapn[k] > 0 {
+                (acc.map2[k] / acc.mapn[k] as f64).sqrt()
+            } else {
+                f64::NAN
+            }
+        })
+        .collect();
+    PhaseErrorReport {
+        rms_rad: rms,
+        max_rad: acc.max,
+        marechal_strehl: (-rms * rms).exp(),
+        aliased_area_fraction: aliased / total,
+        offset_rad: offset,
+        offset_definition: "c = arg sum_posts exp(i (realised - designed)); errors are wrap(realised - designed - c) into [-pi, pi)",
+        posts: acc.n,
+        posts_unmatched: acc.miss,
+        histogram_edges_rad: (0..=g.histogram_bins).map(|k| -PI + TAU * k as f64 / g.histogram_bins as f64).collect(),
+        histogram_counts: acc.hist,
+        radial_um: (0..g.radial_bins).map(|k| (k as f64 + 0.5) / g.radial_bins as f64 * r_um).collect(),
+        radial_rms_rad: acc.rad2.iter().zip(&acc.radn).map(|(s, &n)| if n > 0 { (s / n as f64).sqrt() } else { f64::NAN }).collect(),
+        radial_posts: acc.radn,
+        sampling_radius_um: srad,
+        sampling_posts_per_2pi: spp,
+        aliased_from_radius_um: first,
+        map_rms_rad: map,
+        map_pixels: m,
+        wavelength_um: inp.wavelength_um,
+        pitch_um: q_um,
+        radius_um: r_um,
+    }
+}

@@ -1,0 +1,213 @@
+//! Reports of the stage: `drc.json`, `phase_error.json` and `verify.md` (numbers, violations by
+//! rule with examples, figures with their definitions), all written atomically; and the
+//! per-cell table of drawn polygon against library circle.
+
+use super::drc::shapes::{Match, ShapeTable};
+use super::drc::sites::{decode, Posts};
+use super::drc::{RuleEntry, ShapeEntry};
+use super::Checked;
+use crate::error::Result;
+use crate::pdk::Library;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Per-shape table, with instance counts from the grid and the irregular posts.
+pub fn shape_entries(
+    posts: &Posts,
+    shapes: &ShapeTable,
+    names: &[String],
+    lib: &Library,
+    dbu_nm: f64,
+) -> Vec<ShapeEntry> {
+    use rayon::prelude::*;
+    let n = shapes.shapes.len();
+    let g = &posts.grid;
+    let mut counts = (-g.half..=g.half)
+        .into_par_iter()
+        .fold(
+            || vec![0u64; n],
+            |mut c, j| {
+                for i in -g.half..=g.half {
+                    let code = g.get(i, j);
+                    if code != 0 {
+                        c[decode(code).0 as usize] += 1;
+                    }
+                }
+                c
+            },
+        )
+        .reduce(
+            || vec![0u64; n],
+            |mut a, b| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    *x += y;
+                }
+                a
+            },
+        );
+    for p in &posts.irregular {
+        counts[p.shape as usize] += 1;
+    }
+    shapes
+        .shapes
+        .iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let nv = s.verts.len();
+            let (lp, ld, ae, pe, se, de, ph, nm) = match &s.matched {
+                Match::Post(i, e) => {
+                    let d = lib.posts[*i].diameter_um * 1000.0 / dbu_nm;
+                    let circle = std::f64::consts::PI * d * d / 4.0;
+                    let rbar = s
+                        .verts
+                        .iter()
+                        .map(|v| (v.0 - s.centroid.0).hypot(v.1 - s.centroid.1))
+                        .sum::<f64>()
+                        / nv as f64;
+                    let ideal =
+                        nv as f64 / 2.0 * rbar * rbar * (std::f64::consts::TAU / nv as f64).sin();
+                    (
+                        Some(*i),
+                        Some(d * dbu_nm),
+                        Some(s.area / circle - 1.0),
+                        Some(ideal / circle - 1.0),
+                        Some((s.area - ideal) / circle),
+                        Some(*e),
+                        Some(lib.posts[*i].dphase_dd_rad_per_nm * e),
+                        None,
+                    )
+                }
+                Match::None(w) => (None, None, None, None, None, None, None, Some(w.clone())),
+            };
+            ShapeEntry {
+                cell: names[s.cell].clone(),
+                vertices: nv,
+                instances: counts[k],
+                diameter_nm: s.diameter_nm,
+                library_post: lp,
+                library_diameter_nm: ld,
+                area_error_rel: ae,
+                polygon_area_error_rel: pe,
+                snapping_area_error_rel: se,
+                diameter_error_nm: de,
+                phase_error_rad: ph,
+                width_nm: s.width * dbu_nm,
+                no_match: nm,
+            }
+        })
+        .collect()
+}
+
+fn rule_table(out: &mut String, entries: &[RuleEntry]) {
+    let _ = writeln!(
+        out,
+        "| rule | count | definition | first example |\n| --- | --- | --- | --- |"
+    );
+    for e in entries {
+        let ex = e
+            .examples
+            .first()
+            .map(|v| {
+                format!(
+                    "({:.3}, {:.3}) um{} measured {:.3} {} limit {:.3}{}",
+                    v.position_um[0],
+                    v.position_um[1],
+                    v.lattice_index
+                        .map(|[i, j]| format!(" site ({i}, {j})"))
+                        .unwrap_or_default(),
+                    v.measured,
+                    v.unit,
+                    v.limit,
+                    if v.note.is_empty() {
+                        String::new()
+                    } else {
+                        format!("; {}", v.note)
+                    }
+                )
+            })
+            .unwrap_or_default();
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} |",
+            e.rule, e.count, e.definition, ex
+        );
+    }
+}
+
+/// Write `drc.json`, `phase_error.json` (when a design was found), the figures and `verify.md`.
+pub fn write(dir: &Path, c: &Checked) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    let drc_path = dir.join(super::DRC_JSON);
+    crate::io::write_json(&drc_path, &c.drc)?;
+    files.push(drc_path);
+    let mut md = String::new();
+    let d = &c.drc;
+    let _ = writeln!(md, "# Verification from the GDS as written\n");
+    let _ = writeln!(md, "Read back from `metasurface.gds` and `aperture.gds` with metafab's own GDSII reader; the hierarchy is walked, never flattened. Result: **{}**.\n", if d.pass { "PASS" } else { "FAIL" });
+    let _ = writeln!(md, "- posts checked: {}\n- neighbour search: {} (site offsets {:?}); post pairs measured exactly: {}", d.posts_checked, d.neighbour_search, d.neighbour_offsets, d.exact_pair_checks);
+    if let Some(a) = &d.aperture {
+        let _ = writeln!(md, "- aperture clear disc: diameter {:.3} um, centre ({:.3}, {:.3}) um in the metasurface frame (file frame ({:.3}, {:.3})), edge deviation {:.3} um over {} rays", a.diameter_um, a.centre_um[0], a.centre_um[1], a.centre_file_um[0], a.centre_file_um[1], a.max_edge_deviation_um, a.rays);
+    }
+    let _ = writeln!(md, "- alignment marks: {} on the metasurface face, {} on the aperture face (mirrored x -> -x); largest matched offset {:.3} um", d.marks.front_um.len(), d.marks.back_mirrored_um.len(), d.marks.max_offset_um);
+    let _ = writeln!(md, "\n## Design-rule errors\n");
+    rule_table(&mut md, &d.violations);
+    let _ = writeln!(md, "\n## Warnings\n");
+    rule_table(&mut md, &d.warnings);
+    let _ = writeln!(
+        md,
+        "\n## Post cells: drawn polygon against the library circle\n"
+    );
+    let _ = writeln!(md, "Area error = drawn area / library circle - 1, split into the polygon part (ideal regular n-gon of the drawn mean vertex radius against the circle) and the snapping part (drawn minus that n-gon, over the circle); phase = dphase/dd x diameter error.\n");
+    let _ = writeln!(md, "| cell | vertices | posts | d (nm) | library d (nm) | area err | polygon | snapping | d err (nm) | phase (rad) | width (nm) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    let o = |v: Option<f64>, p: usize| v.map(|x| format!("{x:.p$}")).unwrap_or_else(|| "-".into());
+    for s in &d.shapes {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {:.2} | {} | {} | {} | {} | {} | {} | {:.2} |",
+            s.cell,
+            s.vertices,
+            s.instances,
+            s.diameter_nm,
+            o(s.library_diameter_nm, 1),
+            o(s.area_error_rel, 5),
+            o(s.polygon_area_error_rel, 5),
+            o(s.snapping_area_error_rel, 5),
+            o(s.diameter_error_nm, 2),
+            o(s.phase_error_rad, 4),
+            s.width_nm
+        );
+    }
+    if let Some(p) = &c.phase {
+        let path = dir.join(super::PHASE_JSON);
+        crate::io::write_json(&path, p)?;
+        files.push(path);
+        let _ = writeln!(md, "\n## Phase error\n");
+        let _ = writeln!(md, "- RMS {:.4} rad, maximum {:.4} rad over {} posts ({} unmatched, left out)\n- global offset removed: {:.4} rad ({})\n- Marechal Strehl estimate exp(-sigma^2) = {:.4} (sigma = RMS phase error in rad)\n- aliased area fraction (local sampling < 2 posts per 2 pi): {:.4}", p.rms_rad, p.max_rad, p.posts, p.posts_unmatched, p.offset_rad, p.offset_definition, p.marechal_strehl, p.aliased_area_fraction);
+        for fig in super::plots::phase_figures(dir, p)? {
+            let name = fig.files[0]
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let _ = writeln!(
+                md,
+                "\n### {}\n\n![{}]({})\n\n*Definition:* {}",
+                fig.title, fig.title, name, fig.definition
+            );
+            files.extend(fig.files);
+        }
+    } else {
+        let _ = writeln!(
+            md,
+            "\n## Phase error\n\nNo `design.json` beside the masks: no phase report."
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\n## Timings (s)\n\n{}",
+        serde_json::to_string(&c.timings).unwrap_or_default()
+    );
+    let md_path = dir.join(super::VERIFY_MD);
+    crate::io::write_atomic(&md_path, md.as_bytes())?;
+    files.push(md_path);
+    Ok(files)
+}

@@ -1,0 +1,362 @@
+//! Design rules and phase error on the miniature lens: a clean mask passes (symmetric and flat
+//! hierarchies agree), and each deliberate defect is reported by the right rule at the right
+//! place; the lattice and R-tree neighbour searches agree.
+
+use super::mini::{self, Defects, Mini};
+use metafab::verify::{self, NeighbourSearch, VerifyInputs, VerifyOptions};
+
+fn check_with(m: &Mini, opts: &VerifyOptions) -> (tempfile::TempDir, verify::Checked) {
+    let dir = crate::util::tempdir();
+    mini::write(dir.path(), m);
+    let pdk = metafab::pdk::Pdk::load(dir.path().join("pdk"), None).unwrap();
+    let inputs = VerifyInputs {
+        pdk: &pdk,
+        metasurface_diameter_um: mini::MS_DIAMETER_UM,
+        aperture_diameter_um: mini::AP_DIAMETER_UM,
+        dir: dir.path().join("out"),
+    };
+    let c = verify::check(&inputs, opts, &metafab::progress::Progress::hidden()).unwrap();
+    (dir, c)
+}
+
+fn check(m: &Mini) -> verify::Checked {
+    check_with(m, &VerifyOptions::default()).1
+}
+
+fn count(c: &verify::Checked, rule: &str) -> u64 {
+    c.drc
+        .violations
+        .iter()
+        .chain(&c.drc.warnings)
+        .find(|e| e.rule == rule)
+        .map_or(0, |e| e.count)
+}
+
+fn nonzero(c: &verify::Checked) -> Vec<(&'static str, u64)> {
+    c.drc
+        .violations
+        .iter()
+        .filter(|e| e.count > 0)
+        .map(|e| (e.rule, e.count))
+        .collect()
+}
+
+fn first(c: &verify::Checked, rule: &str) -> verify::drc::Violation {
+    c.drc
+        .violations
+        .iter()
+        .find(|e| e.rule == rule)
+        .and_then(|e| e.examples.first().cloned())
+        .unwrap_or_else(|| panic!("no {rule} example: {:?}", nonzero(c)))
+}
+
+fn flat(d: Defects) -> Mini {
+    Mini {
+        symmetric: false,
+        defects: d,
+        ..Mini::default()
+    }
+}
+
+#[test]
+fn clean_miniature_passes_in_both_hierarchies() {
+    let s = check(&Mini::default());
+    assert!(s.drc.pass, "{:?}", nonzero(&s));
+    assert_eq!(s.drc.posts_checked, mini::site_count());
+    let f = check(&flat(Defects::default()));
+    assert!(f.drc.pass, "{:?}", nonzero(&f));
+    assert_eq!(f.drc.posts_checked, s.drc.posts_checked);
+    let (ps, pf) = (s.phase.unwrap(), f.phase.unwrap());
+    assert!((ps.rms_rad - pf.rms_rad).abs() < 1e-12);
+    // Nearest of 7 equal levels: RMS close to 2 pi / (7 sqrt 12) = 0.259 rad.
+    assert!((ps.rms_rad - 0.259).abs() < 0.03, "rms {}", ps.rms_rad);
+    assert!(
+        ps.max_rad <= std::f64::consts::PI / 7.0 + 0.02,
+        "max {}",
+        ps.max_rad
+    );
+    assert!((ps.marechal_strehl - (-ps.rms_rad * ps.rms_rad).exp()).abs() < 1e-12);
+    assert_eq!(ps.aliased_area_fraction, 0.0);
+    let ap = s.drc.aperture.unwrap();
+    assert!(
+        (ap.diameter_um - mini::AP_DIAMETER_UM).abs() < 0.01,
+        "{ap:?}"
+    );
+    assert_eq!(s.drc.marks.front_um.len(), 4);
+    assert_eq!(s.drc.marks.back_mirrored_um.len(), 4);
+    assert!(s.drc.marks.max_offset_um < 1e-6);
+    // Largest post 190 nm: 2 x reach + gap = 220.6 nm > p, < p sqrt 2: axis neighbours only.
+    assert_eq!(s.drc.neighbour_offsets, vec![(1, 0), (0, 1)]);
+}
+
+#[test]
+fn shifted_post_is_off_lattice_at_its_site() {
+    let c = check(&flat(Defects {
+        shifted: vec![((5, -3), (20, 0))],
+        ..Defects::default()
+    }));
+    // Only the shifted post is flagged: off its site, and possibly too close to a neighbour.
+    assert_eq!(count(&c, "off_lattice"), 1);
+    assert!(
+        nonzero(&c)
+            .iter()
+            .all(|(r, _)| *r == "off_lattice" || *r == "min_gap"),
+        "{:?}",
+        nonzero(&c)
+    );
+    for e in c.drc.violations.iter().filter(|e| e.rule == "min_gap") {
+        assert!(
+            e.examples.iter().all(|v| v.note.contains("(5, -3)")),
+            "{:?}",
+            e.examples
+        );
+    }
+    let v = first(&c, "off_lattice");
+    assert_eq!(v.lattice_index, Some([5, -3]));
+    assert!((v.measured - 20.0).abs() < 0.5, "{v:?}");
+    assert!(
+        (v.position_um[0] - 1.12).abs() < 0.01 && (v.position_um[1] + 0.66).abs() < 0.01,
+        "{v:?}"
+    );
+}
+
+#[test]
+fn missing_and_extra_posts_are_found() {
+    let c = check(&flat(Defects {
+        missing: vec![(2, 7)],
+        extra: vec![(-4, 1)],
+        ..Defects::default()
+    }));
+    let v = first(&c, "missing_post");
+    assert_eq!(v.lattice_index, Some([2, 7]));
+    assert!((v.position_um[0] - 0.44).abs() < 1e-9 && (v.position_um[1] - 1.54).abs() < 1e-9);
+    assert_eq!(count(&c, "missing_post"), 1);
+    assert_eq!(count(&c, "extra_post"), 1);
+    assert_eq!(first(&c, "extra_post").lattice_index, Some([-4, 1]));
+    // The duplicate sits on top of the first: an overlap too.
+    assert_eq!(count(&c, "overlap"), 1);
+    assert_eq!(first(&c, "overlap").lattice_index, Some([-4, 1]));
+}
+
+#[test]
+fn foreign_polygon_matches_no_library_post() {
+    let c = check(&flat(Defects {
+        foreign: Some((-6, -6)),
+        ..Defects::default()
+    }));
+    let v = first(&c, "no_library_match");
+    assert_eq!(v.lattice_index, Some([-6, -6]));
+    assert!(v.note.contains("4-gon"), "{v:?}");
+    assert_eq!(count(&c, "no_library_match"), 1);
+    assert_eq!(count(&c, "missing_post"), 0);
+}
+
+#[test]
+fn rotated_post_has_off_grid_vertices() {
+    let c = check(&flat(Defects {
+        rotated: Some((3, 3)),
+        ..Defects::default()
+    }));
+    assert_eq!(nonzero(&c), vec![("off_grid", 1)]);
+    let v = first(&c, "off_grid");
+    assert_eq!(v.lattice_index, Some([3, 3]));
+    assert!(v.measured > 0.01 && v.measured <= 0.5, "{v:?}");
+}
+
+#[test]
+fn aperture_off_centre_is_reported() {
+    let c = check(&flat(Defects {
+        aperture_offset_um: (2.0, 0.0),
+        ..Defects::default()
+    }));
+    assert_eq!(nonzero(&c), vec![("aperture_centre", 1)]);
+    let v = first(&c, "aperture_centre");
+    assert!((v.measured - 2.0).abs() < 0.01, "{v:?}");
+    // In the metasurface frame the centre is at +2 um (the file is mirrored).
+    assert!((v.position_um[0] - 2.0).abs() < 0.01, "{v:?}");
+    let ap = c.drc.aperture.unwrap();
+    assert!((ap.centre_file_um[0] + 2.0).abs() < 0.01);
+}
+
+#[test]
+fn missing_mirrored_mark_is_reported() {
+    let c = check(&flat(Defects {
+        drop_back_mark: Some(2),
+        ..Defects::default()
+    }));
+    assert_eq!(nonzero(&c), vec![("mark_unmatched", 1)]);
+    let v = first(&c, "mark_unmatched");
+    // Mark 2 is at (-40, -30) um on the metasurface face.
+    assert!(
+        (v.position_um[0] + 40.0).abs() < 0.01 && (v.position_um[1] + 30.0).abs() < 0.01,
+        "{v:?}"
+    );
+}
+
+#[test]
+fn post_in_keepout_is_reported() {
+    let c = check(&flat(Defects {
+        post_in_keepout: true,
+        ..Defects::default()
+    }));
+    assert_eq!(count(&c, "in_keepout"), 1);
+    let v = first(&c, "in_keepout");
+    assert!(
+        (v.position_um[0] - 43.0).abs() < 0.01 && (v.position_um[1] - 27.0).abs() < 0.01,
+        "{v:?}"
+    );
+    assert_eq!(count(&c, "outside_disc"), 1);
+}
+
+#[test]
+fn lattice_and_rtree_neighbour_searches_agree() {
+    let d = Defects {
+        fat: vec![(0, 1), (1, 1), (2, 1), (-3, -3), (-3, -2)],
+        shifted: vec![((4, 4), (0, 60))],
+        extra: vec![(-5, 0)],
+        ..Defects::default()
+    };
+    let mut opts = VerifyOptions {
+        max_examples: 1000,
+        ..VerifyOptions::default()
+    };
+    let (_d1, a) = check_with(&flat(d.clone()), &opts);
+    opts.neighbour = NeighbourSearch::RTree;
+    let (_d2, b) = check_with(&flat(d), &opts);
+    for rule in ["min_gap", "overlap"] {
+        let key = |c: &verify::Checked| {
+            let mut v: Vec<(i64, i64, i64)> = c
+                .drc
+                .violations
+                .iter()
+                .find(|e| e.rule == rule)
+                .unwrap()
+                .examples
+                .iter()
+                .map(|v| {
+                    (
+                        (v.position_um[0] * 1e4).round() as i64,
+                        (v.position_um[1] * 1e4).round() as i64,
+                        (v.measured * 1e3).round() as i64,
+                    )
+                })
+                .collect();
+            v.sort();
+            v
+        };
+        assert_eq!(count(&a, rule), count(&b, rule), "{rule}");
+        assert_eq!(key(&a), key(&b), "{rule}");
+    }
+    // Fat 200 nm posts 220 nm apart: gap about 20 nm, (0,1)-(1,1), (1,1)-(2,1), (-3,-3)-(-3,-2);
+    // the shifted post (4,4) +60 nm in y runs into (4,5); the extra post on (-5,0) overlaps.
+    assert_eq!(count(&a, "min_gap"), 3, "{:?}", nonzero(&a));
+    assert_eq!(count(&a, "overlap"), 2, "{:?}", nonzero(&a));
+}
+
+#[test]
+fn cli_writes_reports_and_exits_3_on_failure() {
+    let dir = crate::util::tempdir();
+    let recipe = mini::write(dir.path(), &Mini::default());
+    let args = |out: &str| {
+        vec![
+            "--quiet".to_string(),
+            "--json".into(),
+            "verify".into(),
+            recipe.to_string_lossy().into_owned(),
+            "--out".into(),
+            out.into(),
+            "--pdk".into(),
+            dir.path().join("pdk").to_string_lossy().into_owned(),
+        ]
+    };
+    let out = dir.path().join("out");
+    let a: Vec<String> = args(&out.to_string_lossy());
+    let o = crate::util::metafab(
+        dir.path(),
+        &a.iter().map(|s| s.as_str()).collect::<Vec<_>>(),
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(summary["pass"], true);
+    for f in [
+        "drc.json",
+        "phase_error.json",
+        "verify.md",
+        "verify_phase_histogram.png",
+        "verify_phase_histogram.svg",
+        "verify_phase_map.png",
+        "verify_sampling.svg",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    let drc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("drc.json")).unwrap()).unwrap();
+    assert_eq!(drc["posts_checked"].as_u64(), Some(mini::site_count()));
+    assert!(drc["violations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|v| v["count"] == 0));
+    let pe: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("phase_error.json")).unwrap())
+            .unwrap();
+    for k in [
+        "rms_rad",
+        "max_rad",
+        "marechal_strehl",
+        "aliased_area_fraction",
+    ] {
+        assert!(pe[k].is_number(), "{k}");
+    }
+    let md = std::fs::read_to_string(out.join("verify.md")).unwrap();
+    assert!(md.contains("*Definition:*") && md.contains("PASS"));
+    // A broken mask: exit 3 with a one-line message naming the rule.
+    let dir2 = crate::util::tempdir();
+    let recipe2 = mini::write(
+        dir2.path(),
+        &flat(Defects {
+            missing: vec![(0, 0)],
+            ..Defects::default()
+        }),
+    );
+    let o = crate::util::metafab(
+        dir2.path(),
+        &[
+            "--quiet",
+            "verify",
+            &recipe2.to_string_lossy(),
+            "--out",
+            &dir2.path().join("out").to_string_lossy(),
+            "--pdk",
+            &dir2.path().join("pdk").to_string_lossy(),
+        ],
+    );
+    assert_eq!(o.status.code(), Some(3));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("missing_post x1"), "{err}");
+}
+
+#[test]
+fn aliased_area_matches_the_quadratic_phase() {
+    // phi = a1 (r/R)^2: |dphi/dr| = 2 |a1| r / R^2 exceeds pi / p beyond r = pi R^2 / (2 p |a1|).
+    let a1 = -200.0;
+    let c = check(&Mini {
+        a1,
+        ..Mini::default()
+    });
+    let p = c.phase.unwrap();
+    let r = mini::MS_DIAMETER_UM / 2.0;
+    let ra = std::f64::consts::PI * r * r / (2.0 * 0.22 * a1.abs());
+    let want = 1.0 - (ra / r).powi(2);
+    assert!(
+        (p.aliased_area_fraction - want).abs() < 0.01,
+        "{} vs {want}",
+        p.aliased_area_fraction
+    );
+    assert!((p.aliased_from_radius_um.unwrap() - ra).abs() < 0.02);
+}
