@@ -8,3 +8,6 @@ mod recipe;
 
 // Verification from the GDS as written: reader robustness, design rules on broken masks.
 mod verify;
+
+// Layout: GDS encoder, symmetric = flat, post polygons, golden file, KLayout read-back.
+mod layout;

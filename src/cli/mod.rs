@@ -2,6 +2,7 @@
 //! module (and `main`) talks to the terminal.
 
 mod check;
+mod layout;
 mod verify;
 
 use clap::{Parser, Subcommand};
@@ -35,6 +36,8 @@ struct Cli {
 enum Command {
     /// Parse and validate a recipe; print its derived numbers.
     Check(check::Args),
+    /// Lookup and masks: metasurface.gds, aperture.gds, masks.lyp, layout.json.
+    Layout(layout::Args),
     /// Verify the masks as written: design rules and phase error (exit 3 when a rule fails).
     Verify(verify::Args),
 }
@@ -52,11 +55,11 @@ pub fn run() -> Result<()> {
     };
     match cli.command {
         Command::Check(a) => check::run(&cli.global, a),
+        Command::Layout(a) => layout::run(&cli.global, a),
         Command::Verify(a) => verify::run(&cli.global, a),
     }
 }
 
-#[allow(dead_code)] // used by the stage subcommands
 /// Default output folder for a recipe: `out/<recipe stem>/`.
 pub fn default_out_dir(recipe: &metafab::recipe::LoadedRecipe) -> std::path::PathBuf {
     std::path::PathBuf::from("out").join(recipe.stem())

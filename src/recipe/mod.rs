@@ -9,6 +9,7 @@ pub use system::{ApertureSpec, MetasurfaceSpec, OpticsSpec, SensorSpec, Substrat
 
 use crate::design::DesignOptions;
 use crate::error::{Error, Result};
+use crate::layout::LayoutOptions;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -24,6 +25,8 @@ pub struct Recipe {
     pub system: System,
     /// Options of the lens-design stage.
     pub design: DesignOptions,
+    /// Options of the layout stage.
+    pub layout: LayoutOptions,
 }
 
 /// The file's shape: system sections at top level. (`#[serde(flatten)]` would lose the spans
@@ -40,8 +43,11 @@ struct RawRecipe {
     sensor: system::SensorSpec,
     #[serde(default)]
     design: DesignOptions,
+    #[serde(default)]
+    layout: LayoutOptions,
 }
 
+#[allow(clippy::infallible_try_from)] // serde's `try_from` attribute needs TryFrom
 impl TryFrom<RawRecipe> for Recipe {
     type Error = std::convert::Infallible;
     fn try_from(r: RawRecipe) -> std::result::Result<Self, Self::Error> {
@@ -56,6 +62,7 @@ impl TryFrom<RawRecipe> for Recipe {
                 sensor: r.sensor,
             },
             design: r.design,
+            layout: r.layout,
         })
     }
 }
@@ -71,6 +78,7 @@ impl From<Recipe> for RawRecipe {
             metasurface: r.system.metasurface,
             sensor: r.system.sensor,
             design: r.design,
+            layout: r.layout,
         }
     }
 }
@@ -193,6 +201,7 @@ impl Recipe {
         }
         self.system.validate(file)?;
         self.design.validate(file, &self.system)?;
+        self.layout.validate(file, &self.system)?;
         Ok(())
     }
 }
