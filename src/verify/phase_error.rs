@@ -1,8 +1,10 @@
 //! Phase error of the masks as drawn: for each post, the realised phase (the library phase of
 //! the post its polygon matches, corrected to first order by the library's dphase/dd for the
 //! drawn diameter's error) against the designed phase at its site, after removing the optimal
-//! global phase offset c = arg sum exp(i (realised - designed)) (the circular mean, which
-//! maximises sum cos(error)). RMS and maximum error, histogram, radial profile, a downsampled
+//! global phase offset: a first estimate c0 = arg sum exp(i (realised - designed)) (circular
+//! mean over every 8th row of sites), then one pass over every post accumulating the wrapped
+//! residuals r = wrap(realised - designed - c0); the offset is c = c0 + mean(r), the
+//! least-squares optimum for those residuals, and RMS and maximum are taken about it. RMS and maximum error, histogram, radial profile, a downsampled
 //! map, the Marechal Strehl estimate exp(-sigma^2), and the local sampling 2 pi / (p |dphi/dr|)
 //! with the aliased area (< 2 posts per 2 pi).
 
@@ -31,6 +33,8 @@ pub struct PhaseErrorReport {
     /// Global offset removed (rad).
     pub offset_rad: f64,
     pub offset_definition: &'static str,
+    /// The circular-mean first estimate c0 (rad).
+    pub offset_first_estimate_rad: f64,
     pub posts: u64,
     /// Posts left out (no library match).
     pub posts_unmatched: u64,
@@ -56,8 +60,10 @@ pub struct PhaseErrorReport {
     pub radius_um: f64,
 }
 
+/// Wrap into [-pi, pi) (floor-based: cheaper than `rem_euclid`).
 fn wrap(x: f64) -> f64 {
-    (x + PI).rem_euclid(TAU) - PI
+    let y = x + PI;
+    y - TAU * (y * (1.0 / TAU)).floor() - PI
 }
 
 /// Realised phase per shape (None when unmatched).
@@ -77,11 +83,15 @@ fn shape_phase(shapes: &ShapeTable, lib: &Library) -> Vec<Option<f64>> {
 struct Acc {
     n: u64,
     miss: u64,
+    sum1: f64,
     sum2: f64,
-    max: f64,
+    rmin: f64,
+    rmax: f64,
     hist: Vec<u64>,
+    rad1: Vec<f64>,
     rad2: Vec<f64>,
     radn: Vec<u64>,
+    map1: Vec<f64>,
     map2: Vec<f64>,
     mapn: Vec<u32>,
     z: (f64, f64),
@@ -97,11 +107,15 @@ impl Acc {
         Acc {
             n: 0,
             miss: 0,
+            sum1: 0.0,
             sum2: 0.0,
-            max: 0.0,
+            rmin: f64::INFINITY,
+            rmax: f64::NEG_INFINITY,
             hist: vec![0; h],
+            rad1: vec![0.0; r],
             rad2: vec![0.0; r],
             radn: vec![0; r],
+            map1: vec![0.0; m],
             map2: vec![0.0; m],
             mapn: vec![0; m],
             z: (0.0, 0.0),
@@ -110,13 +124,21 @@ impl Acc {
     fn merge(mut self, o: Acc) -> Acc {
         self.n += o.n;
         self.miss += o.miss;
+        self.sum1 += o.sum1;
         self.sum2 += o.sum2;
-        self.max = self.max.max(o.max);
+        self.rmin = self.rmin.min(o.rmin);
+        self.rmax = self.rmax.max(o.rmax);
         self.z = (self.z.0 + o.z.0, self.z.1 + o.z.1);
         for (a, b) in self.hist.iter_mut().zip(o.hist) {
             *a += b;
         }
+        for (a, b) in self.rad1.iter_mut().zip(o.rad1) {
+            *a += b;
+        }
         for (a, b) in self.rad2.iter_mut().zip(o.rad2) {
+            *a += b;
+        }
+        for (a, b) in self.map1.iter_mut().zip(o.map1) {
             *a += b;
         }
         for (a, b) in self.radn.iter_mut().zip(o.radn) {
@@ -163,24 +185,31 @@ pub fn run(posts: &Posts, inp: &PhaseInputs, g: &PhaseGrid) -> PhaseErrorReport 
         }
         let e = wrap(e - c);
         acc.n += 1;
+        acc.sum1 += e;
         acc.sum2 += e * e;
-        acc.max = acc.max.max(e.abs());
-        let hb = (((e + PI) / TAU) * g.histogram_bins as f64) as usize;
+        acc.rmin = acc.rmin.min(e);
+        acc.rmax = acc.rmax.max(e);
+        let hb = ((e + PI) * (g.histogram_bins as f64 / TAU)) as usize;
         acc.hist[hb.min(g.histogram_bins - 1)] += 1;
-        let rb = ((x.hypot(y) / r_um) * g.radial_bins as f64) as usize;
+        let rb = ((x * x + y * y).sqrt() * (g.radial_bins as f64 / r_um)) as usize;
         let rb = rb.min(g.radial_bins - 1);
+        acc.rad1[rb] += e;
         acc.rad2[rb] += e * e;
         acc.radn[rb] += 1;
         let m = g.map_pixels;
-        let px = (((x + r_um) / (2.0 * r_um)) * m as f64).clamp(0.0, m as f64 - 1.0) as usize;
-        let py = (((y + r_um) / (2.0 * r_um)) * m as f64).clamp(0.0, m as f64 - 1.0) as usize;
+        let sc = m as f64 / (2.0 * r_um);
+        let px = ((x + r_um) * sc).clamp(0.0, m as f64 - 1.0) as usize;
+        let py = ((y + r_um) * sc).clamp(0.0, m as f64 - 1.0) as usize;
+        acc.map1[py * m + px] += e;
         acc.map2[py * m + px] += e * e;
         acc.mapn[py * m + px] += 1;
     };
     let pass = |c: f64, bins: bool| -> Acc {
         let h = grid.half;
+        let step = if bins { 1 } else { 8 };
         let mut acc = (-h..=h)
             .into_par_iter()
+            .filter(|j| j.rem_euclid(step) == 0)
             .fold(
                 || Acc::new(g, bins),
                 |mut acc, j| {
@@ -210,12 +239,26 @@ pub fn run(posts: &Posts, inp: &PhaseInputs, g: &PhaseGrid) -> PhaseErrorReport 
         acc
     };
     let z = pass(0.0, false);
-    let offset = z.z.1.atan2(z.z.0);
-    let acc = pass(offset, true);
+    let c0 = z.z.1.atan2(z.z.0);
+    let acc = pass(c0, true);
+    let nn = acc.n.max(1) as f64;
+    let mean = acc.sum1 / nn;
+    let offset = c0 + mean;
     let rms = if acc.n > 0 {
-        (acc.sum2 / acc.n as f64).sqrt()
+        (acc.sum2 / nn - mean * mean).max(0.0).sqrt()
     } else {
         f64::NAN
+    };
+    let max = if acc.n > 0 {
+        (acc.rmax - mean).abs().max((acc.rmin - mean).abs())
+    } else {
+        f64::NAN
+    };
+    // RMS of (r - mean) from accumulated sums.
+    let ms = |s1: f64, s2: f64, n: f64| {
+        ((s2 - 2.0 * mean * s1 + n * mean * mean) / n)
+            .max(0.0)
+            .sqrt()
     };
     // Local sampling on a fine radial grid; aliased area by integration.
     let nr = 400;
@@ -242,7 +285,7 @@ pub fn run(posts: &Posts, inp: &PhaseInputs, g: &PhaseGrid) -> PhaseErrorReport 
     let map: Vec<f64> = (0..m * m)
         .map(|k| {
             if acc.mapn[k] > 0 {
-                (acc.map2[k] / acc.mapn[k] as f64).sqrt()
+                ms(acc.map1[k], acc.map2[k], acc.mapn[k] as f64)
             } else {
                 f64::NAN
             }
@@ -250,17 +293,18 @@ pub fn run(posts: &Posts, inp: &PhaseInputs, g: &PhaseGrid) -> PhaseErrorReport 
         .collect();
     PhaseErrorReport {
         rms_rad: rms,
-        max_rad: acc.max,
+        max_rad: max,
         marechal_strehl: (-rms * rms).exp(),
         aliased_area_fraction: aliased / total,
         offset_rad: offset,
-        offset_definition: "c = arg sum_posts exp(i (realised - designed)); errors are wrap(realised - designed - c) into [-pi, pi)",
+        offset_definition: "c = c0 + mean(r), r = wrap(realised - designed - c0) into [-pi, pi), c0 = arg sum exp(i (realised - designed)) over every 8th row of sites: the least-squares offset; errors are r - mean(r)",
+        offset_first_estimate_rad: c0,
         posts: acc.n,
         posts_unmatched: acc.miss,
-        histogram_edges_rad: (0..=g.histogram_bins).map(|k| -PI + TAU * k as f64 / g.histogram_bins as f64).collect(),
+        histogram_edges_rad: (0..=g.histogram_bins).map(|k| -PI + TAU * k as f64 / g.histogram_bins as f64 - mean).collect(),
         histogram_counts: acc.hist,
         radial_um: (0..g.radial_bins).map(|k| (k as f64 + 0.5) / g.radial_bins as f64 * r_um).collect(),
-        radial_rms_rad: acc.rad2.iter().zip(&acc.radn).map(|(s, &n)| if n > 0 { (s / n as f64).sqrt() } else { f64::NAN }).collect(),
+        radial_rms_rad: (0..g.radial_bins).map(|k| if acc.radn[k] > 0 { ms(acc.rad1[k], acc.rad2[k], acc.radn[k] as f64) } else { f64::NAN }).collect(),
         radial_posts: acc.radn,
         sampling_radius_um: srad,
         sampling_posts_per_2pi: spp,

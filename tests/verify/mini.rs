@@ -202,7 +202,13 @@ pub fn write(dir: &Path, m: &Mini) -> PathBuf {
     // Metasurface.
     let mut g = Gds::new();
     let ncells = if d.fat.is_empty() { 7 } else { 8 };
-    for (c, dn) in DIAMETERS_NM.iter().copied().chain([200.0]).take(ncells).enumerate() {
+    for (c, dn) in DIAMETERS_NM
+        .iter()
+        .copied()
+        .chain([200.0])
+        .take(ncells)
+        .enumerate()
+    {
         g.begin_cell(&format!("P{c}"))
             .polygon(1, &post_polygon(dn, 32))
             .end_cell();

@@ -1,7 +1,7 @@
 //! Front and back alignment marks: polygons on the marks layer of each face are grouped into
 //! marks (bounding boxes closer than the cluster distance); a mark's centre is the centre of
 //! the bounding box of its polygons with more than 3 vertices (triangles are orientation flags
-//! beside a mark). Back-face centres are mirrored into the front frame (x -> -x) and every mark
+//! beside a mark; a group of triangles only is a flag, counted, not a mark). Back-face centres are mirrored into the front frame (x -> -x) and every mark
 //! must have a partner on the other face within the tolerance.
 
 use super::findings::{Findings, Violation};
@@ -47,14 +47,16 @@ pub fn centres(polys: &[&OtherPoly], cluster_dbu: f64) -> Vec<(f64, f64)> {
     }
     groups
         .values()
-        .map(|g| {
+        .filter_map(|g| {
             let main: Vec<usize> = g
                 .iter()
                 .copied()
                 .filter(|&k| polys[k].verts.len() > 3)
                 .collect();
-            let use_ = if main.is_empty() { g } else { &main };
-            let bb = use_.iter().fold(
+            if main.is_empty() {
+                return None;
+            }
+            let bb = main.iter().fold(
                 [
                     f64::INFINITY,
                     f64::INFINITY,
@@ -70,7 +72,7 @@ pub fn centres(polys: &[&OtherPoly], cluster_dbu: f64) -> Vec<(f64, f64)> {
                     ]
                 },
             );
-            ((bb[0] + bb[2]) / 2.0, (bb[1] + bb[3]) / 2.0)
+            Some(((bb[0] + bb[2]) / 2.0, (bb[1] + bb[3]) / 2.0))
         })
         .collect()
 }

@@ -11,19 +11,27 @@ use crate::verify::geometry::P;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU32, Ordering};
 
-/// Dense grid of sites (i, j), |i|, |j| <= half.
+/// Dense grid of sites (i, j), |i|, |j| <= half, stored in 8 x 8 tiles so that runs along
+/// either axis (the hierarchy places columns and rows) stay within cache lines.
 pub struct SiteGrid {
     pub pitch: i64,
     pub half: i64,
     pub codes: Vec<AtomicU32>,
+    tiles_per_row: i64,
 }
 
 impl SiteGrid {
     pub fn new(pitch: i64, half: i64) -> Self {
-        let side = (2 * half + 1) as usize;
-        let mut codes = Vec::with_capacity(side * side);
-        codes.resize_with(side * side, || AtomicU32::new(0));
-        SiteGrid { pitch, half, codes }
+        let tiles = (2 * half + 1 + 7) / 8;
+        let n = (tiles * tiles * 64) as usize;
+        let mut codes = Vec::with_capacity(n);
+        codes.resize_with(n, || AtomicU32::new(0));
+        SiteGrid {
+            pitch,
+            half,
+            codes,
+            tiles_per_row: tiles,
+        }
     }
 
     pub fn side(&self) -> i64 {
@@ -33,7 +41,10 @@ impl SiteGrid {
     /// Index of site (i, j), `None` outside the grid.
     pub fn index(&self, i: i64, j: i64) -> Option<usize> {
         let h = self.half;
-        (i.abs() <= h && j.abs() <= h).then(|| ((j + h) * (2 * h + 1) + (i + h)) as usize)
+        (i.abs() <= h && j.abs() <= h).then(|| {
+            let (x, y) = (i + h, j + h);
+            (((y >> 3) * self.tiles_per_row + (x >> 3)) * 64 + ((y & 7) << 3) + (x & 7)) as usize
+        })
     }
 
     /// Code at site (0 = empty).
