@@ -2,6 +2,9 @@
 //! convexity, circumradius, minimum width in the projection metric, boundary-to-boundary
 //! distance with overlap detection, point-in-polygon.
 
+/// Largest polygon whose width is measured (the width search is quadratic).
+pub const MAX_WIDTH_VERTICES: usize = 1024;
+
 /// A point in database units (f64 so that general transforms can be represented).
 pub type P = (f64, f64);
 
@@ -80,9 +83,13 @@ pub fn circumradius(v: &[P], c: P) -> f64 {
 /// Minimum width in the projection metric: over pairs of edges that face each other across the
 /// interior (opposite directions) and overlap when projected onto each other, the smallest
 /// perpendicular distance. For a convex polygon with parallel opposite edges this is the
-/// flat-to-flat width.
+/// flat-to-flat width. Quadratic in the vertex count: polygons of more than
+/// [`MAX_WIDTH_VERTICES`] vertices (no post is) are not measured and give NaN.
 pub fn min_width(v: &[P]) -> f64 {
     let n = v.len();
+    if n > MAX_WIDTH_VERTICES {
+        return f64::NAN;
+    }
     let orient = area(v).signum();
     let mut best = f64::INFINITY;
     for i in 0..n {

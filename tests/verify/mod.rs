@@ -6,3 +6,4 @@ mod drc;
 mod encoder;
 mod mini;
 mod reader;
+mod stress;

@@ -18,8 +18,12 @@ pub struct MarkReport {
     pub max_offset_um: f64,
 }
 
-/// Mark centres (dbu) of a face.
+/// Most mark polygons grouped per face (the grouping is quadratic).
+pub const MAX_MARK_POLYGONS: usize = 4096;
+
+/// Mark centres (dbu) of a face (the first [`MAX_MARK_POLYGONS`] polygons).
 pub fn centres(polys: &[&OtherPoly], cluster_dbu: f64) -> Vec<(f64, f64)> {
+    let polys = &polys[..polys.len().min(MAX_MARK_POLYGONS)];
     let n = polys.len();
     let b: Vec<[f64; 4]> = polys.iter().map(|p| geo::bounds(&p.verts)).collect();
     let mut parent: Vec<usize> = (0..n).collect();

@@ -80,6 +80,13 @@ impl Transform {
     pub fn then_inner(&self, inner: &Transform) -> Transform {
         match (self, inner) {
             (Transform::Exact { m: a, t: ta }, Transform::Exact { m: b, t: tb }) => {
+                // In i128 so that no product can overflow; kept exact only within 2^40.
+                let (a, ta, b, tb) = (
+                    a.map(i128::from),
+                    ta.map(i128::from),
+                    b.map(i128::from),
+                    tb.map(i128::from),
+                );
                 let m = [
                     a[0] * b[0] + a[1] * b[2],
                     a[0] * b[1] + a[1] * b[3],
@@ -91,7 +98,10 @@ impl Transform {
                     a[2] * tb[0] + a[3] * tb[1] + ta[1],
                 ];
                 if m.iter().chain(t.iter()).all(|v| v.abs() < (1 << 40)) {
-                    Transform::Exact { m, t }
+                    Transform::Exact {
+                        m: m.map(|v| v as i64),
+                        t: t.map(|v| v as i64),
+                    }
                 } else {
                     Self::general_compose(self, inner)
                 }
@@ -120,9 +130,14 @@ impl Transform {
     /// Translate by an exact integer offset after `self`.
     pub fn translated(&self, dx: i64, dy: i64) -> Transform {
         match *self {
-            Transform::Exact { m, t } => Transform::Exact {
-                m,
-                t: [t[0] + dx, t[1] + dy],
+            Transform::Exact { m, t } => match (t[0].checked_add(dx), t[1].checked_add(dy)) {
+                (Some(x), Some(y)) if x.abs() < (1 << 40) && y.abs() < (1 << 40) => {
+                    Transform::Exact { m, t: [x, y] }
+                }
+                _ => Transform::General {
+                    m: m.map(|v| v as f64),
+                    t: [t[0] as f64 + dx as f64, t[1] as f64 + dy as f64],
+                },
             },
             Transform::General { m, t } => Transform::General {
                 m,
@@ -144,8 +159,11 @@ impl Transform {
     pub fn apply_i(&self, p: (i32, i32)) -> Option<(i64, i64)> {
         match *self {
             Transform::Exact { m, t } => {
-                let (x, y) = (p.0 as i64, p.1 as i64);
-                Some((m[0] * x + m[1] * y + t[0], m[2] * x + m[3] * y + t[1]))
+                let (x, y) = (p.0 as i128, p.1 as i128);
+                let m = m.map(i128::from);
+                let rx = m[0] * x + m[1] * y + t[0] as i128;
+                let ry = m[2] * x + m[3] * y + t[1] as i128;
+                Some((i64::try_from(rx).ok()?, i64::try_from(ry).ok()?))
             }
             Transform::General { .. } => None,
         }
