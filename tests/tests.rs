@@ -11,3 +11,5 @@ mod verify;
 
 // Layout: GDS encoder, symmetric = flat, post polygons, golden file, KLayout read-back.
 mod layout;
+// Lens design: tracer against exact answers, optimiser, `metafab design`.
+mod design;

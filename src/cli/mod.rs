@@ -4,6 +4,7 @@
 mod check;
 mod layout;
 mod verify;
+mod design;
 
 use clap::{Parser, Subcommand};
 use metafab::Result;
@@ -40,6 +41,8 @@ enum Command {
     Layout(layout::Args),
     /// Verify the masks as written: design rules and phase error (exit 3 when a rule fails).
     Verify(verify::Args),
+    /// Optimise the lens phase (ray trace); write design.json and figures.
+    Design(design::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -57,6 +60,7 @@ pub fn run() -> Result<()> {
         Command::Check(a) => check::run(&cli.global, a),
         Command::Layout(a) => layout::run(&cli.global, a),
         Command::Verify(a) => verify::run(&cli.global, a),
+        Command::Design(a) => design::run(&cli.global, a),
     }
 }
 
