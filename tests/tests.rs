@@ -11,5 +11,12 @@ mod verify;
 
 // Layout: GDS encoder, symmetric = flat, post polygons, golden file, KLayout read-back.
 mod layout;
+
 // Lens design: tracer against exact answers, optimiser, `metafab design`.
 mod design;
+
+// RCWA solver against exact answers.
+mod rcwa;
+
+// PDK build: materials, determinism, the committed libraries.
+mod pdk;

@@ -5,6 +5,7 @@ mod check;
 mod layout;
 mod verify;
 mod design;
+mod pdk;
 
 use clap::{Parser, Subcommand};
 use metafab::Result;
@@ -43,6 +44,8 @@ enum Command {
     Verify(verify::Args),
     /// Optimise the lens phase (ray trace); write design.json and figures.
     Design(design::Args),
+    /// Build or check the meta-atom library (RCWA).
+    Pdk(pdk::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -61,6 +64,7 @@ pub fn run() -> Result<()> {
         Command::Layout(a) => layout::run(&cli.global, a),
         Command::Verify(a) => verify::run(&cli.global, a),
         Command::Design(a) => design::run(&cli.global, a),
+        Command::Pdk(a) => pdk::run(&cli.global, a),
     }
 }
 
