@@ -9,31 +9,56 @@
 //! Env: `METAFAB_BENCH_PYTHON` (python with `klayout`; default `/tmp/venv-kl/bin/python`),
 //! `METAFAB_BENCH_REPEAT` (runs of ours, default 3, best kept), `METAFAB_BENCH_KLAYOUT_FULL=1`
 //! (KLayout on the whole lens instead of windows extrapolated by area),
-//! `METAFAB_BENCH_THREADS` (KLayout threads, default 2).
+//! `METAFAB_BENCH_THREADS` (KLayout threads, default 2), `METAFAB_BENCH_KLAYOUT_JSON` (the
+//! JSON of an earlier whole-lens `klayout_drc.py` run on the same file, instead of rerunning).
 
 use metafab::layout::DesignInput;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-fn run_json(cmd: &mut Command, ok_codes: &[i32]) -> (f64, serde_json::Value) {
+/// Wall and CPU (user + sys) seconds of a child run under `/usr/bin/time -v`, and its JSON
+/// stdout. CPU time is reported beside wall time because the machine is shared.
+struct Timed {
+    wall_s: f64,
+    cpu_s: f64,
+    json: serde_json::Value,
+}
+
+fn run_json(cmd: &mut Command, ok_codes: &[i32]) -> Timed {
+    let prog = cmd.get_program().to_owned();
+    let args: Vec<_> = cmd.get_args().map(|a| a.to_owned()).collect();
+    let mut tc = Command::new("/usr/bin/time");
+    tc.arg("-v").arg(prog).args(args);
     let t = Instant::now();
-    let out = cmd.output().expect("run child");
-    let dt = t.elapsed().as_secs_f64();
+    let out = tc.output().expect("run child under /usr/bin/time");
+    let wall = t.elapsed().as_secs_f64();
     let code = out.status.code().unwrap_or(-1);
+    let err = String::from_utf8_lossy(&out.stderr);
     if !ok_codes.contains(&code) {
-        panic!(
-            "child failed ({code}): {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        panic!("child failed ({code}): {err}");
     }
-    let v = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+    let field = |key: &str| -> f64 {
+        err.lines()
+            .find_map(|l| {
+                l.trim()
+                    .strip_prefix(key)
+                    .map(|v| v.trim().parse::<f64>().unwrap_or(0.0))
+            })
+            .unwrap_or(0.0)
+    };
+    let cpu = field("User time (seconds):") + field("System time (seconds):");
+    let json = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
         panic!(
             "bad JSON from child: {e}: {}",
             String::from_utf8_lossy(&out.stdout)
         )
     });
-    (dt, v)
+    Timed {
+        wall_s: wall,
+        cpu_s: cpu,
+        json,
+    }
 }
 
 /// The window seeded with deliberate violations: flat SREFs of the library posts chosen by the
@@ -220,9 +245,10 @@ fn main() {
 
     // Ours: both reports (all rules + phase error), best of `repeat`.
     let mut ours = Vec::new();
+    let mut ours_cpu = Vec::new();
     let mut last = serde_json::Value::Null;
     for _ in 0..repeat {
-        let (dt, v) = run_json(
+        let t = run_json(
             Command::new(&bin)
                 .args(["--quiet", "--json", "verify"])
                 .arg(&recipe)
@@ -232,10 +258,12 @@ fn main() {
                 .arg(&pdk_dir),
             &[0, 3],
         );
-        ours.push(dt);
-        last = v;
+        ours.push(t.wall_s);
+        ours_cpu.push(t.cpu_s);
+        last = t.json;
     }
     let ours_s = ours.iter().copied().fold(f64::INFINITY, f64::min);
+    let ours_cpu_s = ours_cpu.iter().copied().fold(f64::INFINITY, f64::min);
     let drc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(lens.join("drc.json")).unwrap()).unwrap();
     let phase: serde_json::Value =
@@ -254,9 +282,26 @@ fn main() {
         if let Some(w) = window {
             c.arg(format!("--window={},{},{},{}", w[0], w[1], w[2], w[3]));
         }
-        run_json(&mut c, &[0]).1
+        let t = run_json(&mut c, &[0]);
+        let mut v = t.json;
+        v["child_wall_s"] = serde_json::json!(t.wall_s);
+        v["child_cpu_s"] = serde_json::json!(t.cpu_s);
+        v
     };
-    let (kl_width_s, kl_space_s, kl_mode, kl_windows) = if kl_full {
+    let kl_json = std::env::var("METAFAB_BENCH_KLAYOUT_JSON").ok();
+    let (kl_width_s, kl_space_s, kl_mode, kl_windows) = if let Some(p) = &kl_json {
+        // A whole-lens KLayout run measured earlier on the same file (it takes minutes).
+        let v: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(p).expect("read METAFAB_BENCH_KLAYOUT_JSON"),
+        )
+        .expect("KLayout JSON");
+        (
+            v["width_s"].as_f64().unwrap_or(f64::NAN),
+            v["space_s"].as_f64().unwrap_or(f64::NAN),
+            "whole lens, measured earlier on the same file (METAFAB_BENCH_KLAYOUT_JSON)",
+            vec![v],
+        )
+    } else if kl_full {
         let v = kl(None);
         (
             v["width_s"].as_f64().unwrap(),
@@ -292,7 +337,7 @@ fn main() {
     );
     std::fs::copy(lens.join("aperture.gds"), seeded_dir.join("aperture.gds")).unwrap();
     std::fs::copy(&design_path, seeded_dir.join("design.json")).unwrap();
-    let (_, _) = run_json(
+    let _ = run_json(
         Command::new(&bin)
             .args(["--quiet", "--json", "verify"])
             .arg(&recipe)
@@ -322,7 +367,7 @@ fn main() {
             w[2] + 1.0,
             w[3] + 1.0
         ));
-    let (_, ks) = run_json(&mut c, &[0]);
+    let ks = run_json(&mut c, &[0]).json;
     let ours_gap = count(&sd, "min_gap") + count(&sd, "overlap");
     let ours_width = count(&sd, "min_width");
     let kl_gap = ks["space_post_pairs"].as_u64().unwrap();
@@ -331,7 +376,7 @@ fn main() {
     let kl_both = kl_width_s + kl_space_s;
     println!("verify on the full reference lens ({posts} posts, {gds_bytes} bytes GDS)");
     println!("| what | seconds | ratio KLayout / ours |\n| --- | --- | --- |");
-    println!("| metafab verify: all rules + phase error (best of {repeat}) | {ours_s:.2} | |");
+    println!("| metafab verify: all rules + phase error (best of {repeat}; CPU {ours_cpu_s:.1} s) | {ours_s:.2} | |");
     println!(
         "| KLayout space_check 30 nm ({kl_mode}, {threads} threads) | {kl_space_s:.1} | {:.1} |",
         kl_space_s / ours_s
@@ -356,6 +401,8 @@ fn main() {
         "library": library,
         "ours_s": ours_s,
         "ours_runs_s": ours,
+        "ours_cpu_s": ours_cpu_s,
+        "machine_load": std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim(),
         "ours_summary": last,
         "klayout_mode": kl_mode,
         "klayout_threads": threads,

@@ -2,10 +2,10 @@
 //! module (and `main`) talks to the terminal.
 
 mod check;
-mod layout;
-mod verify;
 mod design;
+mod layout;
 mod pdk;
+mod verify;
 
 use clap::{Parser, Subcommand};
 use metafab::Result;
