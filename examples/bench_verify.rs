@@ -10,7 +10,9 @@
 //! `METAFAB_BENCH_REPEAT` (runs of ours, default 3, best kept), `METAFAB_BENCH_KLAYOUT_FULL=1`
 //! (KLayout on the whole lens instead of windows extrapolated by area),
 //! `METAFAB_BENCH_THREADS` (KLayout threads, default 2), `METAFAB_BENCH_KLAYOUT_JSON` (the
-//! JSON of an earlier whole-lens `klayout_drc.py` run on the same file, instead of rerunning).
+//! JSON of an earlier whole-lens `klayout_drc.py` run on the same file, checked by sha256,
+//! e.g. `reports/bench/klayout_full_space.json`), `METAFAB_BENCH_LIBRARY` (library file
+//! relative to the repo instead of `pdk/library_si_lowloss.json`).
 
 use metafab::layout::DesignInput;
 use std::path::{Path, PathBuf};
@@ -209,10 +211,10 @@ fn main() {
     std::fs::create_dir_all(&pdk_dir).unwrap();
     std::fs::copy(repo.join("pdk/rules.toml"), pdk_dir.join("rules.toml")).unwrap();
     let real = repo.join("pdk/library_si_lowloss.json");
-    let library = if real.is_file() {
-        real
-    } else {
-        repo.join("tests/data/library_synthetic7.json")
+    let library = match std::env::var("METAFAB_BENCH_LIBRARY") {
+        Ok(p) => repo.join(p),
+        Err(_) if real.is_file() => real,
+        Err(_) => repo.join("tests/data/library_synthetic7.json"),
     };
     std::fs::copy(&library, pdk_dir.join("library_si_lowloss.json")).unwrap();
     let recipe = repo.join("layouts/fisheye140.toml");
@@ -289,38 +291,38 @@ fn main() {
         v
     };
     let kl_json = std::env::var("METAFAB_BENCH_KLAYOUT_JSON").ok();
-    let (kl_width_s, kl_space_s, kl_mode, kl_windows) = if let Some(p) = &kl_json {
-        // A whole-lens KLayout run measured earlier on the same file (it takes minutes).
-        let v: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(p).expect("read METAFAB_BENCH_KLAYOUT_JSON"),
-        )
-        .expect("KLayout JSON");
-        (
-            v["width_s"].as_f64().unwrap_or(f64::NAN),
-            v["space_s"].as_f64().unwrap_or(f64::NAN),
-            "whole lens, measured earlier on the same file (METAFAB_BENCH_KLAYOUT_JSON)",
-            vec![v],
-        )
-    } else if kl_full {
-        let v = kl(None);
-        (
-            v["width_s"].as_f64().unwrap(),
-            v["space_s"].as_f64().unwrap(),
-            "whole lens",
-            vec![v],
-        )
+    let gds_sha = {
+        use sha2::Digest;
+        sha2::Sha256::digest(std::fs::read(&gds).unwrap()).iter().map(|b| format!("{b:02x}")).collect::<String>()
+    };
+    // Three 60 x 60 um windows: centre, mid radius, rim (posts are uniformly dense); KLayout's
+    // per-window overhead makes the area extrapolation an overestimate.
+    let wins = [[-30.0, -30.0, 30.0, 30.0], [370.0, 170.0, 430.0, 230.0], [500.0, 500.0, 560.0, 560.0]];
+    let (win_width_s, win_space_s, kl_windows) = if kl_full {
+        (f64::NAN, f64::NAN, Vec::new())
     } else {
-        // Three 60 x 60 um windows: centre, mid radius, rim (posts are uniformly dense).
-        let wins = [
-            [-30.0, -30.0, 30.0, 30.0],
-            [370.0, 170.0, 430.0, 230.0],
-            [500.0, 500.0, 560.0, 560.0],
-        ];
         let vs: Vec<serde_json::Value> = wins.iter().map(|w| kl(Some(*w))).collect();
         let area: f64 = wins.iter().map(|w| (w[2] - w[0]) * (w[3] - w[1])).sum();
         let ws: f64 = vs.iter().map(|v| v["width_s"].as_f64().unwrap()).sum();
         let ss: f64 = vs.iter().map(|v| v["space_s"].as_f64().unwrap()).sum();
-        (ws * lens_area / area, ss * lens_area / area, "three 60 x 60 um windows (centre, r = 450 um, r = 750 um), time extrapolated by area to the whole lens", vs)
+        (ws * lens_area / area, ss * lens_area / area, vs)
+    };
+    let mut kl_whole = serde_json::Value::Null;
+    let (kl_width_s, kl_space_s, kl_mode) = if kl_full {
+        kl_whole = kl(None);
+        (kl_whole["width_s"].as_f64().unwrap(), kl_whole["space_s"].as_f64().unwrap(), "whole lens (width and space)".to_string())
+    } else if let Some(p) = &kl_json {
+        // A whole-lens KLayout run measured earlier on the same file (it takes many minutes).
+        kl_whole = serde_json::from_str(&std::fs::read_to_string(repo.join(p)).expect("read METAFAB_BENCH_KLAYOUT_JSON")).expect("KLayout JSON");
+        assert_eq!(kl_whole["gds_sha256"].as_str(), Some(gds_sha.as_str()), "the stored KLayout run was on another file");
+        let w = kl_whole["width_s"].as_f64();
+        (
+            w.unwrap_or(win_width_s),
+            kl_whole["space_s"].as_f64().unwrap(),
+            format!("space: whole lens, measured earlier on the same file ({p}); width: {}", if w.is_some() { "whole lens" } else { "three 60 x 60 um windows (centre, r = 450 um, r = 750 um) extrapolated by area" }),
+        )
+    } else {
+        (win_width_s, win_space_s, "three 60 x 60 um windows (centre, r = 450 um, r = 750 um), time extrapolated by area to the whole lens".to_string())
     };
 
     // Seeded window: same counts from both tools.
@@ -386,6 +388,9 @@ fn main() {
         kl_width_s / ours_s
     );
     println!("| KLayout both | {kl_both:.1} | {:.1} |", kl_both / ours_s);
+    if let Some(c) = kl_whole["child_cpu_s"].as_f64() {
+        println!("| CPU time: KLayout whole-lens space_check {c:.0} s vs ours {ours_cpu_s:.1} s | | {:.1} |", c / ours_cpu_s);
+    }
     println!("seeded window {:?}: ours min_gap+overlap pairs {ours_gap}, KLayout space post pairs {kl_gap}; ours min_width posts {ours_width}, KLayout width posts {kl_width}", w);
     println!(
         "phase error: RMS {:.4} rad, max {:.4} rad, Marechal {:.4}, aliased area {:.4}",
@@ -409,8 +414,12 @@ fn main() {
         "klayout_space_s": kl_space_s,
         "klayout_width_s": kl_width_s,
         "klayout_windows": kl_windows,
+        "klayout_whole_lens": kl_whole,
+        "klayout_window_extrapolated_s": {"width": win_width_s, "space": win_space_s},
+        "gds_sha256": gds_sha,
         "ratio_space_over_ours": kl_space_s / ours_s,
         "ratio_both_over_ours": kl_both / ours_s,
+        "ratio_space_cpu_over_ours_cpu": kl_whole["child_cpu_s"].as_f64().map(|c| c / ours_cpu_s),
         "target": "ratio_space_over_ours >= 20 (ours < ~15 s against the BRIEF's 315 s)",
         "seeded": {
             "seeds": seeds,

@@ -42,7 +42,7 @@ pub fn phase_figures(dir: &Path, p: &PhaseErrorReport) -> Result<Vec<Figure>> {
     figs.push(Figure {
         files: line_chart(dir.join("verify_phase_histogram"), "Phase error histogram", "error (rad)", "posts", &[Series::line("posts per bin", h)])?,
         title: "Phase error histogram",
-        definition: format!("error = wrap(realised - designed - c) in [-pi, pi), c = {:.4} rad the circular-mean offset; realised = library phase of the matched post + dphase/dd x diameter error; designed = phi(r) of design.json at the post's site", p.offset_rad),
+        definition: format!("error = wrap(realised - designed - c) in [-pi, pi) about c = {:.4} rad, the least-squares global offset; realised = library phase of the matched post + dphase/dd x diameter error; designed = phi(r) of design.json at the post's site", p.offset_rad),
     });
     let r: Vec<(f64, f64)> = p
         .radial_um
