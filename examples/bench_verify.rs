@@ -293,11 +293,18 @@ fn main() {
     let kl_json = std::env::var("METAFAB_BENCH_KLAYOUT_JSON").ok();
     let gds_sha = {
         use sha2::Digest;
-        sha2::Sha256::digest(std::fs::read(&gds).unwrap()).iter().map(|b| format!("{b:02x}")).collect::<String>()
+        sha2::Sha256::digest(std::fs::read(&gds).unwrap())
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect::<String>()
     };
     // Three 60 x 60 um windows: centre, mid radius, rim (posts are uniformly dense); KLayout's
     // per-window overhead makes the area extrapolation an overestimate.
-    let wins = [[-30.0, -30.0, 30.0, 30.0], [370.0, 170.0, 430.0, 230.0], [500.0, 500.0, 560.0, 560.0]];
+    let wins = [
+        [-30.0, -30.0, 30.0, 30.0],
+        [370.0, 170.0, 430.0, 230.0],
+        [500.0, 500.0, 560.0, 560.0],
+    ];
     let (win_width_s, win_space_s, kl_windows) = if kl_full {
         (f64::NAN, f64::NAN, Vec::new())
     } else {
@@ -310,16 +317,34 @@ fn main() {
     let mut kl_whole = serde_json::Value::Null;
     let (kl_width_s, kl_space_s, kl_mode) = if kl_full {
         kl_whole = kl(None);
-        (kl_whole["width_s"].as_f64().unwrap(), kl_whole["space_s"].as_f64().unwrap(), "whole lens (width and space)".to_string())
+        (
+            kl_whole["width_s"].as_f64().unwrap(),
+            kl_whole["space_s"].as_f64().unwrap(),
+            "whole lens (width and space)".to_string(),
+        )
     } else if let Some(p) = &kl_json {
         // A whole-lens KLayout run measured earlier on the same file (it takes many minutes).
-        kl_whole = serde_json::from_str(&std::fs::read_to_string(repo.join(p)).expect("read METAFAB_BENCH_KLAYOUT_JSON")).expect("KLayout JSON");
-        assert_eq!(kl_whole["gds_sha256"].as_str(), Some(gds_sha.as_str()), "the stored KLayout run was on another file");
+        kl_whole = serde_json::from_str(
+            &std::fs::read_to_string(repo.join(p)).expect("read METAFAB_BENCH_KLAYOUT_JSON"),
+        )
+        .expect("KLayout JSON");
+        assert_eq!(
+            kl_whole["gds_sha256"].as_str(),
+            Some(gds_sha.as_str()),
+            "the stored KLayout run was on another file"
+        );
         let w = kl_whole["width_s"].as_f64();
         (
             w.unwrap_or(win_width_s),
             kl_whole["space_s"].as_f64().unwrap(),
-            format!("space: whole lens, measured earlier on the same file ({p}); width: {}", if w.is_some() { "whole lens" } else { "three 60 x 60 um windows (centre, r = 450 um, r = 750 um) extrapolated by area" }),
+            format!(
+                "space: whole lens, measured earlier on the same file ({p}); width: {}",
+                if w.is_some() {
+                    "whole lens"
+                } else {
+                    "three 60 x 60 um windows (centre, r = 450 um, r = 750 um) extrapolated by area"
+                }
+            ),
         )
     } else {
         (win_width_s, win_space_s, "three 60 x 60 um windows (centre, r = 450 um, r = 750 um), time extrapolated by area to the whole lens".to_string())
