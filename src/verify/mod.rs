@@ -176,6 +176,14 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
         dbu_nm,
     );
     let half = (radius / pitch as f64).floor() as i64 + 2;
+    let sites = ((2 * half + 1) as u64).pow(2);
+    if sites > opts.max_sites {
+        return Err(Error::input(
+            &ms_path,
+            "metasurface",
+            format!("{sites} lattice sites exceed the verifier's limit of {} (VerifyOptions::max_sites)", opts.max_sites),
+        ));
+    }
     let grid = SiteGrid::new(pitch, half);
     let lattice_tol = opts.lattice_tol_nm / dbu_nm;
     let placed = sites::place(

@@ -35,6 +35,8 @@ pub struct VerifyOptions {
     pub neighbour: NeighbourSearch,
     /// Most off-lattice/irregular posts kept individually (beyond: counted only).
     pub max_irregular: usize,
+    /// Most lattice sites of the dense site grid ((2 R / p + 5)^2, 4 bytes each).
+    pub max_sites: u64,
     /// Most non-post polygons (marks, keep-outs, outline, labels) kept.
     pub max_other_polygons: usize,
     /// Examples kept per rule.
@@ -65,6 +67,7 @@ impl Default for VerifyOptions {
             mark_cluster_um: 25.0,
             neighbour: NeighbourSearch::Lattice,
             max_irregular: 1_000_000,
+            max_sites: 400_000_000,
             max_other_polygons: 100_000,
             max_examples: 10,
             aperture_rays: 720,
