@@ -189,15 +189,22 @@ pub fn exercise(data: &[u8]) -> bool {
 
 #[test]
 fn reader_survives_fixed_seed_mutations() {
-    let seeds = corpus();
-    for s in &seeds {
-        assert!(exercise(s), "a seed does not parse");
+    for s in &crafted_seeds() {
+        assert!(exercise(s), "a crafted seed does not parse");
     }
+    // Corpus files (grown by the fuzzer) need not parse, only not panic.
+    let seeds = corpus();
+    let valid: Vec<Vec<u8>> = seeds.iter().filter(|s| exercise(s)).cloned().collect();
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
     let t = Instant::now();
     let (mut n, mut ok) = (0u64, 0u64);
     while n < 100_000 && t.elapsed() < Duration::from_secs(20) {
-        let src = &seeds[rng.below(seeds.len())];
+        // Mostly mutate files that parse (deeper paths), sometimes the fuzzer's invalid ones.
+        let src = if rng.below(10) < 7 {
+            &valid[rng.below(valid.len())]
+        } else {
+            &seeds[rng.below(seeds.len())]
+        };
         let m = mutate(&mut rng, src, &seeds);
         let r = std::panic::catch_unwind(|| exercise(&m));
         match r {
