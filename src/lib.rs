@@ -43,5 +43,6 @@ pub mod plot;
 pub mod progress;
 pub mod rcwa;
 pub mod recipe;
+pub mod verify;
 
 pub use error::{Error, Result};

@@ -6,10 +6,15 @@ mod util;
 // Recipes: strict parsing, one-line errors naming file and key, exit codes.
 mod recipe;
 
-// Lens design: tracer against exact answers, optimiser, `metafab design`.
-mod design;
+// Verification from the GDS as written: reader robustness, design rules on broken masks.
+mod verify;
+
 // Layout: GDS encoder, symmetric = flat, post polygons, golden file, KLayout read-back.
 mod layout;
+
+// Lens design: tracer against exact answers, optimiser, `metafab design`.
+mod design;
+
 // RCWA solver against exact answers.
 mod rcwa;
 

@@ -5,6 +5,7 @@ mod check;
 mod design;
 mod layout;
 mod pdk;
+mod verify;
 
 use clap::{Parser, Subcommand};
 use metafab::Result;
@@ -37,10 +38,12 @@ struct Cli {
 enum Command {
     /// Parse and validate a recipe; print its derived numbers.
     Check(check::Args),
-    /// Optimise the lens phase (ray trace); write design.json and figures.
-    Design(design::Args),
     /// Lookup and masks: metasurface.gds, aperture.gds, masks.lyp, layout.json.
     Layout(layout::Args),
+    /// Verify the masks as written: design rules and phase error (exit 3 when a rule fails).
+    Verify(verify::Args),
+    /// Optimise the lens phase (ray trace); write design.json and figures.
+    Design(design::Args),
     /// Build or check the meta-atom library (RCWA).
     Pdk(pdk::Args),
 }
@@ -58,8 +61,9 @@ pub fn run() -> Result<()> {
     };
     match cli.command {
         Command::Check(a) => check::run(&cli.global, a),
-        Command::Design(a) => design::run(&cli.global, a),
         Command::Layout(a) => layout::run(&cli.global, a),
+        Command::Verify(a) => verify::run(&cli.global, a),
+        Command::Design(a) => design::run(&cli.global, a),
         Command::Pdk(a) => pdk::run(&cli.global, a),
     }
 }
