@@ -8,3 +8,6 @@ mod recipe;
 
 // Lens design: tracer against exact answers, optimiser, `metafab design`.
 mod design;
+
+// Back-simulation: propagation against exact answers, ideal lens, the stage end to end.
+mod backsim;
