@@ -249,3 +249,86 @@ fn chirp_z_zoom_matches_a_direct_dft() {
     }
     assert!(max_err < 1e-10, "{max_err}");
 }
+
+/// Bessel J1 by the trapezoid rule on (1/pi) int_0^pi cos(t - x sin t) dt (spectrally
+/// accurate for a periodic integrand).
+fn bessel_j1(x: f64) -> f64 {
+    let k = 400;
+    let h = std::f64::consts::PI / k as f64;
+    let mut s = 0.0;
+    for i in 0..=k {
+        let t = i as f64 * h;
+        let w = if i == 0 || i == k { 0.5 } else { 1.0 };
+        s += w * (t - x * t.sin()).cos();
+    }
+    s * h / std::f64::consts::PI
+}
+
+#[test]
+fn ideal_lens_images_the_airy_pattern_and_the_diffraction_limited_mtf() {
+    use metafab::backsim::efficiency::spot_figures;
+    use metafab::backsim::mtf::{diffraction_mtf, mtf_curve};
+    use metafab::backsim::psf::Psf;
+    let (a, f) = (15.0, 100.0);
+    let na = a / (a * a + f * f as f64).sqrt();
+    let g = grid(512, 0.0);
+    let k = std::f64::consts::TAU / WL;
+    let n = g.n;
+    let mut u = vec![Complex64::new(0.0, 0.0); n * n];
+    for j in 0..n {
+        for i in 0..n {
+            let (x, y) = (g.x(i), g.y(j));
+            let r2 = x * x + y * y;
+            if r2 <= a * a {
+                u[j * n + i] = Complex64::from_polar(1.0, -k * ((r2 + f * f).sqrt() - f));
+            }
+        }
+    }
+    let p_in = metafab::backsim::propagate::power(&u, g.pitch_um);
+    let b = 56.0;
+    let bl = BandLimit {
+        offset_um: [0.0, 0.0],
+        half_range_um: [g.width_um() - a - b; 2],
+    };
+    let p = plan(g, f, Method::BandLimited(bl));
+    let mut tmp = vec![Complex64::new(0.0, 0.0); n * n];
+    p.propagate(&mut u, &mut tmp).unwrap();
+    let mut psf = None;
+    Psf::accumulate(&g, &u, b, 1.0, &mut psf);
+    let psf = psf.unwrap();
+    let fig = spot_figures(&psf);
+    // Airy pattern I(r) / I(0) = (2 J1(v) / v)^2, v = 2 pi NA r / lambda, along x and y.
+    let c = psf.m / 2;
+    let mut airy_err: f64 = 0.0;
+    for d in 1..40 {
+        let r = d as f64 * g.pitch_um;
+        let v = std::f64::consts::TAU * na * r / WL;
+        let ideal = (2.0 * bessel_j1(v) / v).powi(2);
+        for val in [
+            psf.intensity[c * psf.m + c + d],
+            psf.intensity[(c + d) * psf.m + c],
+        ] {
+            airy_err = airy_err.max((val / psf.intensity[c * psf.m + c] - ideal).abs());
+        }
+    }
+    // Strehl against the same pupil and power: peak = P pi NA^2 / lambda^2.
+    let strehl = fig.peak / (p_in * std::f64::consts::PI * na * na / (WL * WL));
+    // MTF against the diffraction limit, both directions, 0 to the cut-off.
+    let vc = 2.0 * na / WL * 1e3;
+    let freqs: Vec<f64> = (0..=60).map(|i| vc * i as f64 / 60.0).collect();
+    let mut mtf_err: f64 = 0.0;
+    for tangential in [true, false] {
+        for [v, m] in mtf_curve(&psf, tangential, &freqs) {
+            mtf_err = mtf_err.max((m - diffraction_mtf(v, vc)).abs());
+        }
+    }
+    let fwhm_ideal = 0.5145 * WL / na;
+    eprintln!(
+        "ideal lens NA {na:.4}: Airy max err {airy_err:.2e}, Strehl {strehl:.4}, MTF max err {mtf_err:.2e}, FWHM {:.4} vs {:.4} um, peak at ({:.3}, {:.3})",
+        fig.fwhm_um, fwhm_ideal, fig.peak_x_um, fig.peak_y_um
+    );
+    assert!(airy_err < 0.01, "Airy pattern error {airy_err}");
+    assert!(mtf_err < 0.01, "MTF error {mtf_err}");
+    assert!((strehl - 1.0).abs() < 0.02, "Strehl {strehl}");
+    assert!((fig.fwhm_um - fwhm_ideal).abs() < 0.05 * fwhm_ideal);
+}

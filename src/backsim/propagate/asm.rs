@@ -182,6 +182,11 @@ impl AsmPlan {
             .for_each(|(s, h)| *s *= h);
     }
 
+    /// Inverse FFT of a transposed spectrum (after [`AsmPlan::apply`]) into `field`.
+    pub fn inverse(&self, spec_t: &mut [Complex64], field: &mut [Complex64]) {
+        self.fft.inverse_t(spec_t, field);
+    }
+
     /// Propagate `field` in place (the result is on the output window: the input grid moved by
     /// the method's offset). `tmp` is a caller-owned buffer of n^2.
     pub fn propagate(&self, field: &mut [Complex64], tmp: &mut [Complex64]) -> Result<Propagated> {

@@ -1,0 +1,401 @@
+//! One field and one wavelength, end to end: aperture -> substrate (shifted BL-ASM) ->
+//! posts (per polarisation) -> air gap, cover glass, pixels (shifted BL-ASM) -> PSF and its
+//! figures. The [`Setup`] fixes the grid for the whole run (one size for all cases, chosen
+//! from the widest need) and prints nothing; [`simulate`] reuses caller-owned buffers.
+
+use super::efficiency::{accumulate_landing, power_in_disc, spot_figures, LandingMap};
+use super::metasurface::{apply, post_table, PostSource};
+use super::mtf::{diffraction_mtf, effective_pupil, mtf50, mtf_curve, EffectivePupil};
+use super::options::{BacksimOptions, Polarisations};
+use super::propagate::{fft_size, power, Layer};
+use super::psf::{Psf, SensorStep};
+use super::pupil::{aperture_field, SubstrateStep};
+use crate::design::EvenPhase;
+use crate::error::{Error, Result};
+use crate::material::Material;
+use crate::pdk::{Library, Polarisation};
+use num_complex::Complex64;
+use rustfft::FftPlanner;
+use serde::{Deserialize, Serialize};
+
+/// The physical system the back-simulation needs (um).
+#[derive(Debug, Clone)]
+pub struct Setup {
+    pub aperture_radius_um: f64,
+    pub substrate_um: f64,
+    pub substrate: Material,
+    pub air_gap_um: f64,
+    pub cover_um: f64,
+    pub cover: Material,
+    pub cover_to_pixels_um: f64,
+    pub metasurface_radius_um: f64,
+    pub phase: EvenPhase,
+    pub pitch_um: f64,
+    pub options: BacksimOptions,
+}
+
+/// The sampling chosen for a run (printed by the CLI, stored in the report).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Sampling {
+    /// Samples per side of every propagation window.
+    pub n: usize,
+    /// Sample pitch = lattice pitch (um): one complex sample per post.
+    pub pitch_um: f64,
+    /// Window width n p (um).
+    pub window_um: f64,
+    /// Half-width kept on the metasurface around the aperture's shadow (um), largest over
+    /// wavelengths.
+    pub metasurface_half_width_um: f64,
+    /// Half-width of the PSF window (um).
+    pub psf_half_width_um: f64,
+    /// Largest grid frequency 1 / (2 p) against the largest propagating frequency in air
+    /// 1 / lambda_min (cycles/um): the grid holds every propagating air-side component when
+    /// the first exceeds the second.
+    pub grid_nyquist_per_um: f64,
+    pub air_band_per_um: f64,
+}
+
+impl Setup {
+    /// Edge margin at `wl` (um).
+    pub fn margin_um(&self, wl: f64) -> Result<f64> {
+        if self.options.edge_margin_um > 0.0 {
+            return Ok(self.options.edge_margin_um);
+        }
+        let n = self.substrate.n(wl)?;
+        Ok((2.0 * (wl * self.substrate_um / n).sqrt()).max(10.0))
+    }
+
+    /// The grid for all cases: the substrate step needs W >= a + b + 2 m (source a = aperture
+    /// radius, region b = aperture radius + m), the sensor step W >= 2 b + b_psf + m.
+    pub fn sampling(&self) -> Result<Sampling> {
+        let mut need: f64 = 0.0;
+        let mut bmax: f64 = 0.0;
+        for &wl in &self.options.wavelengths_um {
+            let m = self.margin_um(wl)?;
+            let b = self.aperture_radius_um + m;
+            bmax = bmax.max(b);
+            need = need
+                .max(self.aperture_radius_um + b + 2.0 * m)
+                .max(2.0 * b + self.options.psf_half_width_um + m);
+        }
+        let n = fft_size((need / self.pitch_um).ceil() as usize);
+        let n = n + n % 2;
+        let wl_min = self
+            .options
+            .wavelengths_um
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        Ok(Sampling {
+            n,
+            pitch_um: self.pitch_um,
+            window_um: n as f64 * self.pitch_um,
+            metasurface_half_width_um: bmax,
+            psf_half_width_um: self.options.psf_half_width_um,
+            grid_nyquist_per_um: 0.5 / self.pitch_um,
+            air_band_per_um: 1.0 / wl_min,
+        })
+    }
+
+    /// Layers from the metasurface to the pixels at `wl`.
+    pub fn sensor_layers(&self, wl: f64) -> Result<Vec<Layer>> {
+        Ok(vec![
+            Layer {
+                thickness_um: self.air_gap_um,
+                index: 1.0,
+            },
+            Layer {
+                thickness_um: self.cover_um,
+                index: self.cover.n(wl)?,
+            },
+            Layer {
+                thickness_um: self.cover_to_pixels_um,
+                index: 1.0,
+            },
+        ])
+    }
+
+    /// Predicted image x (um) for a field with chief-ray hit `x_f`: generalised Snell at the
+    /// hit with the design phase taken as wavelength-independent (deflection scales with
+    /// lambda), then the walk through the sensor layers.
+    pub fn predicted_image_um(&self, sin_theta: f64, x_f: f64, wl: f64) -> Result<f64> {
+        let s = sin_theta + wl / std::f64::consts::TAU * self.phase.dphase_dr(x_f);
+        let layers = self.sensor_layers(wl)?;
+        let w: f64 = layers
+            .iter()
+            .map(|l| l.thickness_um * s / (l.index * l.index - s * s).max(1e-12).sqrt())
+            .sum();
+        Ok(x_f + w)
+    }
+}
+
+/// Power bookkeeping of one case (fractions of the power through the front aperture).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PowerBudget {
+    /// Power through the front aperture (um^2 for a unit-amplitude wave).
+    pub aperture: f64,
+    /// Dropped by the substrate band limit / window (light that leaves the window).
+    pub substrate_cut: f64,
+    /// Outside the metasurface region kept (+-b around the shadow).
+    pub outside_region: f64,
+    /// Lost at the posts (1 - |t|^2: reflection, absorption).
+    pub post_loss: f64,
+    /// Undiffracted (specular zero-order) part of the transmitted field.
+    pub zero_order: f64,
+    /// Dropped by the sensor-step band limit (lands outside the PSF window's reach).
+    pub sensor_cut: f64,
+    /// Evanescent after the metasurface.
+    pub evanescent: f64,
+    /// In the PSF window.
+    pub psf_window: f64,
+    /// In the focal disc (3 x FWHM radius): the focusing efficiency.
+    pub focal_disc: f64,
+}
+
+/// Everything computed for one field and wavelength.
+#[derive(Debug, Clone)]
+pub struct CaseResult {
+    pub angle_deg: f64,
+    pub wavelength_um: f64,
+    pub incidence_deg: f64,
+    pub chief_ray_hit_um: f64,
+    pub predicted_image_um: f64,
+    pub psf: Psf,
+    pub peak: f64,
+    pub image_height_um: f64,
+    pub fwhm_um: f64,
+    pub strehl: f64,
+    pub efficiency: f64,
+    pub pupil: EffectivePupil,
+    pub mtf_tangential: Vec<[f64; 2]>,
+    pub mtf_sagittal: Vec<[f64; 2]>,
+    pub dl_tangential: Vec<[f64; 2]>,
+    pub dl_sagittal: Vec<[f64; 2]>,
+    pub mtf50_tangential: Option<f64>,
+    pub mtf50_sagittal: Option<f64>,
+    pub budget: PowerBudget,
+    pub landing: LandingMap,
+    pub warnings: Vec<String>,
+}
+
+/// Buffers reused across cases.
+pub struct Buffers {
+    aperture: Vec<Complex64>,
+    field: Vec<Complex64>,
+    tmp: Vec<Complex64>,
+    posts: Vec<u8>,
+}
+
+impl Buffers {
+    /// Allocate for an n x n grid.
+    pub fn new(n: usize) -> Self {
+        let z = Complex64::new(0.0, 0.0);
+        Buffers {
+            aperture: vec![z; n * n],
+            field: vec![z; n * n],
+            tmp: vec![z; n * n],
+            posts: vec![0; n * n],
+        }
+    }
+}
+
+/// Simulate one field (deg in air) at one wavelength (um).
+#[allow(clippy::too_many_arguments)]
+pub fn simulate(
+    setup: &Setup,
+    sampling: &Sampling,
+    library: &Library,
+    source: &dyn PostSource,
+    angle_deg: f64,
+    wl: f64,
+    planner: &mut FftPlanner<f64>,
+    buf: &mut Buffers,
+) -> Result<CaseResult> {
+    let n = sampling.n;
+    let p = sampling.pitch_um;
+    let opts = &setup.options;
+    let mut warnings = Vec::new();
+    let sin_t = angle_deg.to_radians().sin();
+    let n_sub = setup.substrate.n(wl)?;
+    let sin_g = sin_t / n_sub;
+    let incidence_deg = sin_g.asin().to_degrees();
+    if incidence_deg > library.max_angle_deg() + 1e-9 {
+        warnings.push(format!(
+            "incidence {incidence_deg:.2} deg in the substrate is beyond the library's {:.1} deg: transmission clamped to the table edge",
+            library.max_angle_deg()
+        ));
+    }
+    let x_f = setup.substrate_um * sin_g / (1.0 - sin_g * sin_g).sqrt();
+    let site_f = (x_f / p).round() as i64;
+    let m = setup.margin_um(wl)?;
+    let a_src = setup.aperture_radius_um + p;
+    let b_ms = setup.aperture_radius_um + m;
+    if x_f.abs() + setup.aperture_radius_um > setup.metasurface_radius_um {
+        warnings.push(format!(
+            "the aperture's shadow ({:.1} +- {:.1} um) reaches beyond the metasurface radius {:.1} um",
+            x_f, setup.aperture_radius_um, setup.metasurface_radius_um
+        ));
+    }
+    // Aperture -> metasurface.
+    let sub = SubstrateStep::new(
+        n,
+        p,
+        site_f,
+        wl,
+        Layer {
+            thickness_um: setup.substrate_um,
+            index: n_sub,
+        },
+        a_src,
+        b_ms,
+        planner,
+    )?;
+    let p_ap = aperture_field(
+        &sub.input,
+        setup.aperture_radius_um,
+        sin_t,
+        wl,
+        &mut buf.aperture,
+    );
+    let acc = sub.run(&mut buf.aperture, &mut buf.tmp)?;
+    let sub_cut = (acc.power_aliased + acc.power_evanescent) / p_ap;
+    if sub_cut > opts.substrate_cut_tolerance {
+        return Err(Error::numerical(
+            "backsim",
+            format!(
+                "field {angle_deg} deg, {:.0} nm: the substrate band limit drops {sub_cut:.2e} of the aperture power (> backsim.substrate_cut_tolerance {:.1e}): the {:.1} um window would alias; raise backsim.edge_margin_um",
+                wl * 1e3,
+                opts.substrate_cut_tolerance,
+                sampling.window_um
+            ),
+        ));
+    }
+    // Keep only the clean +-b region.
+    let out = sub.output;
+    let kb = (b_ms / p).floor() as i64;
+    let c = (n / 2) as i64;
+    let p_sub = power(&buf.aperture, p);
+    for j in 0..n {
+        for i in 0..n {
+            if (i as i64 - c).abs() > kb || (j as i64 - c).abs() > kb {
+                buf.aperture[j * n + i] = Complex64::new(0.0, 0.0);
+            }
+        }
+    }
+    let p_region = power(&buf.aperture, p);
+    // Posts of the window.
+    source.fill(site_f - c, -c, n, &mut buf.posts)?;
+    // Sensor step.
+    let x_pred = setup.predicted_image_um(sin_t, x_f, wl)?;
+    let image_site = (x_pred / p).round() as i64;
+    let layers = setup.sensor_layers(wl)?;
+    let sens = SensorStep::new(
+        out,
+        image_site,
+        wl,
+        layers.clone(),
+        b_ms,
+        opts.psf_half_width_um,
+        planner,
+    )?;
+    let pols: &[(Polarisation, f64)] = match opts.polarisations {
+        Polarisations::Both => &[(Polarisation::Te, 0.5), (Polarisation::Tm, 0.5)],
+        Polarisations::Te => &[(Polarisation::Te, 1.0)],
+        Polarisations::Tm => &[(Polarisation::Tm, 1.0)],
+    };
+    let span = setup.metasurface_radius_um + 2.0 * (setup.air_gap_um + setup.cover_um);
+    let bin = opts.miss_map_bin_um;
+    let nx = (2.0 * span / bin).ceil() as usize;
+    let mut landing = LandingMap {
+        bin_um: bin,
+        x0_um: -span,
+        y0_um: -0.5 * span,
+        nx,
+        ny: nx / 2,
+        power: vec![0.0; nx * (nx / 2)],
+    };
+    let mut psf: Option<Psf> = None;
+    let (mut p_t, mut p_zero, mut p_scut, mut p_ev) = (0.0, 0.0, 0.0, 0.0);
+    for &(pol, w) in pols {
+        let table = post_table(library, wl, incidence_deg, pol);
+        buf.field.copy_from_slice(&buf.aperture);
+        apply(&mut buf.field, &buf.posts, &table)?;
+        // Zero order: projection on the incident field.
+        let (mut num, mut den) = (Complex64::new(0.0, 0.0), 0.0);
+        for (f, a) in buf.field.iter().zip(&buf.aperture) {
+            num += f * a.conj();
+            den += a.norm_sqr();
+        }
+        if den > 0.0 {
+            p_zero += w * num.norm_sqr() / den * p * p;
+        }
+        let pt = power(&buf.field, p);
+        p_t += w * pt;
+        sens.plan.spectrum(&mut buf.field, &mut buf.tmp);
+        accumulate_landing(&out, &buf.tmp, &layers, wl, w, &mut landing);
+        let a = sens.plan.account(&buf.tmp);
+        p_scut += w * a.power_aliased;
+        p_ev += w * a.power_evanescent;
+        sens.plan.apply(&mut buf.tmp);
+        sens.plan.inverse(&mut buf.tmp, &mut buf.field);
+        Psf::accumulate(
+            &sens.output,
+            &buf.field,
+            opts.psf_half_width_um,
+            w,
+            &mut psf,
+        );
+    }
+    let psf = psf.expect("at least one polarisation");
+    let fig = spot_figures(&psf);
+    let r_disc = 3.0 * fig.fwhm_um;
+    let p_disc = power_in_disc(&psf, fig.peak_x_um, fig.peak_y_um, r_disc);
+    let pupil = effective_pupil(&layers, x_f, setup.aperture_radius_um, fig.peak_x_um);
+    let omega = std::f64::consts::PI * pupil.na_tangential * pupil.na_sagittal / (wl * wl);
+    let strehl = fig.peak / (p_t * omega);
+    let vc_t = 2.0 * pupil.na_tangential / wl * 1e3;
+    let vc_s = 2.0 * pupil.na_sagittal / wl * 1e3;
+    let vmax = vc_t.max(vc_s);
+    let step = opts.mtf_step_cycles_per_mm;
+    let freqs: Vec<f64> = (0..=((vmax / step).ceil() as usize))
+        .map(|k| k as f64 * step)
+        .collect();
+    let mtf_t = mtf_curve(&psf, true, &freqs);
+    let mtf_s = mtf_curve(&psf, false, &freqs);
+    let dl =
+        |vc: f64| -> Vec<[f64; 2]> { freqs.iter().map(|&v| [v, diffraction_mtf(v, vc)]).collect() };
+    let budget = PowerBudget {
+        aperture: p_ap,
+        substrate_cut: sub_cut,
+        outside_region: (p_sub - p_region) / p_ap,
+        post_loss: (p_region - p_t) / p_ap,
+        zero_order: p_zero / p_ap,
+        sensor_cut: p_scut / p_ap,
+        evanescent: p_ev / p_ap,
+        psf_window: psf.power() / p_ap,
+        focal_disc: p_disc / p_ap,
+    };
+    Ok(CaseResult {
+        angle_deg,
+        wavelength_um: wl,
+        incidence_deg,
+        chief_ray_hit_um: x_f,
+        predicted_image_um: x_pred,
+        peak: fig.peak,
+        image_height_um: fig.centroid_x_um,
+        fwhm_um: fig.fwhm_um,
+        strehl,
+        efficiency: budget.focal_disc,
+        pupil,
+        mtf50_tangential: mtf50(&mtf_t),
+        mtf50_sagittal: mtf50(&mtf_s),
+        mtf_tangential: mtf_t,
+        mtf_sagittal: mtf_s,
+        dl_tangential: dl(vc_t),
+        dl_sagittal: dl(vc_s),
+        budget,
+        landing,
+        psf,
+        warnings,
+    })
+}

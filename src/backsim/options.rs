@@ -1,0 +1,117 @@
+//! `[backsim]` options of a recipe: fields and wavelengths to simulate, window margins, PSF
+//! window, MTF sampling, polarisations and the aliasing tolerances. Every key has a default.
+
+use crate::error::{Error, Result};
+use crate::recipe::System;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Which polarisations are propagated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Polarisations {
+    /// TE and TM propagated separately, intensities averaged (unpolarised light).
+    Both,
+    /// TE only (half the cost; for quick looks).
+    Te,
+    /// TM only.
+    Tm,
+}
+
+/// Options of the back-simulation stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BacksimOptions {
+    /// Field angles in air (deg), each within the recipe's half-FOV.
+    pub fields_deg: Vec<f64>,
+    /// Wavelengths (um); the first is the one the figures of merit quote. Each must lie in
+    /// the PDK tables and the materials' ranges.
+    pub wavelengths_um: Vec<f64>,
+    /// Extra half-width (um) around the aperture's shadow on the metasurface; 0 = automatic
+    /// (max(10 um, 2 sqrt(lambda d / n)), two Fresnel-zone widths of the edge diffraction).
+    pub edge_margin_um: f64,
+    /// Half-width (um) of the PSF window around the predicted image point.
+    pub psf_half_width_um: f64,
+    /// Frequency step of the MTF curves (cycles/mm).
+    pub mtf_step_cycles_per_mm: f64,
+    /// Polarisations propagated.
+    pub polarisations: Polarisations,
+    /// Largest fraction of the aperture power the substrate band limit may drop before the
+    /// run is refused (the window is then too small for the beam).
+    pub substrate_cut_tolerance: f64,
+    /// Bin size (um) of the coarse map of where the light lands on the sensor.
+    pub miss_map_bin_um: f64,
+}
+
+impl Default for BacksimOptions {
+    fn default() -> Self {
+        BacksimOptions {
+            fields_deg: vec![0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 65.0, 70.0],
+            wavelengths_um: vec![0.532, 0.450, 0.488, 0.635, 0.680],
+            edge_margin_um: 0.0,
+            psf_half_width_um: 40.0,
+            mtf_step_cycles_per_mm: 10.0,
+            polarisations: Polarisations::Both,
+            substrate_cut_tolerance: 1e-3,
+            miss_map_bin_um: 50.0,
+        }
+    }
+}
+
+impl BacksimOptions {
+    /// Range checks against the system.
+    pub fn validate(&self, file: &Path, system: &System) -> Result<()> {
+        let h = system.optics.half_fov_deg;
+        if self.fields_deg.is_empty() || self.wavelengths_um.is_empty() {
+            return Err(Error::input(
+                file,
+                "backsim.fields_deg",
+                "needs at least one field and one wavelength",
+            ));
+        }
+        for (i, &f) in self.fields_deg.iter().enumerate() {
+            if !(f.is_finite() && (0.0..=h).contains(&f)) {
+                return Err(Error::input(
+                    file,
+                    format!("backsim.fields_deg[{i}]"),
+                    format!("{f} is beyond the design field of view (allowed: 0 to optics.half_fov_deg = {h})"),
+                ));
+            }
+        }
+        for (i, &w) in self.wavelengths_um.iter().enumerate() {
+            if !(w.is_finite() && (0.2..=2.0).contains(&w)) {
+                return Err(Error::input(
+                    file,
+                    format!("backsim.wavelengths_um[{i}]"),
+                    format!("{w} is out of range (allowed: 0.2 to 2.0 um)"),
+                ));
+            }
+        }
+        for (key, v, lo, hi) in [
+            ("edge_margin_um", self.edge_margin_um, 0.0, 500.0),
+            ("psf_half_width_um", self.psf_half_width_um, 2.0, 200.0),
+            (
+                "mtf_step_cycles_per_mm",
+                self.mtf_step_cycles_per_mm,
+                0.1,
+                200.0,
+            ),
+            (
+                "substrate_cut_tolerance",
+                self.substrate_cut_tolerance,
+                0.0,
+                0.5,
+            ),
+            ("miss_map_bin_um", self.miss_map_bin_um, 1.0, 1000.0),
+        ] {
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                return Err(Error::input(
+                    file,
+                    format!("backsim.{key}"),
+                    format!("{v} is out of range (allowed: {lo} to {hi})"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
