@@ -269,8 +269,8 @@ fn ideal_lens_images_the_airy_pattern_and_the_diffraction_limited_mtf() {
     use metafab::backsim::efficiency::spot_figures;
     use metafab::backsim::mtf::{diffraction_mtf, mtf_curve};
     use metafab::backsim::psf::Psf;
-    let (a, f) = (15.0, 100.0);
-    let na = a / (a * a + f * f as f64).sqrt();
+    let (a, f): (f64, f64) = (15.0, 100.0);
+    let na = a / (a * a + f * f).sqrt();
     let g = grid(512, 0.0);
     let k = std::f64::consts::TAU / WL;
     let n = g.n;
