@@ -9,10 +9,214 @@ pub mod metasurface;
 pub mod mtf;
 pub mod npy;
 pub mod options;
+pub mod plots;
 pub mod propagate;
 pub mod psf;
 pub mod pupil;
+pub mod report;
 pub mod synthetic;
 pub mod usaf;
 
 pub use options::BacksimOptions;
+
+use crate::design::report::DesignReport;
+use crate::error::{Error, Result};
+use crate::pdk::Library;
+use crate::progress::Progress;
+use crate::recipe::LoadedRecipe;
+use engine::{simulate, Buffers, CaseResult, Setup};
+use metasurface::{check_source, PostSource};
+use options::Polarisations;
+use report::{BacksimReport, Definitions, DiffractionLimit, FieldResult, UsafResult};
+use rustfft::FftPlanner;
+use std::path::Path;
+
+/// What a back-simulation reads.
+pub struct Inputs<'a> {
+    pub recipe: &'a LoadedRecipe,
+    pub design: &'a DesignReport,
+    pub library: &'a Library,
+    /// The library file (for error messages and the report).
+    pub library_file: &'a Path,
+    pub source: &'a dyn PostSource,
+}
+
+/// The setup of a recipe and design.
+pub fn setup(recipe: &LoadedRecipe, design: &DesignReport, library: &Library) -> Setup {
+    let sys = &recipe.recipe.system;
+    Setup {
+        aperture_radius_um: 0.5 * sys.aperture.diameter_um,
+        substrate_um: sys.substrate.thickness_um,
+        substrate: sys.substrate_material(),
+        air_gap_um: design.air_gap_um,
+        cover_um: sys.sensor.cover_glass_thickness_um,
+        cover: sys.cover_glass_material(),
+        cover_to_pixels_um: sys.sensor.cover_to_pixels_um,
+        metasurface_radius_um: 0.5 * sys.metasurface.diameter_um,
+        phase: design.phase.clone(),
+        pitch_um: library.cell.pitch_um,
+        options: recipe.recipe.backsim.clone(),
+    }
+}
+
+/// Check the wavelengths against the PDK tables and the materials.
+pub fn check_inputs(inp: &Inputs, setup: &Setup) -> Result<()> {
+    let (w0, w1) = inp.library.wavelength_range_um();
+    for (i, &wl) in setup.options.wavelengths_um.iter().enumerate() {
+        if wl < w0 - 1e-9 || wl > w1 + 1e-9 {
+            return Err(Error::input(
+                &inp.recipe.path,
+                format!("backsim.wavelengths_um[{i}]"),
+                format!(
+                    "{wl} um is outside the PDK tables of {} ({w0} to {w1} um)",
+                    inp.library_file.display()
+                ),
+            ));
+        }
+        setup.substrate.n(wl)?;
+        setup.cover.n(wl)?;
+    }
+    check_source(inp.source, inp.library)
+}
+
+/// Run every field and wavelength; write `out/mtf.json`, PSFs (PNG + NPY), landing maps and
+/// figures. Cases run one after another, each parallel inside (rayon).
+pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimReport> {
+    let setup = setup(inp.recipe, inp.design, inp.library);
+    check_inputs(inp, &setup)?;
+    let sampling = setup.sampling()?;
+    let opts = &setup.options;
+    let mut warnings = Vec::new();
+    if sampling.grid_nyquist_per_um < sampling.air_band_per_um {
+        warnings.push(format!(
+            "the lattice grid (Nyquist {:.3}/um) does not hold every propagating air-side component (1/lambda = {:.3}/um): components beyond are lost",
+            sampling.grid_nyquist_per_um, sampling.air_band_per_um
+        ));
+    }
+    let mut planner = FftPlanner::new();
+    let mut buf = Buffers::new(sampling.n);
+    let mut cases: Vec<CaseResult> = Vec::new();
+    progress.set_len((opts.fields_deg.len() * opts.wavelengths_um.len()) as u64);
+    for &wl in &opts.wavelengths_um {
+        for &angle in &opts.fields_deg {
+            progress.set_message(&format!("{angle} deg {:.0} nm", wl * 1e3));
+            let c = simulate(
+                &setup,
+                &sampling,
+                inp.library,
+                inp.source,
+                angle,
+                wl,
+                &mut planner,
+                &mut buf,
+            )?;
+            warnings.extend(
+                c.warnings
+                    .iter()
+                    .map(|w| format!("{angle} deg, {:.0} nm: {w}", wl * 1e3)),
+            );
+            cases.push(c);
+            progress.inc(1);
+        }
+    }
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let psf_dir = out.join("psf");
+    std::fs::create_dir_all(&psf_dir).map_err(|e| Error::io(&psf_dir, e))?;
+    let mut fields = Vec::new();
+    let first = opts.wavelengths_um[0];
+    for c in &cases {
+        let tag = format!("{:04.1}deg_{:.0}nm", c.angle_deg, c.wavelength_um * 1e3);
+        let mut files = Vec::new();
+        let npy = format!("psf/psf_{tag}.npy");
+        npy::write_npy(out.join(&npy), &[c.psf.m, c.psf.m], &c.psf.intensity)?;
+        files.push(npy);
+        let png = format!("psf/psf_{tag}.png");
+        plots::grey_png(&out.join(&png), c.psf.m, c.psf.m, &c.psf.intensity, false)?;
+        files.push(png);
+        if c.wavelength_um == first {
+            let l = &c.landing;
+            let npy = format!("psf/landing_{tag}.npy");
+            npy::write_npy(out.join(&npy), &[l.ny, l.nx], &l.power)?;
+            files.push(npy);
+            let png = format!("psf/landing_{tag}.png");
+            plots::grey_png(&out.join(&png), l.nx, l.ny, &l.power, true)?;
+            files.push(png);
+            let stem = format!("mtf_{:04.1}deg", c.angle_deg);
+            plots::mtf_chart(&out.join(&stem), c)?;
+            files.push(format!("{stem}.png"));
+            files.push(format!("{stem}.svg"));
+        }
+        fields.push(FieldResult {
+            angle_deg: c.angle_deg,
+            wavelength_nm: c.wavelength_um * 1e3,
+            strehl: c.strehl,
+            efficiency: c.efficiency,
+            fwhm_um: c.fwhm_um,
+            image_height_um: c.image_height_um,
+            miss_fraction: 1.0 - c.efficiency,
+            mtf_tangential: c.mtf_tangential.clone(),
+            mtf_sagittal: c.mtf_sagittal.clone(),
+            diffraction_limit: DiffractionLimit {
+                pupil: c.pupil,
+                cutoff_tangential_cycles_per_mm: 2.0 * c.pupil.na_tangential / c.wavelength_um
+                    * 1e3,
+                cutoff_sagittal_cycles_per_mm: 2.0 * c.pupil.na_sagittal / c.wavelength_um * 1e3,
+                mtf_tangential: c.dl_tangential.clone(),
+                mtf_sagittal: c.dl_sagittal.clone(),
+            },
+            mtf50_tangential_cycles_per_mm: c.mtf50_tangential,
+            mtf50_sagittal_cycles_per_mm: c.mtf50_sagittal,
+            incidence_deg: c.incidence_deg,
+            chief_ray_hit_um: c.chief_ray_hit_um,
+            predicted_image_um: c.predicted_image_um,
+            power: c.budget,
+            files,
+        });
+    }
+    plots::efficiency_chart(
+        &out.join("efficiency_vs_angle"),
+        &cases,
+        &opts.wavelengths_um,
+    )?;
+    // USAF at the centre: the on-axis PSF at the first wavelength (0 deg if simulated).
+    let axis = cases
+        .iter()
+        .filter(|c| c.wavelength_um == first)
+        .min_by(|a, b| a.angle_deg.total_cmp(&b.angle_deg))
+        .expect("cases");
+    let lp = usaf::usaf_lp_per_mm(8, 3);
+    let cv = usaf::contrast(&axis.psf, lp, true);
+    let ch = usaf::contrast(&axis.psf, lp, false);
+    let report = BacksimReport {
+        recipe: inp.recipe.recipe.name.clone(),
+        version: inp.recipe.recipe.version.clone(),
+        post_source: inp.source.describe(),
+        library: format!("{} ({})", inp.library.material, inp.library_file.display()),
+        sampling,
+        polarisation: match opts.polarisations {
+            Polarisations::Both => {
+                "TE and TM propagated separately, intensities averaged (unpolarised)"
+            }
+            Polarisations::Te => "TE only",
+            Polarisations::Tm => "TM only",
+        }
+        .into(),
+        fields,
+        usaf: UsafResult {
+            group: 8,
+            element: 3,
+            lp_per_mm: lp,
+            line_width_um: 1e3 / (2.0 * lp),
+            wavelength_nm: first * 1e3,
+            contrast_vertical: cv,
+            contrast_horizontal: ch,
+            criterion: 0.2,
+            pass: cv > 0.2 && ch > 0.2,
+        },
+        warnings,
+        definitions: Definitions::default(),
+    };
+    crate::io::write_json(out.join("mtf.json"), &report)?;
+    progress.finish();
+    Ok(report)
+}

@@ -37,7 +37,9 @@ pub struct BacksimOptions {
     /// Polarisations propagated.
     pub polarisations: Polarisations,
     /// Largest fraction of the aperture power the substrate band limit may drop before the
-    /// run is refused (the window is then too small for the beam).
+    /// run is refused (the window is then too small for the beam). The hard-edged aperture
+    /// diffracts about 1.5e-3 of its power into angles that leave a +-(a + 2 m) window at
+    /// 532 nm (real light landing elsewhere, not aliasing); the default is 5e-3.
     pub substrate_cut_tolerance: f64,
     /// Bin size (um) of the coarse map of where the light lands on the sensor.
     pub miss_map_bin_um: f64,
@@ -52,7 +54,7 @@ impl Default for BacksimOptions {
             psf_half_width_um: 40.0,
             mtf_step_cycles_per_mm: 10.0,
             polarisations: Polarisations::Both,
-            substrate_cut_tolerance: 1e-3,
+            substrate_cut_tolerance: 5e-3,
             miss_map_bin_um: 50.0,
         }
     }

@@ -1,6 +1,7 @@
 //! Command-line interface: clap definitions and dispatch to one file per subcommand. Only this
 //! module (and `main`) talks to the terminal.
 
+mod backsim;
 mod check;
 mod design;
 
@@ -37,6 +38,8 @@ enum Command {
     Check(check::Args),
     /// Optimise the lens phase (ray trace); write design.json and figures.
     Design(design::Args),
+    /// Back-simulate PSF, MTF and efficiency per field and wavelength from the posts.
+    Backsim(backsim::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -53,6 +56,7 @@ pub fn run() -> Result<()> {
     match cli.command {
         Command::Check(a) => check::run(&cli.global, a),
         Command::Design(a) => design::run(&cli.global, a),
+        Command::Backsim(a) => backsim::run(&cli.global, a),
     }
 }
 

@@ -7,6 +7,7 @@ mod system;
 
 pub use system::{ApertureSpec, MetasurfaceSpec, OpticsSpec, SensorSpec, SubstrateSpec, System};
 
+use crate::backsim::BacksimOptions;
 use crate::design::DesignOptions;
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -24,6 +25,8 @@ pub struct Recipe {
     pub system: System,
     /// Options of the lens-design stage.
     pub design: DesignOptions,
+    /// Options of the back-simulation stage.
+    pub backsim: BacksimOptions,
 }
 
 /// The file's shape: system sections at top level. (`#[serde(flatten)]` would lose the spans
@@ -40,6 +43,8 @@ struct RawRecipe {
     sensor: system::SensorSpec,
     #[serde(default)]
     design: DesignOptions,
+    #[serde(default)]
+    backsim: BacksimOptions,
 }
 
 impl From<RawRecipe> for Recipe {
@@ -55,6 +60,7 @@ impl From<RawRecipe> for Recipe {
                 sensor: r.sensor,
             },
             design: r.design,
+            backsim: r.backsim,
         }
     }
 }
@@ -70,6 +76,7 @@ impl From<Recipe> for RawRecipe {
             metasurface: r.system.metasurface,
             sensor: r.system.sensor,
             design: r.design,
+            backsim: r.backsim,
         }
     }
 }
@@ -192,6 +199,7 @@ impl Recipe {
         }
         self.system.validate(file)?;
         self.design.validate(file, &self.system)?;
+        self.backsim.validate(file, &self.system)?;
         Ok(())
     }
 }

@@ -1,0 +1,109 @@
+//! The types of `mtf.json`: per field and wavelength the figures of merit with their
+//! definitions, the sampling chosen, the post source and the USAF contrast at the centre.
+
+use super::engine::{PowerBudget, Sampling};
+use super::mtf::EffectivePupil;
+use serde::{Deserialize, Serialize};
+
+/// The whole of `mtf.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BacksimReport {
+    pub recipe: String,
+    pub version: String,
+    /// Where the posts came from.
+    pub post_source: String,
+    /// The PDK library used (material key and file).
+    pub library: String,
+    /// The sampling chosen automatically.
+    pub sampling: Sampling,
+    /// Polarisation rule.
+    pub polarisation: String,
+    pub fields: Vec<FieldResult>,
+    pub usaf: UsafResult,
+    /// Warnings (also printed by the CLI).
+    pub warnings: Vec<String>,
+    pub definitions: Definitions,
+}
+
+/// One field at one wavelength.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FieldResult {
+    pub angle_deg: f64,
+    pub wavelength_nm: f64,
+    pub strehl: f64,
+    pub efficiency: f64,
+    pub fwhm_um: f64,
+    pub image_height_um: f64,
+    pub miss_fraction: f64,
+    pub mtf_tangential: Vec<[f64; 2]>,
+    pub mtf_sagittal: Vec<[f64; 2]>,
+    pub diffraction_limit: DiffractionLimit,
+    pub mtf50_tangential_cycles_per_mm: Option<f64>,
+    pub mtf50_sagittal_cycles_per_mm: Option<f64>,
+    /// Incidence angle in the substrate (deg), used for the PDK lookup.
+    pub incidence_deg: f64,
+    /// Chief-ray hit on the metasurface (um), the centre of the window.
+    pub chief_ray_hit_um: f64,
+    /// Image x predicted before the run (window centre on the sensor, um).
+    pub predicted_image_um: f64,
+    /// Fractions of the aperture power.
+    pub power: PowerBudget,
+    /// Files written for this case (relative to the output folder).
+    pub files: Vec<String>,
+}
+
+/// The diffraction limit of the field's effective pupil.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DiffractionLimit {
+    pub pupil: EffectivePupil,
+    pub cutoff_tangential_cycles_per_mm: f64,
+    pub cutoff_sagittal_cycles_per_mm: f64,
+    pub mtf_tangential: Vec<[f64; 2]>,
+    pub mtf_sagittal: Vec<[f64; 2]>,
+}
+
+/// USAF 1951 contrast through the on-axis PSF.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UsafResult {
+    pub group: i32,
+    pub element: i32,
+    pub lp_per_mm: f64,
+    pub line_width_um: f64,
+    pub wavelength_nm: f64,
+    pub contrast_vertical: f64,
+    pub contrast_horizontal: f64,
+    pub criterion: f64,
+    pub pass: bool,
+}
+
+/// Definitions printed beside the numbers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Definitions {
+    pub psf: String,
+    pub mtf: String,
+    pub diffraction_limit: String,
+    pub strehl: String,
+    pub fwhm: String,
+    pub efficiency: String,
+    pub miss_fraction: String,
+    pub image_height: String,
+    pub usaf: String,
+    pub model: String,
+}
+
+impl Default for Definitions {
+    fn default() -> Self {
+        Definitions {
+            psf: "intensity |u|^2 on the pixel plane (unit-amplitude incident plane wave), TE and TM averaged, in a +-psf_half_width window around the predicted image point".into(),
+            mtf: "|FT of the line-spread function| normalised at 0, from the PSF window; tangential along x (plane of the field tilt), sagittal along y; [cycles_per_mm, value]".into(),
+            diffraction_limit: "(2/pi)[acos s - s sqrt(1-s^2)], s = v/v_c, v_c = 2 NA/lambda with NA_t, NA_s the half-spreads of the air direction cosines s_x, s_y of the rays from the aperture's shadow on the metasurface to the image point".into(),
+            strehl: "PSF peak (3x3 paraboloid) / (P_t pi NA_t NA_s / lambda^2): the peak of the aberration-free PSF of the same effective pupil carrying the same transmitted power P_t (power after the metasurface, so post losses are not in the Strehl but scattered light is)".into(),
+            fwhm: "equivalent-area FWHM: diameter of the disc with the area where I > I_peak/2".into(),
+            efficiency: "power within a disc of radius 3 x FWHM around the PSF peak / power through the front aperture (BRIEF; radius 3 x FWHM)".into(),
+            miss_fraction: "1 - efficiency; its parts are in `power` (substrate cut, outside region, post loss, sensor cut = light landing beyond the PSF window's reach, evanescent); zero_order is the undiffracted (specular) part of the transmitted light, the central bright speckle of the seed".into(),
+            image_height: "x of the PSF centroid within 3 FWHM of the peak on the pixel plane (um)".into(),
+            usaf: "contrast (I_max - I_min)/(I_max + I_min) of a USAF 1951 three-bar element (bars w = 1/(2R), length 5w) imaged through the on-axis PSF at the first wavelength; I_max mean at the bar centres, I_min at the gap centres".into(),
+            model: "scalar band-limited angular spectrum (Matsushima 2009) with shifted windows (Matsushima 2010) through substrate, air gap, cover glass; metasurface in the local periodic approximation from the PDK zero-order transmission at the plane wave's substrate incidence angle; Fresnel losses at the aperture face and cover glass, multiple reflections, near-field coupling of unlike neighbours and vector effects neglected".into(),
+        }
+    }
+}

@@ -1,0 +1,159 @@
+//! `metafab backsim RECIPE [--out DIR]`: back-simulate PSF, MTF and efficiency per field and
+//! wavelength from the posts; print the sampling chosen, warnings and a summary table (or JSON
+//! with `--json`).
+
+use super::Global;
+use metafab::backsim::metasurface::DesignPosts;
+use metafab::backsim::report::BacksimReport;
+use metafab::progress::Progress;
+use metafab::{Error, Result};
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Recipe file.
+    #[arg(default_value = "layouts/fisheye140.toml")]
+    recipe: PathBuf,
+    /// Output folder (default `out/<recipe stem>/`); reads `DIR/design.json`, writes
+    /// `DIR/backsim/`.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// PDK folder (default: the repository's `pdk/`).
+    #[arg(long)]
+    pdk: Option<PathBuf>,
+    /// Library name (`pdk/library_<name>.json`; default from `pdk/rules.toml`).
+    #[arg(long)]
+    library: Option<String>,
+    /// Development only: use the synthetic 7-level library instead of the PDK's.
+    #[arg(long)]
+    synthetic_library: bool,
+}
+
+pub fn run(global: &Global, args: Args) -> Result<()> {
+    let loaded = metafab::recipe::load(&args.recipe)?;
+    let out = args.out.unwrap_or_else(|| super::default_out_dir(&loaded));
+    let rep = run_in(
+        global,
+        &loaded,
+        &out,
+        args.pdk,
+        args.library,
+        args.synthetic_library,
+    )?;
+    print_summary(global, &rep, &out.join("backsim"));
+    Ok(())
+}
+
+/// Shared with `metafab run`: load design and PDK, run, return the report.
+pub fn run_in(
+    global: &Global,
+    loaded: &metafab::recipe::LoadedRecipe,
+    out: &std::path::Path,
+    pdk: Option<PathBuf>,
+    library: Option<String>,
+    synthetic: bool,
+) -> Result<BacksimReport> {
+    let design_path = out.join("design.json");
+    let text = metafab::io::read_text(&design_path)?;
+    let design: metafab::design::report::DesignReport = serde_json::from_str(&text)
+        .map_err(|e| Error::input(&design_path, format!("line {}", e.line()), e.to_string()))?;
+    let (lib, lib_file) = if synthetic {
+        (
+            metafab::backsim::synthetic::synthetic_library(),
+            PathBuf::from("<synthetic library>"),
+        )
+    } else {
+        let dir = pdk.unwrap_or_else(metafab::pdk::default_dir);
+        let p = metafab::pdk::Pdk::load(&dir, library.as_deref())?;
+        let name = library.unwrap_or(p.rules.default_library.clone());
+        (p.library, dir.join(format!("library_{name}.json")))
+    };
+    let source = DesignPosts::new(
+        design.phase.clone(),
+        0.5 * loaded.recipe.system.metasurface.diameter_um,
+        &lib,
+    );
+    let inputs = metafab::backsim::Inputs {
+        recipe: loaded,
+        design: &design,
+        library: &lib,
+        library_file: &lib_file,
+        source: &source,
+    };
+    let setup = metafab::backsim::setup(loaded, &design, &lib);
+    let s = setup.sampling()?;
+    if !global.quiet {
+        eprintln!(
+            "backsim: grid {n} x {n} at {p} um (one sample per post), window {w:.1} um, metasurface region +-{b:.1} um, PSF window +-{psf:.1} um; grid band {gn:.3}/um vs air band {ab:.3}/um",
+            n = s.n,
+            p = s.pitch_um,
+            w = s.window_um,
+            b = s.metasurface_half_width_um,
+            psf = s.psf_half_width_um,
+            gn = s.grid_nyquist_per_um,
+            ab = s.air_band_per_um
+        );
+        eprintln!("backsim: posts from {}", source_line(&inputs));
+    }
+    let progress = Progress::bar(1, "backsim", global.quiet);
+    let rep = metafab::backsim::run(&inputs, &out.join("backsim"), &progress)?;
+    if !global.quiet {
+        for w in &rep.warnings {
+            eprintln!("warning: {w}");
+        }
+    }
+    Ok(rep)
+}
+
+fn source_line(inp: &metafab::backsim::Inputs) -> String {
+    inp.source.describe()
+}
+
+fn print_summary(global: &Global, rep: &BacksimReport, dir: &std::path::Path) {
+    let mut text = String::new();
+    if global.json {
+        text = serde_json::to_string_pretty(rep).expect("json");
+        text.push('\n');
+        let _ = std::io::stdout().write_all(text.as_bytes());
+        return;
+    }
+    let _ = writeln!(text, "{}", dir.join("mtf.json").display());
+    let _ = writeln!(
+        text,
+        "  {:>6} {:>6} {:>7} {:>7} {:>8} {:>9} {:>8} {:>8} {:>7}",
+        "field", "nm", "Strehl", "eff %", "FWHM um", "height um", "MTF50 T", "MTF50 S", "zero %"
+    );
+    for f in &rep.fields {
+        let m = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.0}"));
+        let _ = writeln!(
+            text,
+            "  {:>6.1} {:>6.0} {:>7.3} {:>7.2} {:>8.3} {:>9.2} {:>8} {:>8} {:>7.2}",
+            f.angle_deg,
+            f.wavelength_nm,
+            f.strehl,
+            100.0 * f.efficiency,
+            f.fwhm_um,
+            f.image_height_um,
+            m(f.mtf50_tangential_cycles_per_mm),
+            m(f.mtf50_sagittal_cycles_per_mm),
+            100.0 * f.power.zero_order
+        );
+    }
+    let u = &rep.usaf;
+    let _ = writeln!(
+        text,
+        "  USAF group {} element {} ({:.1} lp/mm, {:.2} um lines) at {:.0} nm: contrast {:.1} % vertical, {:.1} % horizontal (criterion > {:.0} %): {}",
+        u.group,
+        u.element,
+        u.lp_per_mm,
+        u.line_width_um,
+        u.wavelength_nm,
+        100.0 * u.contrast_vertical,
+        100.0 * u.contrast_horizontal,
+        100.0 * u.criterion,
+        if u.pass { "pass" } else { "FAIL" }
+    );
+    let _ = std::io::stdout().write_all(text.as_bytes());
+}
