@@ -332,3 +332,128 @@ fn ideal_lens_images_the_airy_pattern_and_the_diffraction_limited_mtf() {
     assert!((strehl - 1.0).abs() < 0.02, "Strehl {strehl}");
     assert!((fig.fwhm_um - fwhm_ideal).abs() < 0.05 * fwhm_ideal);
 }
+
+/// The default recipe reduced to two fields at one wavelength (fast).
+fn quick_recipe(dir: &std::path::Path, fields: &str, wavelengths: &str) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(crate::util::default_recipe()).unwrap();
+    let i = text.find("[backsim]").expect("[backsim] section");
+    let text = format!(
+        "{}[backsim]\nfields_deg = {fields}\nwavelengths_um = {wavelengths}\npolarisations = \"te\"\n",
+        &text[..i]
+    );
+    crate::util::write(dir, "quick.toml", &text)
+}
+
+#[test]
+fn backsim_cli_end_to_end_and_bad_input() {
+    let dir = crate::util::tempdir();
+    let d = dir.path();
+    let recipe = quick_recipe(d, "[0.0, 70.0]", "[0.532]");
+    let r = recipe.to_str().unwrap();
+    let out = crate::util::metafab(d, &["design", r, "--out", "o", "--quiet"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = crate::util::metafab(
+        d,
+        &["backsim", r, "--out", "o", "--quiet", "--synthetic-library"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(d.join("o/backsim/mtf.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let fields = v["fields"].as_array().unwrap();
+    assert_eq!(fields.len(), 2);
+    for f in fields {
+        for key in [
+            "angle_deg",
+            "wavelength_nm",
+            "strehl",
+            "efficiency",
+            "fwhm_um",
+            "image_height_um",
+            "miss_fraction",
+            "mtf_tangential",
+            "mtf_sagittal",
+            "diffraction_limit",
+        ] {
+            assert!(!f[key].is_null(), "missing {key}");
+        }
+        let eff = f["efficiency"].as_f64().unwrap();
+        assert!(eff > 0.3 && eff < 1.0, "efficiency {eff}");
+        let s = f["strehl"].as_f64().unwrap();
+        assert!(s > 0.5 && s <= 1.05, "Strehl {s}");
+    }
+    // The on-axis image is at 0, the 70 deg image near the ray-traced height.
+    assert!(fields[0]["image_height_um"].as_f64().unwrap().abs() < 0.5);
+    let h70 = fields[1]["image_height_um"].as_f64().unwrap();
+    let design: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("o/design.json")).unwrap()).unwrap();
+    let traced = design["fields"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["angle_deg"].as_f64() == Some(70.0))
+        .unwrap()["image_height_um"]
+        .as_f64()
+        .unwrap();
+    assert!((h70 - traced).abs() < 2.0, "{h70} vs traced {traced}");
+    assert!(v["usaf"]["contrast_vertical"].as_f64().unwrap() > 0.2);
+    assert!(d.join("o/backsim/psf/psf_00.0deg_532nm.npy").exists());
+    // NPY header is v1.0 and the shape matches.
+    let npy = std::fs::read(d.join("o/backsim/psf/psf_00.0deg_532nm.npy")).unwrap();
+    assert_eq!(&npy[..8], b"\x93NUMPY\x01\x00");
+    let hl = u16::from_le_bytes([npy[8], npy[9]]) as usize;
+    assert_eq!((10 + hl) % 64, 0);
+    // Bad input: a field beyond the design FOV, a wavelength outside the PDK tables.
+    for (fields, wls, needle) in [
+        ("[0.0, 75.0]", "[0.532]", "beyond the design field of view"),
+        ("[0.0]", "[0.9]", "outside the PDK tables"),
+    ] {
+        let bad = quick_recipe(d, fields, wls);
+        let out = crate::util::metafab(
+            d,
+            &[
+                "backsim",
+                bad.to_str().unwrap(),
+                "--out",
+                "o",
+                "--quiet",
+                "--synthetic-library",
+            ],
+        );
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(needle), "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+}
+
+#[test]
+fn masks_that_do_not_match_the_pdk_are_refused() {
+    use metafab::backsim::metasurface::{apply, check_source, post_table, DesignPosts};
+    use metafab::design::EvenPhase;
+    let lib = metafab::backsim::synthetic::synthetic_library();
+    let mut src = DesignPosts::new(
+        EvenPhase {
+            norm_radius_um: 770.0,
+            coefficients_rad: vec![-1000.0],
+        },
+        770.0,
+        &lib,
+    );
+    src.pitch_um = 0.25;
+    let e = check_source(&src, &lib).unwrap_err().to_string();
+    assert!(e.contains("do not match the PDK"), "{e}");
+    let table = post_table(&lib, 0.532, 0.0, metafab::pdk::Polarisation::Te);
+    let mut field = vec![Complex64::new(1.0, 0.0); 4];
+    let e = apply(&mut field, &[0, 1, 9, 2], &table)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("do not match the PDK"), "{e}");
+}
