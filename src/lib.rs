@@ -42,5 +42,6 @@ pub mod pdk;
 pub mod plot;
 pub mod progress;
 pub mod recipe;
+pub mod regress;
 
 pub use error::{Error, Result};

@@ -410,6 +410,35 @@ fn backsim_cli_end_to_end_and_bad_input() {
     assert_eq!(&npy[..8], b"\x93NUMPY\x01\x00");
     let hl = u16::from_le_bytes([npy[8], npy[9]]) as usize;
     assert_eq!((10 + hl) % 64, 0);
+    // compare-mtf: identical passes; a lowered tangential MTF fails with exit 3.
+    let m = "o/backsim/mtf.json";
+    let out = crate::util::metafab(d, &["compare-mtf", m, m, "--quiet"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut worse = v.clone();
+    for p in worse["fields"][1]["mtf_tangential"].as_array_mut().unwrap() {
+        let y = p[1].as_f64().unwrap();
+        p[1] = serde_json::json!(y * 0.9);
+    }
+    std::fs::write(d.join("worse.json"), worse.to_string()).unwrap();
+    let out = crate::util::metafab(
+        d,
+        &[
+            "compare-mtf",
+            m,
+            "worse.json",
+            "--tolerance",
+            "0.02",
+            "--quiet",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(err.contains("MTF regressed"), "{err}");
+    assert!(d.join("compare_mtf.json").exists() && d.join("compare_mtf.png").exists());
     // Bad input: a field beyond the design FOV, a wavelength outside the PDK tables.
     for (fields, wls, needle) in [
         ("[0.0, 75.0]", "[0.532]", "beyond the design field of view"),

@@ -3,6 +3,7 @@
 
 mod backsim;
 mod check;
+mod compare_mtf;
 mod design;
 
 use clap::{Parser, Subcommand};
@@ -40,6 +41,8 @@ enum Command {
     Design(design::Args),
     /// Back-simulate PSF, MTF and efficiency per field and wavelength from the posts.
     Backsim(backsim::Args),
+    /// Compare an mtf.json against a baseline; exit 3 past the tolerance.
+    CompareMtf(compare_mtf::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -57,6 +60,7 @@ pub fn run() -> Result<()> {
         Command::Check(a) => check::run(&cli.global, a),
         Command::Design(a) => design::run(&cli.global, a),
         Command::Backsim(a) => backsim::run(&cli.global, a),
+        Command::CompareMtf(a) => compare_mtf::run(&cli.global, a),
     }
 }
 
