@@ -37,11 +37,14 @@ pub mod backsim;
 pub mod design;
 pub mod error;
 pub mod io;
+pub mod layout;
 pub mod material;
 pub mod pdk;
+pub mod pipeline;
 pub mod plot;
 pub mod progress;
 pub mod recipe;
 pub mod regress;
+pub mod verify;
 
 pub use error::{Error, Result};

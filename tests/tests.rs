@@ -11,3 +11,9 @@ mod design;
 
 // Back-simulation: propagation against exact answers, ideal lens, the stage end to end.
 mod backsim;
+
+// Verification from the GDS as written: reader robustness, design rules on broken masks.
+mod verify;
+
+// Layout: GDS encoder, symmetric = flat, post polygons, golden file, KLayout read-back.
+mod layout;

@@ -5,6 +5,7 @@
 
 pub mod efficiency;
 pub mod engine;
+pub mod gds_posts;
 pub mod metasurface;
 pub mod mtf;
 pub mod npy;
@@ -219,4 +220,88 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
     crate::io::write_json(out.join("mtf.json"), &report)?;
     progress.finish();
     Ok(report)
+}
+
+/// Which meta-atom library the stage uses.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LibraryChoice {
+    /// The PDK's: `dir` (default: the recipe's `layout.pdk_dir`, else the repository's `pdk/`)
+    /// and library `name` (default: the recipe's `layout.library`, else `rules.toml`'s).
+    Pdk {
+        dir: Option<std::path::PathBuf>,
+        name: Option<String>,
+    },
+    /// The synthetic 7-level library (development only; posts then come from the design).
+    Synthetic,
+}
+
+/// The PDK folder of a recipe (the layout stage's rule).
+pub fn pdk_dir(recipe: &LoadedRecipe, dir: Option<&Path>) -> std::path::PathBuf {
+    match (dir, recipe.recipe.layout.pdk_dir.as_str()) {
+        (Some(d), _) => d.to_path_buf(),
+        (None, "") => crate::pdk::default_dir(),
+        (None, d) => recipe.path.parent().unwrap_or(Path::new(".")).join(d),
+    }
+}
+
+/// The stage: read `dir/design.json`, the library and the posts (`dir/metasurface.gds` when
+/// present and the PDK library is used, else the design phase looked up in the library), run,
+/// write `dir/backsim/`.
+pub fn stage(
+    recipe: &LoadedRecipe,
+    dir: &Path,
+    choice: &LibraryChoice,
+    progress: &Progress,
+) -> Result<BacksimReport> {
+    let design_path = dir.join("design.json");
+    let text = crate::io::read_text(&design_path)?;
+    let design: DesignReport = serde_json::from_str(&text)
+        .map_err(|e| Error::input(&design_path, format!("line {}", e.line()), e.to_string()))?;
+    let diameter = recipe.recipe.system.metasurface.diameter_um;
+    let (library, library_file, pdk) = match choice {
+        LibraryChoice::Synthetic => (
+            synthetic::synthetic_library(),
+            std::path::PathBuf::from("<synthetic library>"),
+            None,
+        ),
+        LibraryChoice::Pdk { dir: d, name } => {
+            let d = pdk_dir(recipe, d.as_deref());
+            let lay = &recipe.recipe.layout.library;
+            let name = name
+                .clone()
+                .or_else(|| (!lay.is_empty()).then(|| lay.clone()));
+            let p = crate::pdk::Pdk::load(&d, name.as_deref())?;
+            let n = name.unwrap_or(p.rules.default_library.clone());
+            let f = d.join(format!("library_{n}.json"));
+            (p.library.clone(), f, Some(p))
+        }
+    };
+    let gds = dir.join(crate::verify::METASURFACE_GDS);
+    let source: Box<dyn PostSource> = match (&pdk, gds.is_file()) {
+        (Some(p), true) => {
+            progress.set_message("read GDS");
+            Box::new(gds_posts::GdsPosts::read(&gds, p, diameter)?)
+        }
+        _ => Box::new(metasurface::DesignPosts::new(
+            design.phase.clone(),
+            0.5 * diameter,
+            &library,
+        )),
+    };
+    let inputs = Inputs {
+        recipe,
+        design: &design,
+        library: &library,
+        library_file: &library_file,
+        source: source.as_ref(),
+    };
+    let mut rep = run(&inputs, &dir.join("backsim"), progress)?;
+    if pdk.is_none() || !gds.is_file() {
+        rep.warnings.insert(
+            0,
+            "posts from the design phase, not from the masks (no metasurface.gds or synthetic library)".into(),
+        );
+        crate::io::write_json(dir.join("backsim").join("mtf.json"), &rep)?;
+    }
+    Ok(rep)
 }

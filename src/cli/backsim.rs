@@ -3,10 +3,10 @@
 //! with `--json`).
 
 use super::Global;
-use metafab::backsim::metasurface::DesignPosts;
 use metafab::backsim::report::BacksimReport;
+use metafab::backsim::LibraryChoice;
 use metafab::progress::Progress;
-use metafab::{Error, Result};
+use metafab::Result;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::PathBuf;
@@ -43,10 +43,11 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
         args.synthetic_library,
     )?;
     print_summary(global, &rep, &out.join("backsim"));
+
     Ok(())
 }
 
-/// Shared with `metafab run`: load design and PDK, run, return the report.
+/// Run the stage and print the sampling and warnings (stderr).
 pub fn run_in(
     global: &Global,
     loaded: &metafab::recipe::LoadedRecipe,
@@ -55,36 +56,18 @@ pub fn run_in(
     library: Option<String>,
     synthetic: bool,
 ) -> Result<BacksimReport> {
-    let design_path = out.join("design.json");
-    let text = metafab::io::read_text(&design_path)?;
-    let design: metafab::design::report::DesignReport = serde_json::from_str(&text)
-        .map_err(|e| Error::input(&design_path, format!("line {}", e.line()), e.to_string()))?;
-    let (lib, lib_file) = if synthetic {
-        (
-            metafab::backsim::synthetic::synthetic_library(),
-            PathBuf::from("<synthetic library>"),
-        )
+    let choice = if synthetic {
+        LibraryChoice::Synthetic
     } else {
-        let dir = pdk.unwrap_or_else(metafab::pdk::default_dir);
-        let p = metafab::pdk::Pdk::load(&dir, library.as_deref())?;
-        let name = library.unwrap_or(p.rules.default_library.clone());
-        (p.library, dir.join(format!("library_{name}.json")))
+        LibraryChoice::Pdk {
+            dir: pdk,
+            name: library,
+        }
     };
-    let source = DesignPosts::new(
-        design.phase.clone(),
-        0.5 * loaded.recipe.system.metasurface.diameter_um,
-        &lib,
-    );
-    let inputs = metafab::backsim::Inputs {
-        recipe: loaded,
-        design: &design,
-        library: &lib,
-        library_file: &lib_file,
-        source: &source,
-    };
-    let setup = metafab::backsim::setup(loaded, &design, &lib);
-    let s = setup.sampling()?;
+    let progress = Progress::bar(1, "backsim", global.quiet);
+    let rep = metafab::backsim::stage(loaded, out, &choice, &progress)?;
     if !global.quiet {
+        let s = &rep.sampling;
         eprintln!(
             "backsim: grid {n} x {n} at {p} um (one sample per post), window {w:.1} um, metasurface region +-{b:.1} um, PSF window +-{psf:.1} um; grid band {gn:.3}/um vs air band {ab:.3}/um",
             n = s.n,
@@ -95,11 +78,7 @@ pub fn run_in(
             gn = s.grid_nyquist_per_um,
             ab = s.air_band_per_um
         );
-        eprintln!("backsim: posts from {}", source_line(&inputs));
-    }
-    let progress = Progress::bar(1, "backsim", global.quiet);
-    let rep = metafab::backsim::run(&inputs, &out.join("backsim"), &progress)?;
-    if !global.quiet {
+        eprintln!("backsim: posts from {}", rep.post_source);
         for w in &rep.warnings {
             eprintln!("warning: {w}");
         }
@@ -107,11 +86,7 @@ pub fn run_in(
     Ok(rep)
 }
 
-fn source_line(inp: &metafab::backsim::Inputs) -> String {
-    inp.source.describe()
-}
-
-fn print_summary(global: &Global, rep: &BacksimReport, dir: &std::path::Path) {
+pub fn print_summary(global: &Global, rep: &BacksimReport, dir: &std::path::Path) {
     let mut text = String::new();
     if global.json {
         text = serde_json::to_string_pretty(rep).expect("json");

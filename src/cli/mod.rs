@@ -5,6 +5,9 @@ mod backsim;
 mod check;
 mod compare_mtf;
 mod design;
+mod layout;
+mod run;
+mod verify;
 
 use clap::{Parser, Subcommand};
 use metafab::Result;
@@ -43,6 +46,12 @@ enum Command {
     Backsim(backsim::Args),
     /// Compare an mtf.json against a baseline; exit 3 past the tolerance.
     CompareMtf(compare_mtf::Args),
+    /// The whole pipeline: design, layout, verify, backsim, MTF regression (skips unchanged stages).
+    Run(run::Args),
+    /// Lookup and masks: metasurface.gds, aperture.gds, masks.lyp, layout.json.
+    Layout(layout::Args),
+    /// Verify the masks as written: design rules and phase error (exit 3 when a rule fails).
+    Verify(verify::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -61,10 +70,12 @@ pub fn run() -> Result<()> {
         Command::Design(a) => design::run(&cli.global, a),
         Command::Backsim(a) => backsim::run(&cli.global, a),
         Command::CompareMtf(a) => compare_mtf::run(&cli.global, a),
+        Command::Run(a) => run::run(&cli.global, a),
+        Command::Layout(a) => layout::run(&cli.global, a),
+        Command::Verify(a) => verify::run(&cli.global, a),
     }
 }
 
-#[allow(dead_code)] // used by the stage subcommands
 /// Default output folder for a recipe: `out/<recipe stem>/`.
 pub fn default_out_dir(recipe: &metafab::recipe::LoadedRecipe) -> std::path::PathBuf {
     std::path::PathBuf::from("out").join(recipe.stem())

@@ -10,6 +10,7 @@ pub use system::{ApertureSpec, MetasurfaceSpec, OpticsSpec, SensorSpec, Substrat
 use crate::backsim::BacksimOptions;
 use crate::design::DesignOptions;
 use crate::error::{Error, Result};
+use crate::layout::LayoutOptions;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -27,6 +28,8 @@ pub struct Recipe {
     pub design: DesignOptions,
     /// Options of the back-simulation stage.
     pub backsim: BacksimOptions,
+    /// Options of the layout stage.
+    pub layout: LayoutOptions,
 }
 
 /// The file's shape: system sections at top level. (`#[serde(flatten)]` would lose the spans
@@ -45,6 +48,7 @@ struct RawRecipe {
     design: DesignOptions,
     #[serde(default)]
     backsim: BacksimOptions,
+    layout: LayoutOptions,
 }
 
 impl From<RawRecipe> for Recipe {
@@ -61,6 +65,7 @@ impl From<RawRecipe> for Recipe {
             },
             design: r.design,
             backsim: r.backsim,
+            layout: r.layout,
         }
     }
 }
@@ -77,6 +82,7 @@ impl From<Recipe> for RawRecipe {
             sensor: r.system.sensor,
             design: r.design,
             backsim: r.backsim,
+            layout: r.layout,
         }
     }
 }
@@ -199,6 +205,7 @@ impl Recipe {
         }
         self.system.validate(file)?;
         self.design.validate(file, &self.system)?;
+        self.layout.validate(file, &self.system)?;
         self.backsim.validate(file, &self.system)?;
         Ok(())
     }
