@@ -486,3 +486,93 @@ fn masks_that_do_not_match_the_pdk_are_refused() {
         .to_string();
     assert!(e.contains("do not match the PDK"), "{e}");
 }
+
+#[test]
+fn metafab_run_runs_every_stage_then_skips_unchanged_ones() {
+    let dir = crate::util::tempdir();
+    let d = dir.path();
+    // A small lens (500 um metasurface, 10 deg half-FOV) and the test library as the PDK's.
+    let pdk = d.join("pdk");
+    std::fs::create_dir_all(&pdk).unwrap();
+    std::fs::copy(
+        crate::util::repo().join("pdk/rules.toml"),
+        pdk.join("rules.toml"),
+    )
+    .unwrap();
+    std::fs::copy(
+        crate::util::repo().join("tests/data/library_synthetic7.json"),
+        pdk.join("library_si_lowloss.json"),
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(crate::util::default_recipe()).unwrap();
+    let i = text.find("[backsim]").unwrap();
+    let text = format!(
+        "{}[backsim]\nfields_deg = [0.0]\nwavelengths_um = [0.532]\npolarisations = \"te\"\n",
+        &text[..i]
+    )
+    .replace("half_fov_deg = 70.0", "half_fov_deg = 10.0")
+    .replace("diameter_um = 1540.0", "diameter_um = 500.0")
+    .replace(
+        "fields_deg = [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 65.0, 70.0]\n\n[layout]",
+        "fields_deg = [0.0, 5.0, 10.0]\n\n[layout]",
+    )
+    .replace("pdk_dir = \"../pdk\"", "pdk_dir = \"pdk\"")
+    .replace(
+        "mark_offset_um = [1000.0, 1000.0]",
+        "mark_offset_um = [450.0, 450.0]",
+    );
+    let recipe = crate::util::write(d, "small.toml", &text);
+    let r = recipe.to_str().unwrap();
+    let args = ["run", r, "--out", "o", "--baseline", "none.json", "--quiet"];
+    let first = crate::util::metafab(d, &args);
+    let err = String::from_utf8_lossy(&first.stderr).to_string();
+    assert!(matches!(first.status.code(), Some(0) | Some(3)), "{err}");
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("o/run.json")).unwrap()).unwrap();
+    let stages: Vec<&str> = rec["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["stage"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        stages,
+        ["design", "layout", "verify", "backsim", "compare-mtf"]
+    );
+    assert!(rec["stages"].as_array().unwrap()[..4]
+        .iter()
+        .all(|s| s["ran"] == true));
+    let mtf: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("o/backsim/mtf.json")).unwrap())
+            .unwrap();
+    assert!(
+        mtf["post_source"].as_str().unwrap().starts_with("GDS"),
+        "{}",
+        mtf["post_source"]
+    );
+    // Second run: nothing changed, every stage skipped, same exit code.
+    let second = crate::util::metafab(d, &args);
+    assert_eq!(second.status.code(), first.status.code());
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("o/run.json")).unwrap()).unwrap();
+    assert!(rec["stages"].as_array().unwrap()[..4]
+        .iter()
+        .all(|s| s["ran"] == false));
+    // The baseline regression: comparing against its own output passes.
+    std::fs::copy(d.join("o/backsim/mtf.json"), d.join("base.json")).unwrap();
+    let third = crate::util::metafab(
+        d,
+        &[
+            "run",
+            r,
+            "--out",
+            "o",
+            "--baseline",
+            "base.json",
+            "--quiet",
+            "--json",
+        ],
+    );
+    let out = String::from_utf8_lossy(&third.stdout);
+    assert!(out.contains("worst |dMTF| 0.0000"), "{out}");
+}
