@@ -2,9 +2,10 @@
 //! TM) of the reference lens, each field's lit footprint only, wall time and peak RSS; and one
 //! field (70 deg, 532 nm, one polarisation) against a numpy/scipy implementation of the same
 //! chain (`examples/peers/numpy_asm.py`, python from `METAFAB_BENCH_PYTHON`, default
-//! `/tmp/venv-np/bin/python`). Posts come from the design phase (the verify branch's GDS
-//! reader is not merged here yet) and the library is the PDK's if present, else the synthetic
-//! one. Writes `reports/bench/backsim.json`.
+//! `/tmp/venv-np/bin/python`). With a PDK (`METAFAB_BENCH_PDK` or the repository's `pdk/`) the
+//! layout stage writes the full-lens masks first and the timed run reads its posts from
+//! `metasurface.gds` (GDS read + placement included in the time); without one, the synthetic
+//! library and posts from the design phase. Writes `reports/bench/backsim.json`.
 //!
 //! `cargo run --release --example bench_backsim`
 
@@ -34,30 +35,49 @@ fn main() -> metafab::Result<()> {
     let loaded = metafab::recipe::load(root.join("layouts/fisheye140.toml"))?;
     let work = root.join("target/bench_backsim");
     let design = metafab::design::run(&loaded, &work, &Progress::hidden())?;
-    let (lib, lib_file, lib_note) = match metafab::pdk::Pdk::load(metafab::pdk::default_dir(), None)
-    {
-        Ok(p) => {
-            let f = metafab::pdk::default_dir()
-                .join(format!("library_{}.json", p.rules.default_library));
-            (p.library, f, "PDK library")
-        }
-        Err(_) => (
-            metafab::backsim::synthetic::synthetic_library(),
-            PathBuf::from("<synthetic>"),
-            "synthetic library (no PDK library file on this branch)",
-        ),
-    };
+    // The PDK: `METAFAB_BENCH_PDK` (a folder with rules.toml and the library), else the
+    // repository's, else the synthetic library with posts from the design.
+    let pdk_dir = std::env::var("METAFAB_BENCH_PDK")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| metafab::pdk::default_dir());
+    let pdk = metafab::pdk::Pdk::load(&pdk_dir, None).ok();
     let radius = 0.5 * loaded.recipe.system.metasurface.diameter_um;
-    let source = DesignPosts::new(design.phase.clone(), radius, &lib);
-    let inputs = metafab::backsim::Inputs {
-        recipe: &loaded,
-        design: &design,
-        library: &lib,
-        library_file: &lib_file,
-        source: &source,
+    let (lib, lib_note, choice) = match &pdk {
+        Some(p) => {
+            // The masks: the layout stage writes metasurface.gds (38.5 M posts).
+            let t = Instant::now();
+            metafab::layout::run(
+                &loaded,
+                &metafab::layout::LayoutInputs {
+                    out_dir: work.clone(),
+                    design: None,
+                    pdk_dir: Some(pdk_dir.clone()),
+                    timestamp: None,
+                },
+                &Progress::hidden(),
+            )?;
+            println!("layout (not timed in the benchmark): {:.1} s", t.elapsed().as_secs_f64());
+            (
+                p.library.clone(),
+                format!("PDK library {} from {}", p.library.material, pdk_dir.display()),
+                metafab::backsim::LibraryChoice::Pdk {
+                    dir: Some(pdk_dir.clone()),
+                    name: None,
+                },
+            )
+        }
+        None => {
+            let _ = std::fs::remove_file(work.join("metasurface.gds"));
+            (
+                metafab::backsim::synthetic::synthetic_library(),
+                "synthetic library (no PDK library file found), posts from the design".into(),
+                metafab::backsim::LibraryChoice::Synthetic,
+            )
+        }
     };
+    let source = DesignPosts::new(design.phase.clone(), radius, &lib);
     let t = Instant::now();
-    let rep = metafab::backsim::run(&inputs, &work.join("backsim"), &Progress::hidden())?;
+    let rep = metafab::backsim::stage(&loaded, &work, &choice, &Progress::hidden())?;
     let full_s = t.elapsed().as_secs_f64();
     let rss = peak_rss_mb();
     println!(
@@ -148,7 +168,8 @@ fn main() -> metafab::Result<()> {
         &serde_json::json!({
             "what": "metafab backsim of the reference lens: 9 fields x 5 wavelengths, TE+TM, each field's lit window only",
             "machine": "2 cores (shared with other sessions), release build",
-            "post_source": source_describe(&source),
+            "post_source": rep.post_source,
+            "one_field_post_source": source_describe(&source),
             "library": lib_note,
             "cases": rep.fields.len(),
             "grid_n": rep.sampling.n,
