@@ -56,10 +56,17 @@ fn main() -> metafab::Result<()> {
                 },
                 &Progress::hidden(),
             )?;
-            println!("layout (not timed in the benchmark): {:.1} s", t.elapsed().as_secs_f64());
+            println!(
+                "layout (not timed in the benchmark): {:.1} s",
+                t.elapsed().as_secs_f64()
+            );
             (
                 p.library.clone(),
-                format!("PDK library {} from {}", p.library.material, pdk_dir.display()),
+                format!(
+                    "PDK library {} from {}",
+                    p.library.material,
+                    pdk_dir.display()
+                ),
                 metafab::backsim::LibraryChoice::Pdk {
                     dir: Some(pdk_dir.clone()),
                     name: None,

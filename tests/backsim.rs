@@ -404,9 +404,9 @@ fn backsim_cli_end_to_end_and_bad_input() {
         .unwrap();
     assert!((h70 - traced).abs() < 2.0, "{h70} vs traced {traced}");
     assert!(v["usaf"]["contrast_vertical"].as_f64().unwrap() > 0.2);
-    assert!(d.join("o/backsim/psf/psf_00.0deg_532nm.npy").exists());
+    assert!(d.join("o/backsim/psf/psf_0p0deg_532nm.npy").exists());
     // NPY header is v1.0 and the shape matches.
-    let npy = std::fs::read(d.join("o/backsim/psf/psf_00.0deg_532nm.npy")).unwrap();
+    let npy = std::fs::read(d.join("o/backsim/psf/psf_0p0deg_532nm.npy")).unwrap();
     assert_eq!(&npy[..8], b"\x93NUMPY\x01\x00");
     let hl = u16::from_le_bytes([npy[8], npy[9]]) as usize;
     assert_eq!((10 + hl) % 64, 0);

@@ -126,7 +126,9 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
     let mut fields = Vec::new();
     let first = opts.wavelengths_um[0];
     for c in &cases {
-        let tag = format!("{:04.1}deg_{:.0}nm", c.angle_deg, c.wavelength_um * 1e3);
+        // No dots in stems: the figure writer sets the extension.
+        let deg = format!("{:.1}", c.angle_deg).replace('.', "p");
+        let tag = format!("{deg}deg_{:.0}nm", c.wavelength_um * 1e3);
         let mut files = Vec::new();
         let npy = format!("psf/psf_{tag}.npy");
         npy::write_npy(out.join(&npy), &[c.psf.m, c.psf.m], &c.psf.intensity)?;
@@ -142,7 +144,7 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
             let png = format!("psf/landing_{tag}.png");
             plots::grey_png(&out.join(&png), l.nx, l.ny, &l.power, true)?;
             files.push(png);
-            let stem = format!("mtf_{:04.1}deg", c.angle_deg);
+            let stem = format!("mtf_{deg}deg");
             plots::mtf_chart(&out.join(&stem), c)?;
             files.push(format!("{stem}.png"));
             files.push(format!("{stem}.svg"));
