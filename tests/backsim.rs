@@ -575,4 +575,22 @@ fn metafab_run_runs_every_stage_then_skips_unchanged_ones() {
     );
     let out = String::from_utf8_lossy(&third.stdout);
     assert!(out.contains("worst |dMTF| 0.0000"), "{out}");
+    // Masks that do not match the PDK: the same GDS against a library of other diameters.
+    let pdk2 = d.join("pdk2");
+    std::fs::create_dir_all(&pdk2).unwrap();
+    std::fs::copy(pdk.join("rules.toml"), pdk2.join("rules.toml")).unwrap();
+    let mut other = metafab::backsim::synthetic::synthetic_library();
+    for (k, p) in other.posts.iter_mut().enumerate() {
+        p.diameter_um = 0.085 + 0.013 * k as f64;
+    }
+    std::fs::write(
+        pdk2.join("library_si_lowloss.json"),
+        serde_json::to_string(&other).unwrap(),
+    )
+    .unwrap();
+    let bad = crate::util::metafab(d, &["backsim", r, "--out", "o", "--pdk", "pdk2", "--quiet"]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(err.contains("masks do not match the PDK"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
 }
