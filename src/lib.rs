@@ -33,16 +33,19 @@
 //! the invariants. Library functions return [`Result`]; only `main.rs` decides exit codes and only
 //! the CLI (`cli`) talks to the terminal.
 
+pub mod backsim;
 pub mod design;
 pub mod error;
 pub mod io;
 pub mod layout;
 pub mod material;
 pub mod pdk;
+pub mod pipeline;
 pub mod plot;
 pub mod progress;
 pub mod rcwa;
 pub mod recipe;
+pub mod regress;
 pub mod verify;
 
 pub use error::{Error, Result};

@@ -6,12 +6,6 @@ mod util;
 // Recipes: strict parsing, one-line errors naming file and key, exit codes.
 mod recipe;
 
-// Verification from the GDS as written: reader robustness, design rules on broken masks.
-mod verify;
-
-// Layout: GDS encoder, symmetric = flat, post polygons, golden file, KLayout read-back.
-mod layout;
-
 // Lens design: tracer against exact answers, optimiser, `metafab design`.
 mod design;
 
@@ -20,3 +14,12 @@ mod rcwa;
 
 // PDK build: materials, determinism, the committed libraries.
 mod pdk;
+
+// Layout: GDS encoder, symmetric = flat, post polygons, golden file, KLayout read-back.
+mod layout;
+
+// Verification from the GDS as written: reader robustness, design rules on broken masks.
+mod verify;
+
+// Back-simulation: propagation against exact answers, ideal lens, the stage end to end.
+mod backsim;

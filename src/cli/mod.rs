@@ -1,10 +1,13 @@
 //! Command-line interface: clap definitions and dispatch to one file per subcommand. Only this
 //! module (and `main`) talks to the terminal.
 
+mod backsim;
 mod check;
+mod compare_mtf;
 mod design;
 mod layout;
 mod pdk;
+mod run;
 mod verify;
 
 use clap::{Parser, Subcommand};
@@ -36,16 +39,22 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The whole pipeline: design, layout, verify, backsim, MTF regression (skips unchanged stages).
+    Run(run::Args),
     /// Parse and validate a recipe; print its derived numbers.
     Check(check::Args),
-    /// Lookup and masks: metasurface.gds, aperture.gds, masks.lyp, layout.json.
-    Layout(layout::Args),
-    /// Verify the masks as written: design rules and phase error (exit 3 when a rule fails).
-    Verify(verify::Args),
     /// Optimise the lens phase (ray trace); write design.json and figures.
     Design(design::Args),
     /// Build or check the meta-atom library (RCWA).
     Pdk(pdk::Args),
+    /// Lookup and masks: metasurface.gds, aperture.gds, masks.lyp, layout.json.
+    Layout(layout::Args),
+    /// Verify the masks as written: design rules and phase error (exit 3 when a rule fails).
+    Verify(verify::Args),
+    /// Back-simulate PSF, MTF and efficiency per field and wavelength from the posts.
+    Backsim(backsim::Args),
+    /// Compare an mtf.json against a baseline; exit 3 past the tolerance.
+    CompareMtf(compare_mtf::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -60,11 +69,14 @@ pub fn run() -> Result<()> {
         }
     };
     match cli.command {
+        Command::Run(a) => run::run(&cli.global, a),
         Command::Check(a) => check::run(&cli.global, a),
-        Command::Layout(a) => layout::run(&cli.global, a),
-        Command::Verify(a) => verify::run(&cli.global, a),
         Command::Design(a) => design::run(&cli.global, a),
         Command::Pdk(a) => pdk::run(&cli.global, a),
+        Command::Layout(a) => layout::run(&cli.global, a),
+        Command::Verify(a) => verify::run(&cli.global, a),
+        Command::Backsim(a) => backsim::run(&cli.global, a),
+        Command::CompareMtf(a) => compare_mtf::run(&cli.global, a),
     }
 }
 

@@ -7,6 +7,7 @@ mod system;
 
 pub use system::{ApertureSpec, MetasurfaceSpec, OpticsSpec, SensorSpec, SubstrateSpec, System};
 
+use crate::backsim::BacksimOptions;
 use crate::design::DesignOptions;
 use crate::error::{Error, Result};
 use crate::layout::LayoutOptions;
@@ -25,6 +26,8 @@ pub struct Recipe {
     pub system: System,
     /// Options of the lens-design stage.
     pub design: DesignOptions,
+    /// Options of the back-simulation stage.
+    pub backsim: BacksimOptions,
     /// Options of the layout stage.
     pub layout: LayoutOptions,
 }
@@ -44,6 +47,7 @@ struct RawRecipe {
     #[serde(default)]
     design: DesignOptions,
     #[serde(default)]
+    backsim: BacksimOptions,
     layout: LayoutOptions,
 }
 
@@ -60,6 +64,7 @@ impl From<RawRecipe> for Recipe {
                 sensor: r.sensor,
             },
             design: r.design,
+            backsim: r.backsim,
             layout: r.layout,
         }
     }
@@ -76,6 +81,7 @@ impl From<Recipe> for RawRecipe {
             metasurface: r.system.metasurface,
             sensor: r.system.sensor,
             design: r.design,
+            backsim: r.backsim,
             layout: r.layout,
         }
     }
@@ -200,6 +206,7 @@ impl Recipe {
         self.system.validate(file)?;
         self.design.validate(file, &self.system)?;
         self.layout.validate(file, &self.system)?;
+        self.backsim.validate(file, &self.system)?;
         Ok(())
     }
 }

@@ -1,0 +1,297 @@
+//! `metafab run`: design, layout, verify and back-simulation in order, each skipped when the
+//! sha256 of its inputs (recipe text, upstream outputs, PDK files) matches the hash stored in
+//! `DIR/run.json` and its outputs exist; then the MTF regression against a baseline. A failed
+//! design rule or an MTF regression past tolerance makes the run fail (after every stage has
+//! run and `run.json` is written).
+
+use crate::backsim::LibraryChoice;
+use crate::error::{Error, Result};
+use crate::progress::Progress;
+use crate::recipe::LoadedRecipe;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// One stage's record in `run.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StageRecord {
+    pub stage: String,
+    /// sha256 over the stage's input files (names and contents).
+    pub inputs_sha256: String,
+    /// Whether it ran this time (false: skipped, inputs unchanged).
+    pub ran: bool,
+    pub seconds: f64,
+    /// One-line outcome.
+    pub summary: String,
+    /// Whether its check passed (stages without a check pass).
+    pub pass: bool,
+}
+
+/// `run.json`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub recipe: String,
+    pub stages: Vec<StageRecord>,
+    pub pass: bool,
+}
+
+/// Options of a pipeline run (from the CLI).
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Baseline for the MTF regression (skipped when the file does not exist).
+    pub baseline: PathBuf,
+    pub tolerance: f64,
+    /// Re-run every stage.
+    pub force: bool,
+    /// Library choice for the back-simulation.
+    pub library: LibraryChoice,
+}
+
+/// sha256 over `(name, content)` of each file (a missing file hashes as its name only).
+pub fn hash_inputs(files: &[PathBuf], extra: &str) -> String {
+    let mut h = Sha256::new();
+    h.update(extra.as_bytes());
+    for f in files {
+        h.update(f.to_string_lossy().as_bytes());
+        h.update([0u8]);
+        if let Ok(bytes) = std::fs::read(f) {
+            h.update((bytes.len() as u64).to_le_bytes());
+            h.update(&bytes);
+        }
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn previous(dir: &Path) -> RunRecord {
+    crate::io::read_text(dir.join("run.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default()
+}
+
+/// Run the pipeline; `progress(stage)` gives each stage its bar.
+pub fn run(
+    recipe: &LoadedRecipe,
+    dir: &Path,
+    opts: &RunOptions,
+    progress: &dyn Fn(&str, u64) -> Progress,
+) -> Result<RunRecord> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let prev = previous(dir);
+    let pdk_dir = crate::backsim::pdk_dir(recipe, None);
+    let rules = pdk_dir.join("rules.toml");
+    let lib_name = {
+        let l = &recipe.recipe.layout.library;
+        if l.is_empty() {
+            crate::pdk::Rules::load(&rules)
+                .map(|r| r.default_library)
+                .unwrap_or_default()
+        } else {
+            l.clone()
+        }
+    };
+    let library = pdk_dir.join(format!("library_{lib_name}.json"));
+    let recipe_file = recipe.path.clone();
+    let f = |n: &str| dir.join(n);
+    let backsim_extra = format!("{:?}", opts.library);
+    let stages: Vec<(&str, Vec<PathBuf>, Vec<PathBuf>, String)> = vec![
+        (
+            "design",
+            vec![recipe_file.clone()],
+            vec![f("design.json")],
+            String::new(),
+        ),
+        (
+            "layout",
+            vec![
+                recipe_file.clone(),
+                f("design.json"),
+                rules.clone(),
+                library.clone(),
+            ],
+            vec![f("metasurface.gds"), f("aperture.gds"), f("layout.json")],
+            String::new(),
+        ),
+        (
+            "verify",
+            vec![
+                recipe_file.clone(),
+                f("design.json"),
+                f("metasurface.gds"),
+                f("aperture.gds"),
+                rules.clone(),
+                library.clone(),
+            ],
+            vec![f("drc.json")],
+            String::new(),
+        ),
+        (
+            "backsim",
+            vec![
+                recipe_file.clone(),
+                f("design.json"),
+                f("metasurface.gds"),
+                rules,
+                library,
+            ],
+            vec![f("backsim/mtf.json")],
+            backsim_extra,
+        ),
+    ];
+    let mut record = RunRecord {
+        recipe: recipe.path.display().to_string(),
+        stages: Vec::new(),
+        pass: true,
+    };
+    for (name, inputs, outputs, extra) in stages {
+        let hash = hash_inputs(&inputs, extra.as_str());
+        let old = prev.stages.iter().find(|s| s.stage == name);
+        let unchanged = !opts.force
+            && old.is_some_and(|s| s.inputs_sha256 == hash)
+            && outputs.iter().all(|o| o.is_file());
+        if unchanged {
+            let mut s = old.expect("checked").clone();
+            s.ran = false;
+            s.seconds = 0.0;
+            record.pass &= s.pass;
+            record.stages.push(s);
+            continue;
+        }
+        let t = Instant::now();
+        let (summary, pass) = match name {
+            "design" => {
+                let p = progress(
+                    "design",
+                    recipe.recipe.design.optimiser.max_iterations as u64,
+                );
+                let r = crate::design::run(recipe, dir, &p)?;
+                p.finish();
+                let worst = r.fields.iter().map(|f| f.rms_spot_um).fold(0.0, f64::max);
+                (
+                    format!(
+                        "max RMS spot {worst:.3} um (Airy {:.3} um)",
+                        r.airy_radius_um
+                    ),
+                    true,
+                )
+            }
+            "layout" => {
+                let p = progress("layout", 1);
+                let r = crate::layout::run(
+                    recipe,
+                    &crate::layout::LayoutInputs {
+                        out_dir: dir.to_path_buf(),
+                        design: None,
+                        pdk_dir: None,
+                        timestamp: None,
+                    },
+                    &p,
+                )?;
+                p.finish();
+                (
+                    format!("{} posts ({} hierarchy)", r.posts, r.hierarchy),
+                    true,
+                )
+            }
+            "verify" => {
+                let p = progress("verify", 6);
+                let pdk = crate::pdk::Pdk::load(
+                    &pdk_dir,
+                    (!recipe.recipe.layout.library.is_empty())
+                        .then_some(recipe.recipe.layout.library.as_str()),
+                )?;
+                let s = &recipe.recipe.system;
+                let out = crate::verify::run(
+                    &crate::verify::VerifyInputs {
+                        pdk: &pdk,
+                        metasurface_diameter_um: s.metasurface.diameter_um,
+                        aperture_diameter_um: s.aperture.diameter_um,
+                        dir: dir.to_path_buf(),
+                    },
+                    &crate::verify::VerifyOptions::default(),
+                    &p,
+                )?;
+                p.finish();
+                let failed = out.drc.violations.iter().filter(|e| e.count > 0).count();
+                (
+                    format!(
+                        "{} posts checked, {} rules failed{}",
+                        out.drc.posts_checked,
+                        failed,
+                        out.phase.as_ref().map_or(String::new(), |ph| format!(
+                            ", phase RMS {:.3} rad",
+                            ph.rms_rad
+                        ))
+                    ),
+                    out.drc.pass,
+                )
+            }
+            _ => {
+                let p = progress("backsim", 1);
+                let r = crate::backsim::stage(recipe, dir, &opts.library, &p)?;
+                p.finish();
+                let first = r.fields.first().map_or(0.0, |f| f.wavelength_nm);
+                let effs: Vec<f64> = r
+                    .fields
+                    .iter()
+                    .filter(|f| f.wavelength_nm == first)
+                    .map(|f| f.efficiency)
+                    .collect();
+                let (lo, hi) = effs
+                    .iter()
+                    .fold((f64::INFINITY, 0.0f64), |(l, h), &e| (l.min(e), h.max(e)));
+                (
+                    format!(
+                        "{} cases; at {first:.0} nm efficiency {:.1}-{:.1} %, USAF G8E3 {:.1}/{:.1} %",
+                        r.fields.len(),
+                        100.0 * lo,
+                        100.0 * hi,
+                        100.0 * r.usaf.contrast_vertical,
+                        100.0 * r.usaf.contrast_horizontal
+                    ),
+                    r.usaf.pass,
+                )
+            }
+        };
+        record.pass &= pass;
+        record.stages.push(StageRecord {
+            stage: name.into(),
+            inputs_sha256: hash,
+            ran: true,
+            seconds: t.elapsed().as_secs_f64(),
+            summary,
+            pass,
+        });
+        crate::io::write_json(dir.join("run.json"), &record)?;
+    }
+    // The regression (always: cheap).
+    let t = Instant::now();
+    let new = dir.join("backsim/mtf.json");
+    let (summary, pass) = if opts.baseline.is_file() {
+        match crate::regress::run(&opts.baseline, &new, opts.tolerance, &dir.join("backsim")) {
+            Ok(c) => (
+                format!("worst |dMTF| {:.4} <= {}", c.worst, c.tolerance),
+                true,
+            ),
+            Err(Error::CheckFailed(m)) => (m, false),
+            Err(e) => return Err(e),
+        }
+    } else {
+        (
+            format!("no baseline at {}: skipped", opts.baseline.display()),
+            true,
+        )
+    };
+    record.pass &= pass;
+    record.stages.push(StageRecord {
+        stage: "compare-mtf".into(),
+        inputs_sha256: hash_inputs(&[opts.baseline.clone(), new], ""),
+        ran: true,
+        seconds: t.elapsed().as_secs_f64(),
+        summary,
+        pass,
+    });
+    crate::io::write_json(dir.join("run.json"), &record)?;
+    Ok(record)
+}

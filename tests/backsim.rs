@@ -1,0 +1,596 @@
+//! Back-simulation against exact answers: the band-limited / shifted angular spectrum against a
+//! direct Rayleigh–Sommerfeld sum, power conservation, a case where plain ASM aliases (and is
+//! refused), the chirp-z zoom against a direct DFT, and an ideal lens against the Airy pattern
+//! and the diffraction-limited MTF.
+
+use metafab::backsim::propagate::czt::ZoomPlan2;
+use metafab::backsim::propagate::rs_direct::rs_field;
+use metafab::backsim::propagate::{AsmPlan, AsmSpec, BandLimit, Grid, Layer, Method};
+use num_complex::Complex64;
+use rustfft::FftPlanner;
+
+const WL: f64 = 0.5;
+
+/// A disc of `radius` with a raised-cosine edge 3 um wide (so that its angular spectrum is
+/// compact and a band limit can be exact to 1e-3), tilted to direction cosine `sx`.
+fn disc(grid: &Grid, radius: f64, sx: f64) -> Vec<Complex64> {
+    let n = grid.n;
+    let w = 3.0;
+    let mut u = vec![Complex64::new(0.0, 0.0); n * n];
+    for j in 0..n {
+        for i in 0..n {
+            let (x, y) = (grid.x(i), grid.y(j));
+            let r = x.hypot(y);
+            let amp = if r <= radius - w {
+                1.0
+            } else if r < radius {
+                0.5 * (1.0 + (std::f64::consts::PI * (r - (radius - w)) / w).cos())
+            } else {
+                0.0
+            };
+            if amp > 0.0 {
+                u[j * n + i] = Complex64::from_polar(amp, std::f64::consts::TAU * sx * x / WL);
+            }
+        }
+    }
+    u
+}
+
+fn sample(field: &[Complex64], grid: &Grid, x: f64, y: f64) -> Complex64 {
+    let i = ((x - grid.cx_um) / grid.pitch_um).round() as i64 + (grid.n / 2) as i64;
+    let j = ((y - grid.cy_um) / grid.pitch_um).round() as i64 + (grid.n / 2) as i64;
+    field[j as usize * grid.n + i as usize]
+}
+
+/// Max |a - b| / max |b| over points.
+fn rel_err(a: &[Complex64], b: &[Complex64]) -> f64 {
+    let m = b.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).norm())
+        .fold(0.0, f64::max)
+        / m
+}
+
+fn region(cx: f64, half: f64, pitch: f64) -> Vec<(f64, f64)> {
+    let k = (half / pitch).round() as i64;
+    let mut pts = Vec::new();
+    for j in (-k..=k).step_by(4) {
+        for i in (-k..=k).step_by(4) {
+            pts.push((cx + i as f64 * pitch, j as f64 * pitch));
+        }
+    }
+    pts
+}
+
+fn plan(grid: Grid, z: f64, method: Method) -> AsmPlan {
+    AsmPlan::new(
+        AsmSpec {
+            grid,
+            wavelength_um: WL,
+            layers: vec![Layer {
+                thickness_um: z,
+                index: 1.0,
+            }],
+            method,
+            alias_tolerance: 1e-6,
+        },
+        &mut FftPlanner::new(),
+    )
+    .expect("plan")
+}
+
+fn grid(n: usize, cx: f64) -> Grid {
+    Grid {
+        n,
+        pitch_um: 0.25,
+        cx_um: cx,
+        cy_um: 0.0,
+    }
+}
+
+#[test]
+fn band_limited_asm_matches_rayleigh_sommerfeld() {
+    let g = grid(256, 0.0);
+    let (a, b, z) = (8.0, 10.0, 30.0);
+    let src = disc(&g, a, 0.0);
+    let bl = BandLimit {
+        offset_um: [0.0, 0.0],
+        half_range_um: [g.width_um() - a - b; 2],
+    };
+    let p = plan(g, z, Method::BandLimited(bl));
+    let mut u = src.clone();
+    let mut tmp = vec![Complex64::new(0.0, 0.0); g.n * g.n];
+    let acc = p.propagate(&mut u, &mut tmp).unwrap();
+    let pts = region(0.0, b, g.pitch_um);
+    let exact = rs_field(&src, &g, WL, 1.0, z, &pts);
+    let asm: Vec<Complex64> = pts.iter().map(|&(x, y)| sample(&u, &g, x, y)).collect();
+    let e = rel_err(&asm, &exact);
+    eprintln!("BL-ASM vs RS: rel err {e:.2e}, {acc:?}");
+    assert!(e < 1e-3, "relative field error {e}");
+}
+
+#[test]
+fn power_is_conserved_up_to_the_stated_cuts() {
+    let g = grid(128, 0.0);
+    let src = disc(&g, 6.0, 0.3);
+    for method in [
+        Method::BandLimited(BandLimit::matsushima(&g, [0.0, 0.0])),
+        Method::PlainUnchecked {
+            offset_um: [0.0, 0.0],
+        },
+    ] {
+        let p = plan(g, 40.0, method);
+        let mut u = src.clone();
+        let mut tmp = vec![Complex64::new(0.0, 0.0); g.n * g.n];
+        let acc = p.propagate(&mut u, &mut tmp).unwrap();
+        let p_in = metafab::backsim::propagate::power(&src, g.pitch_um);
+        let p_out = metafab::backsim::propagate::power(&u, g.pitch_um);
+        // Parseval: the input power is split exactly into kept, aliased and evanescent parts.
+        let split = acc.power_kept + acc.power_aliased + acc.power_evanescent;
+        assert!((split - p_in).abs() < 1e-12 * p_in, "{split} vs {p_in}");
+        assert!((acc.power_in - p_in).abs() < 1e-12 * p_in);
+        let expect = match method {
+            Method::BandLimited(_) => acc.power_kept,
+            _ => acc.power_kept + acc.power_aliased,
+        };
+        assert!(
+            (p_out - expect).abs() < 1e-10 * p_in,
+            "{method:?}: out {p_out} expected {expect}"
+        );
+        assert!(acc.power_evanescent < 1e-2 * p_in);
+    }
+}
+
+#[test]
+fn plain_asm_aliases_at_long_distance_and_wide_angle_and_is_refused() {
+    // A 30 deg beam over 200 um walks 115 um: far out of a 64 um window.
+    let (n, a, z, sx) = (256, 8.0, 200.0, 0.5);
+    let g = grid(n, 0.0);
+    let src = disc(&g, a, sx);
+    let walk = z * sx / (1.0f64 - sx * sx).sqrt();
+    let mut tmp = vec![Complex64::new(0.0, 0.0); n * n];
+    // Checked plain ASM refuses, naming the reason.
+    let p = plan(
+        g,
+        z,
+        Method::Plain {
+            offset_um: [0.0; 2],
+        },
+    );
+    let err = p
+        .propagate(&mut src.clone(), &mut tmp)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("alias"), "{err}");
+    // Unchecked plain ASM puts the beam (wrapped by a whole window) where the truth is dark.
+    let wrapped = walk - (walk / g.width_um()).round() * g.width_um();
+    let pts = region(
+        (wrapped / g.pitch_um).round() * g.pitch_um,
+        10.0,
+        g.pitch_um,
+    );
+    let truth = rs_field(&src, &g, WL, 1.0, z, &pts);
+    let truth_max = truth.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    let mut u = src.clone();
+    p_unchecked(&g, z).propagate(&mut u, &mut tmp).unwrap();
+    let plain_max = pts
+        .iter()
+        .map(|&(x, y)| sample(&u, &g, x, y).norm())
+        .fold(0.0, f64::max);
+    eprintln!("aliasing case: truth max {truth_max:.3e}, plain ASM max {plain_max:.3e}");
+    assert!(plain_max > 10.0 * truth_max, "plain ASM should alias here");
+    // The shifted band-limited method follows the beam and matches the direct sum there
+    // (on a 128 um window: the band a 64 um window keeps cuts 8e-4 of the power, 5e-3 error).
+    let g = grid(2 * n, 0.0);
+    let src = disc(&g, a, sx);
+    let mut tmp = vec![Complex64::new(0.0, 0.0); 4 * n * n];
+    let offset = (walk / g.pitch_um).round() * g.pitch_um;
+    let b = 10.0;
+    let bl = BandLimit {
+        offset_um: [offset, 0.0],
+        half_range_um: [g.width_um() - a - b; 2],
+    };
+    let p = plan(g, z, Method::BandLimited(bl));
+    let mut u = src.clone();
+    p.propagate(&mut u, &mut tmp).unwrap();
+    let out = grid(2 * n, offset);
+    let pts = region(offset, b, g.pitch_um);
+    let exact = rs_field(&src, &g, WL, 1.0, z, &pts);
+    let asm: Vec<Complex64> = pts.iter().map(|&(x, y)| sample(&u, &out, x, y)).collect();
+    let e = rel_err(&asm, &exact);
+    eprintln!("shifted BL-ASM vs RS at the walked-off beam: rel err {e:.2e}");
+    assert!(e < 1e-3, "shifted: relative field error {e}");
+}
+
+fn p_unchecked(g: &Grid, z: f64) -> AsmPlan {
+    plan(
+        *g,
+        z,
+        Method::PlainUnchecked {
+            offset_um: [0.0; 2],
+        },
+    )
+}
+
+#[test]
+fn chirp_z_zoom_matches_a_direct_dft() {
+    let n = 32;
+    let w = 8.0;
+    let mut spec = vec![Complex64::new(0.0, 0.0); n * n];
+    for (k, s) in spec.iter_mut().enumerate() {
+        *s = Complex64::new(((k * 7) % 13) as f64 - 6.0, ((k * 5) % 11) as f64 - 5.0);
+    }
+    let (m, delta, origin) = (9, 0.07, [-0.3, 0.45]);
+    let z = ZoomPlan2::new(n, w, m, delta, origin, &mut FftPlanner::new());
+    let got = z.run(&spec);
+    let f = |k: usize| {
+        let kk = if k < n / 2 {
+            k as f64
+        } else {
+            k as f64 - n as f64
+        };
+        kk / w
+    };
+    let mut max_err: f64 = 0.0;
+    for r in 0..m {
+        for c in 0..m {
+            let (x, y) = (origin[0] + c as f64 * delta, origin[1] + r as f64 * delta);
+            let mut acc = Complex64::new(0.0, 0.0);
+            for ky in 0..n {
+                for kx in 0..n {
+                    let ph = std::f64::consts::TAU * (f(kx) * x + f(ky) * y);
+                    acc += spec[ky * n + kx] * Complex64::from_polar(1.0, ph);
+                }
+            }
+            acc /= (n * n) as f64;
+            max_err = max_err.max((acc - got[r * m + c]).norm());
+        }
+    }
+    assert!(max_err < 1e-10, "{max_err}");
+}
+
+/// Bessel J1 by the trapezoid rule on (1/pi) int_0^pi cos(t - x sin t) dt (spectrally
+/// accurate for a periodic integrand).
+fn bessel_j1(x: f64) -> f64 {
+    let k = 400;
+    let h = std::f64::consts::PI / k as f64;
+    let mut s = 0.0;
+    for i in 0..=k {
+        let t = i as f64 * h;
+        let w = if i == 0 || i == k { 0.5 } else { 1.0 };
+        s += w * (t - x * t.sin()).cos();
+    }
+    s * h / std::f64::consts::PI
+}
+
+#[test]
+fn ideal_lens_images_the_airy_pattern_and_the_diffraction_limited_mtf() {
+    use metafab::backsim::efficiency::spot_figures;
+    use metafab::backsim::mtf::{diffraction_mtf, mtf_curve};
+    use metafab::backsim::psf::Psf;
+    let (a, f): (f64, f64) = (15.0, 100.0);
+    let na = a / (a * a + f * f).sqrt();
+    let g = grid(512, 0.0);
+    let k = std::f64::consts::TAU / WL;
+    let n = g.n;
+    let mut u = vec![Complex64::new(0.0, 0.0); n * n];
+    for j in 0..n {
+        for i in 0..n {
+            let (x, y) = (g.x(i), g.y(j));
+            let r2 = x * x + y * y;
+            if r2 <= a * a {
+                u[j * n + i] = Complex64::from_polar(1.0, -k * ((r2 + f * f).sqrt() - f));
+            }
+        }
+    }
+    let p_in = metafab::backsim::propagate::power(&u, g.pitch_um);
+    let b = 56.0;
+    let bl = BandLimit {
+        offset_um: [0.0, 0.0],
+        half_range_um: [g.width_um() - a - b; 2],
+    };
+    let p = plan(g, f, Method::BandLimited(bl));
+    let mut tmp = vec![Complex64::new(0.0, 0.0); n * n];
+    p.propagate(&mut u, &mut tmp).unwrap();
+    let mut psf = None;
+    Psf::accumulate(&g, &u, b, 1.0, &mut psf);
+    let psf = psf.unwrap();
+    let fig = spot_figures(&psf);
+    // Airy pattern I(r) / I(0) = (2 J1(v) / v)^2, v = 2 pi NA r / lambda, along x and y.
+    let c = psf.m / 2;
+    let mut airy_err: f64 = 0.0;
+    for d in 1..40 {
+        let r = d as f64 * g.pitch_um;
+        let v = std::f64::consts::TAU * na * r / WL;
+        let ideal = (2.0 * bessel_j1(v) / v).powi(2);
+        for val in [
+            psf.intensity[c * psf.m + c + d],
+            psf.intensity[(c + d) * psf.m + c],
+        ] {
+            airy_err = airy_err.max((val / psf.intensity[c * psf.m + c] - ideal).abs());
+        }
+    }
+    // Strehl against the same pupil and power: peak = P pi NA^2 / lambda^2.
+    let strehl = fig.peak / (p_in * std::f64::consts::PI * na * na / (WL * WL));
+    // MTF against the diffraction limit, both directions, 0 to the cut-off.
+    let vc = 2.0 * na / WL * 1e3;
+    let freqs: Vec<f64> = (0..=60).map(|i| vc * i as f64 / 60.0).collect();
+    let mut mtf_err: f64 = 0.0;
+    for tangential in [true, false] {
+        for [v, m] in mtf_curve(&psf, tangential, &freqs) {
+            mtf_err = mtf_err.max((m - diffraction_mtf(v, vc)).abs());
+        }
+    }
+    let fwhm_ideal = 0.5145 * WL / na;
+    eprintln!(
+        "ideal lens NA {na:.4}: Airy max err {airy_err:.2e}, Strehl {strehl:.4}, MTF max err {mtf_err:.2e}, FWHM {:.4} vs {:.4} um, peak at ({:.3}, {:.3})",
+        fig.fwhm_um, fwhm_ideal, fig.peak_x_um, fig.peak_y_um
+    );
+    assert!(airy_err < 0.01, "Airy pattern error {airy_err}");
+    assert!(mtf_err < 0.01, "MTF error {mtf_err}");
+    assert!((strehl - 1.0).abs() < 0.02, "Strehl {strehl}");
+    assert!((fig.fwhm_um - fwhm_ideal).abs() < 0.05 * fwhm_ideal);
+}
+
+/// The default recipe reduced to two fields at one wavelength (fast).
+fn quick_recipe(dir: &std::path::Path, fields: &str, wavelengths: &str) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(crate::util::default_recipe()).unwrap();
+    let i = text.find("[backsim]").expect("[backsim] section");
+    let text = format!(
+        "{}[backsim]\nfields_deg = {fields}\nwavelengths_um = {wavelengths}\npolarisations = \"te\"\n",
+        &text[..i]
+    );
+    crate::util::write(dir, "quick.toml", &text)
+}
+
+#[test]
+fn backsim_cli_end_to_end_and_bad_input() {
+    let dir = crate::util::tempdir();
+    let d = dir.path();
+    let recipe = quick_recipe(d, "[0.0, 70.0]", "[0.532]");
+    let r = recipe.to_str().unwrap();
+    let out = crate::util::metafab(d, &["design", r, "--out", "o", "--quiet"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = crate::util::metafab(
+        d,
+        &["backsim", r, "--out", "o", "--quiet", "--synthetic-library"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(d.join("o/backsim/mtf.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let fields = v["fields"].as_array().unwrap();
+    assert_eq!(fields.len(), 2);
+    for f in fields {
+        for key in [
+            "angle_deg",
+            "wavelength_nm",
+            "strehl",
+            "efficiency",
+            "fwhm_um",
+            "image_height_um",
+            "miss_fraction",
+            "mtf_tangential",
+            "mtf_sagittal",
+            "diffraction_limit",
+        ] {
+            assert!(!f[key].is_null(), "missing {key}");
+        }
+        let eff = f["efficiency"].as_f64().unwrap();
+        assert!(eff > 0.3 && eff < 1.0, "efficiency {eff}");
+        let s = f["strehl"].as_f64().unwrap();
+        assert!(s > 0.5 && s <= 1.05, "Strehl {s}");
+    }
+    // The on-axis image is at 0, the 70 deg image near the ray-traced height.
+    assert!(fields[0]["image_height_um"].as_f64().unwrap().abs() < 0.5);
+    let h70 = fields[1]["image_height_um"].as_f64().unwrap();
+    let design: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("o/design.json")).unwrap()).unwrap();
+    let traced = design["fields"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["angle_deg"].as_f64() == Some(70.0))
+        .unwrap()["image_height_um"]
+        .as_f64()
+        .unwrap();
+    assert!((h70 - traced).abs() < 2.0, "{h70} vs traced {traced}");
+    assert!(v["usaf"]["contrast_vertical"].as_f64().unwrap() > 0.2);
+    assert!(d.join("o/backsim/psf/psf_0p0deg_532nm.npy").exists());
+    // NPY header is v1.0 and the shape matches.
+    let npy = std::fs::read(d.join("o/backsim/psf/psf_0p0deg_532nm.npy")).unwrap();
+    assert_eq!(&npy[..8], b"\x93NUMPY\x01\x00");
+    let hl = u16::from_le_bytes([npy[8], npy[9]]) as usize;
+    assert_eq!((10 + hl) % 64, 0);
+    // compare-mtf: identical passes; a lowered tangential MTF fails with exit 3.
+    let m = "o/backsim/mtf.json";
+    let out = crate::util::metafab(d, &["compare-mtf", m, m, "--quiet"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut worse = v.clone();
+    for p in worse["fields"][1]["mtf_tangential"].as_array_mut().unwrap() {
+        let y = p[1].as_f64().unwrap();
+        p[1] = serde_json::json!(y * 0.9);
+    }
+    std::fs::write(d.join("worse.json"), worse.to_string()).unwrap();
+    let out = crate::util::metafab(
+        d,
+        &[
+            "compare-mtf",
+            m,
+            "worse.json",
+            "--tolerance",
+            "0.02",
+            "--quiet",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(err.contains("MTF regressed"), "{err}");
+    assert!(d.join("compare_mtf.json").exists() && d.join("compare_mtf.png").exists());
+    // Bad input: a field beyond the design FOV, a wavelength outside the PDK tables.
+    for (fields, wls, needle) in [
+        ("[0.0, 75.0]", "[0.532]", "beyond the design field of view"),
+        ("[0.0]", "[0.9]", "outside the PDK tables"),
+    ] {
+        let bad = quick_recipe(d, fields, wls);
+        let out = crate::util::metafab(
+            d,
+            &[
+                "backsim",
+                bad.to_str().unwrap(),
+                "--out",
+                "o",
+                "--quiet",
+                "--synthetic-library",
+            ],
+        );
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(needle), "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+}
+
+#[test]
+fn masks_that_do_not_match_the_pdk_are_refused() {
+    use metafab::backsim::metasurface::{apply, check_source, post_table, DesignPosts};
+    use metafab::design::EvenPhase;
+    let lib = metafab::backsim::synthetic::synthetic_library();
+    let mut src = DesignPosts::new(
+        EvenPhase {
+            norm_radius_um: 770.0,
+            coefficients_rad: vec![-1000.0],
+        },
+        770.0,
+        &lib,
+    );
+    src.pitch_um = 0.25;
+    let e = check_source(&src, &lib).unwrap_err().to_string();
+    assert!(e.contains("do not match the PDK"), "{e}");
+    let table = post_table(&lib, 0.532, 0.0, metafab::pdk::Polarisation::Te);
+    let mut field = vec![Complex64::new(1.0, 0.0); 4];
+    let e = apply(&mut field, &[0, 1, 9, 2], &table)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("do not match the PDK"), "{e}");
+}
+
+#[test]
+fn metafab_run_runs_every_stage_then_skips_unchanged_ones() {
+    let dir = crate::util::tempdir();
+    let d = dir.path();
+    // A small lens (500 um metasurface, 10 deg half-FOV) and the test library as the PDK's.
+    let pdk = d.join("pdk");
+    std::fs::create_dir_all(&pdk).unwrap();
+    std::fs::copy(
+        crate::util::repo().join("pdk/rules.toml"),
+        pdk.join("rules.toml"),
+    )
+    .unwrap();
+    std::fs::copy(
+        crate::util::repo().join("tests/data/library_synthetic7.json"),
+        pdk.join("library_si_lowloss.json"),
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(crate::util::default_recipe()).unwrap();
+    let i = text.find("[backsim]").unwrap();
+    let text = format!(
+        "{}[backsim]\nfields_deg = [0.0]\nwavelengths_um = [0.532]\npolarisations = \"te\"\n",
+        &text[..i]
+    )
+    .replace("half_fov_deg = 70.0", "half_fov_deg = 10.0")
+    .replace("diameter_um = 1540.0", "diameter_um = 500.0")
+    .replace(
+        "fields_deg = [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 65.0, 70.0]\n\n[layout]",
+        "fields_deg = [0.0, 5.0, 10.0]\n\n[layout]",
+    )
+    .replace("pdk_dir = \"../pdk\"", "pdk_dir = \"pdk\"")
+    .replace(
+        "mark_offset_um = [1000.0, 1000.0]",
+        "mark_offset_um = [450.0, 450.0]",
+    );
+    let recipe = crate::util::write(d, "small.toml", &text);
+    let r = recipe.to_str().unwrap();
+    let args = ["run", r, "--out", "o", "--baseline", "none.json", "--quiet"];
+    let first = crate::util::metafab(d, &args);
+    let err = String::from_utf8_lossy(&first.stderr).to_string();
+    assert!(matches!(first.status.code(), Some(0) | Some(3)), "{err}");
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("o/run.json")).unwrap()).unwrap();
+    let stages: Vec<&str> = rec["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["stage"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        stages,
+        ["design", "layout", "verify", "backsim", "compare-mtf"]
+    );
+    assert!(rec["stages"].as_array().unwrap()[..4]
+        .iter()
+        .all(|s| s["ran"] == true));
+    let mtf: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("o/backsim/mtf.json")).unwrap())
+            .unwrap();
+    assert!(
+        mtf["post_source"].as_str().unwrap().starts_with("GDS"),
+        "{}",
+        mtf["post_source"]
+    );
+    // Second run: nothing changed, every stage skipped, same exit code.
+    let second = crate::util::metafab(d, &args);
+    assert_eq!(second.status.code(), first.status.code());
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("o/run.json")).unwrap()).unwrap();
+    assert!(rec["stages"].as_array().unwrap()[..4]
+        .iter()
+        .all(|s| s["ran"] == false));
+    // The baseline regression: comparing against its own output passes.
+    std::fs::copy(d.join("o/backsim/mtf.json"), d.join("base.json")).unwrap();
+    let third = crate::util::metafab(
+        d,
+        &[
+            "run",
+            r,
+            "--out",
+            "o",
+            "--baseline",
+            "base.json",
+            "--quiet",
+            "--json",
+        ],
+    );
+    let out = String::from_utf8_lossy(&third.stdout);
+    assert!(out.contains("worst |dMTF| 0.0000"), "{out}");
+    // Masks that do not match the PDK: the same GDS against a library of other diameters.
+    let pdk2 = d.join("pdk2");
+    std::fs::create_dir_all(&pdk2).unwrap();
+    std::fs::copy(pdk.join("rules.toml"), pdk2.join("rules.toml")).unwrap();
+    let mut other = metafab::backsim::synthetic::synthetic_library();
+    for (k, p) in other.posts.iter_mut().enumerate() {
+        p.diameter_um = 0.085 + 0.013 * k as f64;
+    }
+    std::fs::write(
+        pdk2.join("library_si_lowloss.json"),
+        serde_json::to_string(&other).unwrap(),
+    )
+    .unwrap();
+    let bad = crate::util::metafab(d, &["backsim", r, "--out", "o", "--pdk", "pdk2", "--quiet"]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(err.contains("masks do not match the PDK"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
