@@ -92,7 +92,7 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
         model.media(w)?;
     }
     let pitch_nm = (model.cell.pitch_um * 1000.0).round() as u32;
-    let min_nm = (rules.rules.min_feature_um * 1000.0).round() as u32;
+    let min_nm = drawable_min_diameter_nm(&rules)?;
     let max_nm = pitch_nm - (rules.rules.min_gap_um * 1000.0).round() as u32;
     let fab = options.fab_error_nm;
     let diam = sweep::diameters_um(
@@ -248,4 +248,58 @@ pub fn compare(a: &Library, b: &Library, tol: f64) -> Vec<String> {
         ));
     }
     out
+}
+
+/// The smallest diameter (whole nm) whose post, drawn as layout draws it (area-equivalent
+/// `post_vertices`-gon snapped to the database grid), has a width of at least
+/// `rules.min_feature_um` as the verifier measures it (projection metric). A polygon is narrower
+/// than its area-equivalent circle: a 60 nm 32-gon is 58.8 nm wide facing edge to facing edge,
+/// so selecting 60 nm posts would build a library whose own masks fail DRC.
+pub fn drawable_min_diameter_nm(rules: &Rules) -> Result<u32> {
+    let min_feature_nm = rules.rules.min_feature_um * 1000.0;
+    let dbu_nm = rules.dbu_nm as f64;
+    let start = min_feature_nm.ceil() as u32;
+    for d_nm in start..start + 50 {
+        let poly =
+            crate::layout::post_cell::PostPolygon::new(d_nm as f64 / dbu_nm, rules.post_vertices)?;
+        let verts: Vec<(f64, f64)> = poly
+            .vertices
+            .iter()
+            .map(|&(x, y)| (x as f64 * dbu_nm, y as f64 * dbu_nm))
+            .collect();
+        if crate::verify::geometry::min_width(&verts) >= min_feature_nm - 1e-9 {
+            return Ok(d_nm);
+        }
+    }
+    Err(crate::error::Error::numerical(
+        "pdk",
+        format!(
+            "no diameter within 50 nm of min_feature_um = {} draws wide enough",
+            rules.rules.min_feature_um
+        ),
+    ))
+}
+
+#[cfg(test)]
+mod drawable_tests {
+    use super::*;
+
+    /// Regression: the committed rules' smallest post must be drawable at min_feature width.
+    #[test]
+    fn smallest_post_is_wide_enough_as_drawn() {
+        let rules = Rules::load(crate::pdk::default_dir().join("rules.toml")).unwrap();
+        let d = drawable_min_diameter_nm(&rules).unwrap();
+        assert!(d > 60 && d <= 64, "{d}");
+        let width = |d: u32| {
+            let p =
+                crate::layout::post_cell::PostPolygon::new(d as f64, rules.post_vertices).unwrap();
+            let v: Vec<(f64, f64)> = p
+                .vertices
+                .iter()
+                .map(|&(x, y)| (x as f64, y as f64))
+                .collect();
+            crate::verify::geometry::min_width(&v)
+        };
+        assert!(width(d) >= 60.0 && width(d - 1) < 60.0);
+    }
 }
