@@ -107,7 +107,8 @@ fn committed_libraries_load_for_layout() {
             .unwrap();
         assert_eq!(lib.posts.len(), 7);
         assert_eq!(lib.harmonics, build::LIBRARY_HARMONICS);
-        let d_min = pdk.rules.rules.min_feature_um;
+        // The smallest post must meet min_feature as drawn (polygon width), not only as a circle.
+        let d_min = build::drawable_min_diameter_nm(&pdk.rules).unwrap() as f64 * 1e-3;
         let d_max = lib.cell.pitch_um - pdk.rules.rules.min_gap_um;
         for p in &lib.posts {
             assert!(p.diameter_um >= d_min - 1e-9 && p.diameter_um <= d_max + 1e-9);

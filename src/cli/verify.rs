@@ -39,6 +39,7 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
         metasurface_diameter_um: s.metasurface.diameter_um,
         aperture_diameter_um: s.aperture.diameter_um,
         dir: dir.clone(),
+        use_local_angle: loaded.recipe.layout.use_local_angle,
     };
     let opts = VerifyOptions {
         neighbour: if args.neighbours == "rtree" {

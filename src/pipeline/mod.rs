@@ -208,6 +208,7 @@ pub fn run(
                         metasurface_diameter_um: s.metasurface.diameter_um,
                         aperture_diameter_um: s.aperture.diameter_um,
                         dir: dir.to_path_buf(),
+                        use_local_angle: recipe.recipe.layout.use_local_angle,
                     },
                     &crate::verify::VerifyOptions::default(),
                     &p,

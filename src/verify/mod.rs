@@ -61,6 +61,10 @@ pub struct VerifyInputs<'a> {
     pub aperture_diameter_um: f64,
     /// Folder with the masks and `design.json`; reports are written here.
     pub dir: PathBuf,
+    /// Evaluate each post's realised phase at the local incidence angle of `design.json`'s
+    /// `local_incidence` table (the recipe's `layout.use_local_angle`: the incidence the posts
+    /// were chosen for), instead of at normal incidence.
+    pub use_local_angle: bool,
 }
 
 /// Seconds spent per step.
@@ -326,6 +330,12 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     let design_path = inputs.dir.join(DESIGN_JSON);
     let phase = if design_path.exists() {
         let d = DesignPhase::load(&design_path)?;
+        let incidence = if inputs.use_local_angle {
+            Some(crate::layout::DesignInput::load(&design_path)?)
+                .filter(|i| !i.local_incidence.is_empty())
+        } else {
+            None
+        };
         Some(phase_error::run(
             &posts,
             &phase_error::PhaseInputs {
@@ -334,6 +344,7 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
                 wavelength_um: d.wavelength_um,
                 radius_um: inputs.metasurface_diameter_um / 2.0,
                 dbu_um,
+                incidence: incidence.as_ref(),
             },
             &phase_error::PhaseGrid {
                 map_pixels: opts.map_pixels,

@@ -1,6 +1,8 @@
 //! Phase error of the masks as drawn: for each post, the realised phase (the library phase of
-//! the post its polygon matches, corrected to first order by the library's dphase/dd for the
-//! drawn diameter's error) against the designed phase at its site, after removing the optimal
+//! the post its polygon matches, at the local incidence angle of `design.json` when the layout
+//! chose posts for it, i.e. arg(t_TE + t_TM) as layout's complex lookup uses it, else at normal
+//! incidence; corrected to first order by the library's dphase/dd for the drawn diameter's
+//! error) against the designed phase at its site, after removing the optimal
 //! global phase offset: a first estimate c0 = arg sum exp(i (realised - designed)) (circular
 //! mean over every 8th row of sites), then one pass over every post accumulating the wrapped
 //! residuals r = wrap(realised - designed - c0); the offset is c = c0 + mean(r), the
@@ -66,16 +68,40 @@ fn wrap(x: f64) -> f64 {
     y - TAU * (y * (1.0 / TAU)).floor() - PI
 }
 
-/// Realised phase per shape (None when unmatched).
-fn shape_phase(shapes: &ShapeTable, lib: &Library) -> Vec<Option<f64>> {
+/// Realised phase of each shape at normal incidence (None when unmatched), and the matched
+/// post and diameter correction.
+fn shape_phase(shapes: &ShapeTable, lib: &Library) -> Vec<Option<(usize, f64)>> {
     shapes
         .shapes
         .iter()
         .map(|s| match s.matched {
-            Match::Post(k, e) => {
-                Some(lib.posts[k].phase_rad + lib.posts[k].dphase_dd_rad_per_nm * e)
-            }
+            Match::Post(k, e) => Some((k, lib.posts[k].dphase_dd_rad_per_nm * e)),
             Match::None(_) => None,
+        })
+        .collect()
+}
+
+/// Radial bins of the angle-dependent phase table.
+const ANGLE_BINS: usize = 2048;
+
+/// Per post, the phase arg(t_TE + t_TM) at the local incidence of each radial bin (or the
+/// normal-incidence library phase in a single bin when no angles are given).
+fn post_phase_tables(inp: &PhaseInputs) -> Vec<Vec<f64>> {
+    let lib = inp.library;
+    (0..lib.posts.len())
+        .map(|k| match inp.incidence {
+            None => vec![lib.posts[k].phase_rad],
+            Some(d) => (0..ANGLE_BINS)
+                .map(|b| {
+                    let r = (b as f64 + 0.5) * inp.radius_um / ANGLE_BINS as f64;
+                    let a = d.mean_angle_deg(r);
+                    let te =
+                        lib.transmission(k, inp.wavelength_um, a, crate::pdk::Polarisation::Te);
+                    let tm =
+                        lib.transmission(k, inp.wavelength_um, a, crate::pdk::Polarisation::Tm);
+                    (te + tm).arg()
+                })
+                .collect(),
         })
         .collect()
 }
@@ -157,6 +183,8 @@ impl Acc {
 /// Inputs of the phase-error computation.
 pub struct PhaseInputs<'a> {
     pub phase: &'a EvenPhase,
+    /// Local incidence against radius (design.json); `None`: normal incidence.
+    pub incidence: Option<&'a crate::layout::DesignInput>,
     pub library: &'a Library,
     pub wavelength_um: f64,
     pub radius_um: f64,
@@ -167,6 +195,18 @@ pub struct PhaseInputs<'a> {
 pub fn run(posts: &Posts, inp: &PhaseInputs, g: &PhaseGrid) -> PhaseErrorReport {
     let shapes = posts.shapes;
     let sp = shape_phase(shapes, inp.library);
+    let tables = post_phase_tables(inp);
+    let realised = |shape: u32, x: f64, y: f64| -> Option<f64> {
+        let (k, corr) = sp[shape as usize]?;
+        let t = &tables[k];
+        let b = if t.len() == 1 {
+            0
+        } else {
+            (((x * x + y * y).sqrt() / inp.radius_um * ANGLE_BINS as f64) as usize)
+                .min(ANGLE_BINS - 1)
+        };
+        Some(t[b] + corr)
+    };
     let grid = &posts.grid;
     let q_um = grid.pitch as f64 * inp.dbu_um;
     let r_um = inp.radius_um;
@@ -220,7 +260,7 @@ pub fn run(posts: &Posts, inp: &PhaseInputs, g: &PhaseGrid) -> PhaseErrorReport 
                                 &mut acc,
                                 i as f64 * q_um,
                                 j as f64 * q_um,
-                                sp[decode(code).0 as usize],
+                                realised(decode(code).0, i as f64 * q_um, j as f64 * q_um),
                                 c,
                                 bins,
                             );
@@ -233,8 +273,9 @@ pub fn run(posts: &Posts, inp: &PhaseInputs, g: &PhaseGrid) -> PhaseErrorReport 
         for k in 0..posts.irregular.len() {
             let p = posts.centroid(PostId::Irr(k));
             let (i, j) = grid.nearest(p);
-            let psi = sp[posts.irregular[k].shape as usize];
-            visit(&mut acc, i as f64 * q_um, j as f64 * q_um, psi, c, bins);
+            let (x, y) = (i as f64 * q_um, j as f64 * q_um);
+            let psi = realised(posts.irregular[k].shape, x, y);
+            visit(&mut acc, x, y, psi, c, bins);
         }
         acc
     };

@@ -14,6 +14,7 @@ fn check_with(m: &Mini, opts: &VerifyOptions) -> (tempfile::TempDir, verify::Che
         metasurface_diameter_um: mini::MS_DIAMETER_UM,
         aperture_diameter_um: mini::AP_DIAMETER_UM,
         dir: dir.path().join("out"),
+        use_local_angle: false,
     };
     let c = verify::check(&inputs, opts, &metafab::progress::Progress::hidden()).unwrap();
     (dir, c)
