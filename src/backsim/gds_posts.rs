@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::pdk::Pdk;
 use crate::verify::drc::shapes::{Match, ShapeTable};
 use crate::verify::drc::sites::{decode, place, PlaceLimits, SiteGrid};
-use crate::verify::gds_read::{gds_error, GdsLibrary, Hierarchy};
+use crate::verify::gds_read::{gds_error, Hierarchy};
 use crate::verify::VerifyOptions;
 use rayon::prelude::*;
 use std::path::Path;
@@ -32,17 +32,7 @@ impl GdsPosts {
     pub fn read(path: &Path, pdk: &Pdk, metasurface_diameter_um: f64) -> Result<Self> {
         let opts = VerifyOptions::default();
         let dbu_nm = pdk.rules.dbu_nm as f64;
-        let lib = GdsLibrary::read(path, &opts.read)?;
-        if (lib.dbu_nm() - dbu_nm).abs() > 1e-9 * dbu_nm {
-            return Err(Error::input(
-                path,
-                "UNITS",
-                format!(
-                    "masks do not match the PDK: database unit {} nm vs the PDK's dbu_nm = {dbu_nm}",
-                    lib.dbu_nm()
-                ),
-            ));
-        }
+        let lib = crate::verify::read_gds(path, &opts, dbu_nm)?;
         let h = Hierarchy::new(&lib, None, &opts.walk).map_err(|e| gds_error(path, e))?;
         let l = pdk.rules.layer("posts")?;
         let shapes = ShapeTable::build(

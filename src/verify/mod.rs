@@ -100,14 +100,15 @@ fn layer_of(pdk: &Pdk, role: &str) -> Result<(i16, i16)> {
     Ok((l.layer, l.datatype))
 }
 
-fn read_gds(path: &Path, opts: &VerifyOptions, dbu_nm: f64) -> Result<GdsLibrary> {
+/// Read a mask file and check its database unit against the PDK's.
+pub(crate) fn read_gds(path: &Path, opts: &VerifyOptions, dbu_nm: f64) -> Result<GdsLibrary> {
     let lib = GdsLibrary::read(path, &opts.read)?;
     if (lib.dbu_nm() - dbu_nm).abs() > 1e-9 * dbu_nm {
         return Err(Error::input(
             path,
             "UNITS",
             format!(
-                "database unit {} nm differs from the PDK's dbu_nm = {dbu_nm}",
+                "masks do not match the PDK: database unit {} nm vs the PDK's dbu_nm = {dbu_nm}",
                 lib.dbu_nm()
             ),
         ));
