@@ -116,6 +116,30 @@ pub(crate) fn read_gds(path: &Path, opts: &VerifyOptions, dbu_nm: f64) -> Result
     Ok(lib)
 }
 
+/// One `unknown_layer` violation per polygon on a layer the PDK's layer map does not name.
+fn unknown_layers(
+    polys: &[OtherPoly],
+    known: &[(i16, i16)],
+    face: &str,
+    u: Units,
+    f: &mut drc::Findings,
+) {
+    for p in polys.iter().filter(|p| !known.contains(&p.layer)) {
+        f.push(drc::Violation {
+            rule: "unknown_layer",
+            position_um: u.um(geometry::centroid(&p.verts)),
+            lattice_index: None,
+            measured: p.layer.0 as f64,
+            limit: 0.0,
+            unit: "layer",
+            note: format!(
+                "{face}layer {}/{} is not in the PDK layer map",
+                p.layer.0, p.layer.1
+            ),
+        });
+    }
+}
+
 /// Collect every placed polygon of a file (for the aperture face).
 fn all_polygons(h: &Hierarchy, opts: &VerifyOptions) -> (Vec<OtherPoly>, u64) {
     let shapes = drc::shapes::ShapeTable {
@@ -232,21 +256,7 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
         .collect();
     let keepouts: Vec<&OtherPoly> = placed.others.iter().filter(|p| p.layer == keep_l).collect();
     drc::keepout::run(&posts, &keepouts, u, &mut f);
-    for p in placed.others.iter().filter(|p| !known.contains(&p.layer)) {
-        let c = geometry::centroid(&p.verts);
-        f.push(drc::Violation {
-            rule: "unknown_layer",
-            position_um: u.um(c),
-            lattice_index: None,
-            measured: p.layer.0 as f64,
-            limit: 0.0,
-            unit: "layer",
-            note: format!(
-                "layer {}/{} is not in the PDK layer map",
-                p.layer.0, p.layer.1
-            ),
-        });
-    }
+    unknown_layers(&placed.others, &known, "", u, &mut f);
     let skipped: u64 = lib.cells.iter().map(|c| c.skipped).sum();
     if skipped > 0 {
         f.add_count("unsupported_element", skipped);
@@ -308,21 +318,7 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
         opts.mark_tol_um,
         &mut f,
     );
-    for p in ap_polys.iter().filter(|p| !known.contains(&p.layer)) {
-        let c = geometry::centroid(&p.verts);
-        f.push(drc::Violation {
-            rule: "unknown_layer",
-            position_um: u.um(c),
-            lattice_index: None,
-            measured: p.layer.0 as f64,
-            limit: 0.0,
-            unit: "layer",
-            note: format!(
-                "aperture face: layer {}/{} is not in the PDK layer map",
-                p.layer.0, p.layer.1
-            ),
-        });
-    }
+    unknown_layers(&ap_polys, &known, "aperture face: ", u, &mut f);
     tm.aperture_s = t.elapsed().as_secs_f64();
     progress.inc(1);
 
