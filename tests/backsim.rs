@@ -384,11 +384,51 @@ fn backsim_cli_end_to_end_and_bad_input() {
         ] {
             assert!(!f[key].is_null(), "missing {key}");
         }
-        let eff = f["efficiency"].as_f64().unwrap();
-        assert!(eff > 0.3 && eff < 1.0, "efficiency {eff}");
-        let s = f["strehl"].as_f64().unwrap();
-        assert!(s > 0.5 && s <= 1.05, "Strehl {s}");
     }
+    // Physics of the synthetic library (TE: T = 0.95 (1 - 0.35 sin^2 theta_sub), seven ideal
+    // levels): the post loss is 1 - T at the field's substrate incidence (0 and 40 deg), the
+    // Strehl near the 7-level scalar efficiency sinc^2(1/7) = 0.935 (lower at 70 deg, where
+    // about two posts per 2 pi remain near the rim), and the efficiency and FWHM as measured
+    // when these tests were written (regression anchors, +-0.01 and Airy 0.5145 lambda / NA).
+    let sinc2 = {
+        let x = std::f64::consts::PI / 7.0;
+        (x.sin() / x).powi(2)
+    };
+    for (f, (eff, strehl_tol)) in fields.iter().zip([(0.830, 0.015), (0.708, 0.04)]) {
+        let inc = f["incidence_deg"].as_f64().unwrap().to_radians();
+        let t = 0.95 * (1.0 - 0.35 * inc.sin().powi(2));
+        let loss = f["power"]["post_loss"].as_f64().unwrap();
+        assert!(
+            (loss - (1.0 - t)).abs() < 0.005,
+            "{}: post loss {loss} vs {}",
+            f["angle_deg"],
+            1.0 - t
+        );
+        let s = f["strehl"].as_f64().unwrap();
+        assert!(
+            (s - sinc2).abs() < strehl_tol,
+            "{}: Strehl {s} vs {sinc2}",
+            f["angle_deg"]
+        );
+        let e = f["efficiency"].as_f64().unwrap();
+        assert!(
+            (e - eff).abs() < 0.01,
+            "{}: efficiency {e} vs {eff}",
+            f["angle_deg"]
+        );
+        assert_eq!(f["power"]["focal_disc"].as_f64(), Some(e));
+        let na = f["diffraction_limit"]["pupil"]["na_tangential"]
+            .as_f64()
+            .unwrap();
+        let fwhm = f["fwhm_um"].as_f64().unwrap();
+        let airy = 0.5145 * 0.532 / na;
+        assert!(
+            (fwhm - airy).abs() < 0.08 * airy,
+            "{}: FWHM {fwhm} vs {airy}",
+            f["angle_deg"]
+        );
+    }
+    assert!((fields[1]["incidence_deg"].as_f64().unwrap() - 40.0).abs() < 0.1);
     // The on-axis image is at 0, the 70 deg image near the ray-traced height.
     assert!(fields[0]["image_height_um"].as_f64().unwrap().abs() < 0.5);
     let h70 = fields[1]["image_height_um"].as_f64().unwrap();
@@ -526,7 +566,9 @@ fn metafab_run_runs_every_stage_then_skips_unchanged_ones() {
     let args = ["run", r, "--out", "o", "--baseline", "none.json", "--quiet"];
     let first = crate::util::metafab(d, &args);
     let err = String::from_utf8_lossy(&first.stderr).to_string();
-    assert!(matches!(first.status.code(), Some(0) | Some(3)), "{err}");
+    // The small lens passes every check; with no baseline file the regression is skipped,
+    // not failed.
+    assert_eq!(first.status.code(), Some(0), "{err}");
     let rec: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("o/run.json")).unwrap()).unwrap();
     let stages: Vec<&str> = rec["stages"]
@@ -542,6 +584,29 @@ fn metafab_run_runs_every_stage_then_skips_unchanged_ones() {
     assert!(rec["stages"].as_array().unwrap()[..4]
         .iter()
         .all(|s| s["ran"] == true));
+    assert_eq!(rec["pass"], true);
+    assert!(rec["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|s| s["pass"] == true));
+    // The stages' own reports: every post checked, no rule broken, the phase error of the
+    // 7-level library near the quantisation limit 2 pi / (7 sqrt 12) = 0.259 rad.
+    let drc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("o/drc.json")).unwrap()).unwrap();
+    assert!(drc["posts_checked"].as_u64().unwrap() > 3_000_000);
+    assert!(drc["violations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|v| v["count"] == 0));
+    let pe: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("o/phase_error.json")).unwrap())
+            .unwrap();
+    let rms = pe["rms_rad"].as_f64().unwrap();
+    assert!((rms - 0.259).abs() < 0.03, "phase error rms {rms}");
+    assert_eq!(pe["posts"], drc["posts_checked"]);
+    assert_eq!(pe["posts_unmatched"], 0);
     let mtf: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("o/backsim/mtf.json")).unwrap())
             .unwrap();
@@ -593,4 +658,260 @@ fn metafab_run_runs_every_stage_then_skips_unchanged_ones() {
     assert_eq!(bad.status.code(), Some(2), "{err}");
     assert!(err.contains("masks do not match the PDK"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
+
+/// A small lens for engine-level tests: 40 um stop over 100 um of fused silica, a quadratic
+/// phase focusing through 100 um of air, 10 um of cover glass and 10 um of air.
+fn small_setup(pol: metafab::backsim::options::Polarisations) -> metafab::backsim::engine::Setup {
+    use metafab::material::Material;
+    let f = 100.0 + 10.0 / 1.4607 + 10.0;
+    let r0 = 60.0;
+    let k = std::f64::consts::TAU / 0.532;
+    metafab::backsim::engine::Setup {
+        aperture_radius_um: 20.0,
+        substrate_um: 100.0,
+        substrate: Material::fused_silica(),
+        air_gap_um: 100.0,
+        cover_um: 10.0,
+        cover: Material::fused_silica(),
+        cover_to_pixels_um: 10.0,
+        metasurface_radius_um: r0,
+        phase: metafab::design::EvenPhase {
+            norm_radius_um: r0,
+            coefficients_rad: vec![-k * r0 * r0 / (2.0 * f)],
+        },
+        pitch_um: 0.22,
+        options: metafab::backsim::BacksimOptions {
+            fields_deg: vec![0.0, 15.0],
+            wavelengths_um: vec![0.532],
+            psf_half_width_um: 8.0,
+            polarisations: pol,
+            ..Default::default()
+        },
+    }
+}
+
+fn simulate_small(
+    pol: metafab::backsim::options::Polarisations,
+    lib: &metafab::pdk::Library,
+    angle_deg: f64,
+) -> metafab::backsim::engine::CaseResult {
+    use metafab::backsim::engine::{simulate, Buffers};
+    use metafab::backsim::metasurface::DesignPosts;
+    let setup = small_setup(pol);
+    let sampling = setup.sampling().unwrap();
+    let src = DesignPosts::new(setup.phase.clone(), setup.metasurface_radius_um, lib);
+    let mut buf = Buffers::new(sampling.n);
+    simulate(
+        &setup,
+        &sampling,
+        lib,
+        &src,
+        angle_deg,
+        0.532,
+        &mut FftPlanner::new(),
+        &mut buf,
+    )
+    .unwrap()
+}
+
+#[test]
+fn unpolarised_light_is_the_mean_of_the_te_and_tm_runs() {
+    use metafab::backsim::options::Polarisations;
+    // The synthetic library with TM made clearly different from TE: 0.6 of the amplitude and
+    // a phase error growing with the post index, so the TM image is dimmer and aberrated.
+    let mut lib = metafab::backsim::synthetic::synthetic_library();
+    for (k, post) in lib.table.tm.iter_mut().enumerate() {
+        let z = Complex64::from_polar(0.6, 0.4 * k as f64);
+        for w in post.iter_mut() {
+            for t in w.iter_mut() {
+                let v = Complex64::new(t[0], t[1]) * z;
+                *t = [v.re, v.im];
+            }
+        }
+    }
+    for angle in [0.0, 15.0] {
+        let te = simulate_small(Polarisations::Te, &lib, angle);
+        let tm = simulate_small(Polarisations::Tm, &lib, angle);
+        let both = simulate_small(Polarisations::Both, &lib, angle);
+        // The runs really differ (else the test proves nothing).
+        assert!(
+            tm.peak < 0.7 * te.peak,
+            "{angle} deg: TM {} TE {}",
+            tm.peak,
+            te.peak
+        );
+        // Intensities add: the unpolarised PSF is the mean of the two, sample by sample.
+        let peak = te.psf.intensity.iter().cloned().fold(0.0, f64::max);
+        let err = both
+            .psf
+            .intensity
+            .iter()
+            .zip(te.psf.intensity.iter().zip(&tm.psf.intensity))
+            .map(|(b, (e, m))| (b - 0.5 * (e + m)).abs())
+            .fold(0.0, f64::max);
+        assert!(err < 1e-12 * peak, "{angle} deg: max |I_both - mean| {err}");
+        // And so do the powers of the budget that are linear in intensity.
+        let mean = |f: fn(&metafab::backsim::engine::CaseResult) -> f64| 0.5 * (f(&te) + f(&tm));
+        for (name, get) in [
+            (
+                "post_loss",
+                (|c| c.budget.post_loss) as fn(&metafab::backsim::engine::CaseResult) -> f64,
+            ),
+            ("psf_window", |c| c.budget.psf_window),
+            ("zero_order", |c| c.budget.zero_order),
+            ("sensor_cut", |c| c.budget.sensor_cut),
+        ] {
+            assert!(
+                (get(&both) - mean(get)).abs() < 1e-12,
+                "{angle} deg {name}: {} vs {}",
+                get(&both),
+                mean(get)
+            );
+        }
+    }
+}
+
+#[test]
+fn the_diffraction_limit_of_each_field_is_its_closed_form_at_its_own_cut_off() {
+    use metafab::backsim::mtf::{diffraction_mtf, effective_pupil, mtf_curve};
+    use metafab::backsim::options::Polarisations;
+    let lib = metafab::backsim::synthetic::synthetic_library();
+    let setup = small_setup(Polarisations::Te);
+    for angle in [0.0, 15.0] {
+        let c = simulate_small(Polarisations::Te, &lib, angle);
+        // The effective pupil from the geometry, independently of the engine: the aperture's
+        // shadow (radius a at the chief-ray hit) seen from the image point.
+        let layers = setup.sensor_layers(0.532).unwrap();
+        let p = effective_pupil(&layers, c.chief_ray_hit_um, 20.0, c.image_height_um);
+        assert!(
+            (p.na_tangential - c.pupil.na_tangential).abs() < 1e-3,
+            "{angle}: {p:?} vs {:?}",
+            c.pupil
+        );
+        assert!((p.na_sagittal - c.pupil.na_sagittal).abs() < 1e-3);
+        // Paraxial on-axis check: NA = a / f' for the stop radius a over the reduced distance
+        // (tan -> sin at this NA 0.17 to 2 %).
+        if angle == 0.0 {
+            let f = 100.0 + 10.0 / 1.4607 + 10.0;
+            let na = (20.0f64 / f).atan().sin();
+            assert!(
+                (c.pupil.na_tangential - na).abs() < 0.02 * na,
+                "{} vs {na}",
+                c.pupil.na_tangential
+            );
+            assert!((c.pupil.na_tangential - c.pupil.na_sagittal).abs() < 1e-9);
+        }
+        for (curve, na) in [
+            (&c.dl_tangential, c.pupil.na_tangential),
+            (&c.dl_sagittal, c.pupil.na_sagittal),
+        ] {
+            let vc = 2.0 * na / 0.532 * 1e3;
+            // Zero from the cut-off on, 0.3910 at half of it, 1 at 0.
+            assert!(
+                curve.last().unwrap()[0] >= vc,
+                "curve ends before the cut-off"
+            );
+            for &[v, m] in curve.iter() {
+                assert!(
+                    (m - diffraction_mtf(v, vc)).abs() < 1e-12,
+                    "{angle} deg at {v}: {m}"
+                );
+                if v >= vc {
+                    assert_eq!(m, 0.0);
+                }
+            }
+            let s: f64 = 0.5;
+            let half = (2.0 / std::f64::consts::PI) * (s.acos() - s * (1.0 - s * s).sqrt());
+            assert!((diffraction_mtf(0.5 * vc, vc) - half).abs() < 1e-15);
+            assert!((half - 0.391002).abs() < 1e-6);
+        }
+        // Incoherent imaging passes no frequency beyond the pupil's cut-off: past it only
+        // the PSF window's truncation (a sinc of width 1 / 16 um = 62 cycles/mm) leaks.
+        for (tangential, na) in [(true, c.pupil.na_tangential), (false, c.pupil.na_sagittal)] {
+            let vc = 2.0 * na / 0.532 * 1e3;
+            let freqs: Vec<f64> = (0..40).map(|k| vc + 100.0 + 20.0 * k as f64).collect();
+            let beyond = mtf_curve(&c.psf, tangential, &freqs)
+                .iter()
+                .map(|p| p[1])
+                .fold(0.0, f64::max);
+            eprintln!("{angle} deg: largest MTF past the cut-off {vc:.0} + 100 c/mm: {beyond:.4}");
+            assert!(
+                beyond < 0.005,
+                "{angle} deg: MTF {beyond} beyond the cut-off {vc}"
+            );
+        }
+    }
+}
+
+/// A hard-edged disc (no taper): its angular spectrum falls off slowly, so much of its power
+/// leaves at wide angles.
+fn hard_disc(grid: &Grid, radius: f64) -> Vec<Complex64> {
+    let n = grid.n;
+    let mut u = vec![Complex64::new(0.0, 0.0); n * n];
+    for j in 0..n {
+        for i in 0..n {
+            if grid.x(i).hypot(grid.y(j)) <= radius {
+                u[j * n + i] = Complex64::new(1.0, 0.0);
+            }
+        }
+    }
+    u
+}
+
+#[test]
+fn band_limit_removes_real_wide_angle_power_and_keeps_the_region_exact() {
+    // A 4 um hard-edged disc over 60 um on a 64 um window: components steeper than 41 deg
+    // walk beyond W - a - b = 52 um and would wrap into the region of interest (|x|, |y| <=
+    // 10 um). The band limit drops them (they land outside the window in reality), so the
+    // kept field matches the direct Rayleigh-Sommerfeld sum there; without the limit the
+    // wrapped components corrupt it.
+    let g = grid(256, 0.0);
+    let (a, b, z) = (2.0, 10.0, 60.0);
+    let src = hard_disc(&g, a);
+    let bl = BandLimit {
+        offset_um: [0.0, 0.0],
+        half_range_um: [g.width_um() - a - b; 2],
+    };
+    let pts = region(0.0, b, g.pitch_um);
+    let exact = rs_field(&src, &g, WL, 1.0, z, &pts);
+    let mut tmp = vec![Complex64::new(0.0, 0.0); g.n * g.n];
+    let mut u = src.clone();
+    let acc = plan(g, z, Method::BandLimited(bl))
+        .propagate(&mut u, &mut tmp)
+        .unwrap();
+    let p_in = metafab::backsim::propagate::power(&src, g.pitch_um);
+    let p_out = metafab::backsim::propagate::power(&u, g.pitch_um);
+    // The limit removes real power, and exactly what it counts.
+    assert!(acc.power_aliased > 0.01 * p_in, "{acc:?}");
+    assert!(
+        (p_out - acc.power_kept).abs() < 1e-10 * p_in,
+        "out {p_out} kept {}",
+        acc.power_kept
+    );
+    let bl_err = rel_err(
+        &pts.iter()
+            .map(|&(x, y)| sample(&u, &g, x, y))
+            .collect::<Vec<_>>(),
+        &exact,
+    );
+    let mut v = src.clone();
+    p_unchecked(&g, z).propagate(&mut v, &mut tmp).unwrap();
+    let plain_err = rel_err(
+        &pts.iter()
+            .map(|&(x, y)| sample(&v, &g, x, y))
+            .collect::<Vec<_>>(),
+        &exact,
+    );
+    eprintln!(
+        "hard disc: aliased power {:.3e}, BL-ASM err {bl_err:.2e}, plain ASM err {plain_err:.2e}",
+        acc.power_aliased / p_in
+    );
+    // The hard cut of the spectrum at the band edge rings (9e-3 measured, against 1e-3 for
+    // the tapered disc above); the wrapped light of plain ASM is six times that.
+    assert!(bl_err < 1.5e-2, "band-limited error {bl_err}");
+    assert!(
+        plain_err > 3.0 * bl_err,
+        "plain {plain_err} vs band-limited {bl_err}"
+    );
 }

@@ -6,7 +6,7 @@ use crate::util::*;
 use metafab::design::merit::spot;
 use metafab::design::optimise::{optimise, optimise_from, params, Seed};
 use metafab::design::profile::{HyperbolicPhase, QuadraticPhase};
-use metafab::design::pupil::{rings, PupilDensity};
+use metafab::design::pupil::{rim, rings, square_grid, PupilDensity};
 use metafab::design::system::LensSystem;
 use metafab::design::trace::{field_direction, trace, Lost};
 use metafab::design::EvenPhase;
@@ -199,27 +199,75 @@ fn design_cli_writes_a_report_under_the_airy_radius() {
     let j: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(printed, j);
     let airy = j["airy_radius_um"].as_f64().unwrap();
+    // Airy radius 0.61 lambda / NA with the recipe's NA 0.167 at 532 nm: 1.943 um (BRIEF).
+    assert_eq!(j["wavelength_um"].as_f64(), Some(0.532));
+    assert_eq!(j["na_eff"].as_f64(), Some(0.167));
+    assert!((airy - 0.61 * 0.532 / 0.167).abs() < 1e-12, "{airy}");
+    // The optimised air gap plus the recipe's 100 um cover glass and 20 um to the pixels.
+    let gap = j["air_gap_um"].as_f64().unwrap();
+    assert!((300.0..700.0).contains(&gap), "air gap {gap}");
+    assert!((j["sensor_distance_um"].as_f64().unwrap() - (gap + 120.0)).abs() < 1e-9);
+    let phase: EvenPhase = serde_json::from_value(j["phase"].clone()).unwrap();
+    let (_, sys) = reference();
+    let sys = sys.with_air_gap(gap);
     let fields = j["fields"].as_array().unwrap();
     assert_eq!(fields.len(), 9);
+    // RMS spots against an independent brute-force pupil: a 200 x 200 square grid over the
+    // stop (31,000 equal-weight rays) instead of the Gauss-Legendre rings (agreement 2 %, the
+    // square grid's own edge error); the chief ray's hit and the image height likewise.
+    let dense = square_grid(sys.stop_radius_um, 200);
     for f in fields {
+        let angle = f["angle_deg"].as_f64().unwrap();
         let rms = f["rms_spot_um"].as_f64().unwrap();
         assert!(rms < airy / 3.0, "{f}");
-        for k in ["image_height_um", "chief_ray_hit_um", "mean_incidence_deg"] {
-            assert!(f[k].is_number(), "{k}");
+        let brute = spot(&sys, &phase, angle, &dense);
+        assert!(brute.lost.is_empty(), "{angle} deg: lost rays");
+        assert!(
+            (rms - brute.rms_um).abs() < 0.02 * brute.rms_um,
+            "{angle} deg: RMS {rms} vs brute-force pupil {}",
+            brute.rms_um
+        );
+        let h = f["image_height_um"].as_f64().unwrap();
+        assert!(
+            (h - brute.centroid.x.abs()).abs() < 0.01,
+            "{angle} deg: {h} vs {}",
+            brute.centroid.x
+        );
+        let chief = trace(&sys, &phase, field_direction(angle), Vector2::zeros()).unwrap();
+        assert!((f["chief_ray_hit_um"].as_f64().unwrap() - chief.metasurface.x).abs() < 1e-9);
+        // The chief ray's hit in closed form: through the substrate at sin(theta) / n.
+        let sg = angle.to_radians().sin() / sys.n_substrate;
+        let x = sys.substrate_um * sg / (1.0 - sg * sg).sqrt();
+        assert!((chief.metasurface.x - x).abs() < 1e-9, "{angle} deg");
+        let inc = f["mean_incidence_deg"].as_f64().unwrap();
+        assert!(
+            (inc - sg.asin().to_degrees()).abs() < 1.0,
+            "{angle} deg: mean incidence {inc}"
+        );
+        assert!(f["footprint"]["y_half_width_um"].as_f64().unwrap() > 0.9 * sys.stop_radius_um);
+    }
+    // Image height at 70 deg about 540 um (BRIEF: a quick trace of this geometry).
+    let h70 = fields[8]["image_height_um"].as_f64().unwrap();
+    assert!((h70 - 540.0).abs() < 40.0, "{h70}");
+    // Largest local deflection over the radii rays cross, from rim rays of every degree of
+    // field traced here: (lambda / 2 pi) |dphi/dr| on [0, r_max].
+    let mut r_max: f64 = 0.0;
+    for a in 0..=70 {
+        for p in rim(sys.stop_radius_um, 720) {
+            if let Ok(r) = trace(&sys, &phase, field_direction(a as f64), p) {
+                r_max = r_max.max(r.metasurface.norm());
+            }
         }
-        assert!(f["footprint"]["y_half_width_um"].is_number());
     }
-    for k in [
-        "wavelength_um",
-        "na_eff",
-        "sensor_distance_um",
-        "air_gap_um",
-        "max_local_deflection",
-    ] {
-        assert!(j[k].is_number(), "{k}");
-    }
+    let defl = (0..=20000)
+        .map(|k| 0.532 / std::f64::consts::TAU * phase.dphase_dr(r_max * k as f64 / 20000.0).abs())
+        .fold(0.0, f64::max);
+    let reported = j["max_local_deflection"].as_f64().unwrap();
+    assert!(
+        (reported - defl).abs() < 1e-3 * defl,
+        "{reported} vs {defl} (r_max {r_max})"
+    );
     assert!(j.get("aliased_radius_um").is_some());
-    let phase: EvenPhase = serde_json::from_value(j["phase"].clone()).unwrap();
     assert_eq!(phase.coefficients_rad.len(), 5);
     assert!(!j["local_incidence"]["rows"].as_array().unwrap().is_empty());
     for p in [

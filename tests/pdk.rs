@@ -110,11 +110,44 @@ fn committed_libraries_load_for_layout() {
         // The smallest post must meet min_feature as drawn (polygon width), not only as a circle.
         let d_min = build::drawable_min_diameter_nm(&pdk.rules).unwrap() as f64 * 1e-3;
         let d_max = lib.cell.pitch_um - pdk.rules.rules.min_gap_um;
-        for p in &lib.posts {
+        let wl = lib.design_wavelength_um;
+        for (i, p) in lib.posts.iter().enumerate() {
             assert!(p.diameter_um >= d_min - 1e-9 && p.diameter_um <= d_max + 1e-9);
-            let t = lib.transmission(0, lib.design_wavelength_um, 0.0, Polarisation::Tm);
-            assert!(t.norm() > 0.0);
+            // A circular post at normal incidence: TE = TM (to RCWA rounding).
+            let (te, tm) = (
+                lib.transmission(i, wl, 0.0, Polarisation::Te),
+                lib.transmission(i, wl, 0.0, Polarisation::Tm),
+            );
+            assert!((te - tm).norm() < 1e-9, "{name} post {i}: TE {te} TM {tm}");
+            // No post can beat the bare SiO2/air exit (T = 0.965); these lossy posts lie
+            // between 0.6 and that ceiling.
+            assert!(
+                p.transmission > 0.6 && p.transmission < 0.965,
+                "{name} post {i}: {p:?}"
+            );
+            // Beyond the exit's 43.2 deg critical angle the zero order is totally reflected.
+            for pol in [Polarisation::Te, Polarisation::Tm] {
+                assert!(
+                    lib.transmission(i, wl, 45.0, pol).norm() < 1e-6,
+                    "{name} post {i} at 45 deg"
+                );
+            }
         }
+        // Seven phases in order, each within 0.1 rad of the equal step 2 pi k / 7 from post 0
+        // (reports/pdk/README.md: selection error rms 0.04, largest 0.093 rad).
+        assert_eq!(lib.posts[0].phase_rad, 0.0);
+        for (i, p) in lib.posts.iter().enumerate() {
+            let ideal = std::f64::consts::TAU * i as f64 / 7.0;
+            assert!(
+                (p.phase_rad - ideal).abs() < 0.1,
+                "{name} post {i}: {} vs {ideal}",
+                p.phase_rad
+            );
+        }
+        // Mean normal-incidence transmission as quoted in reports/pdk/README.md.
+        let mean_t = lib.posts.iter().map(|p| p.transmission).sum::<f64>() / 7.0;
+        let quoted = if name == "si_lowloss" { 0.885 } else { 0.738 };
+        assert!((mean_t - quoted).abs() < 5e-4, "{name}: mean T {mean_t}");
         // Table at the design wavelength, normal incidence, reproduces the post entries.
         for (i, p) in lib.posts.iter().enumerate() {
             let t = lib.transmission(i, lib.design_wavelength_um, 0.0, Polarisation::Te);

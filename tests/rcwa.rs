@@ -396,3 +396,70 @@ fn bad_input_is_an_error() {
     assert!(Plan::new(geom(), media(c(16.0, 0.0)), inc(-0.5, 0.0, 0.0), opts(2, f)).is_err());
     assert!(Plan::new(geom(), media(c(16.0, 0.0)), inc(0.5, 95.0, 0.0), opts(2, f)).is_err());
 }
+
+#[test]
+fn normal_vector_beats_laurent_at_low_harmonic_counts_on_the_pdk_post() {
+    // The PDK's si_lowloss cell at 532 nm, normal incidence, N = 4 (81 orders), against the
+    // committed high-order reference (normal-vector at N = 11, 529 orders, in
+    // reports/rcwa_convergence.json). Li (1996) and Schuster et al. (2007): Laurent's rule
+    // converges slowly for high-index posts; the normal-vector rule does not. Laurent's N = 4
+    // phase is 0.09 to 0.3 rad away, normal-vector's within 0.025 rad.
+    use metafab::pdk::build::{cell::CellModel, convergence, materials};
+    let refs: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(crate::util::repo().join("reports/rcwa_convergence.json"))
+            .unwrap(),
+    )
+    .unwrap();
+    assert_eq!(refs["reference_harmonics"], 11);
+    assert_eq!(refs["material"], "si_lowloss");
+    let reference = |d: f64| -> f64 {
+        refs["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| {
+                r["factorisation"] == "normal_vector"
+                    && r["harmonics"] == 11
+                    && (r["diameter_um"].as_f64().unwrap() - d).abs() < 1e-12
+            })
+            .expect("reference row")["phase_rad"]
+            .as_f64()
+            .unwrap()
+    };
+    let (_, si) =
+        materials::load("si_lowloss", &metafab::pdk::default_dir().join("materials")).unwrap();
+    let model = CellModel::reference("si_lowloss", si);
+    let diameters = [0.08, 0.13, 0.18];
+    let study = convergence::run(
+        &model,
+        0.532,
+        0.0,
+        &diameters,
+        &[4],
+        &metafab::progress::Progress::hidden(),
+    )
+    .unwrap();
+    use std::f64::consts::{PI, TAU};
+    let wrap = |x: f64| (x + PI).rem_euclid(TAU) - PI;
+    for &d in &diameters {
+        let err = |f: Factorisation| {
+            let r = study
+                .rows
+                .iter()
+                .find(|r| r.factorisation == f && r.diameter_um == d)
+                .unwrap();
+            wrap(r.phase_rad - reference(d)).abs()
+        };
+        let (nv, la) = (
+            err(Factorisation::NormalVector),
+            err(Factorisation::Laurent),
+        );
+        eprintln!("d = {d} um, N = 4: normal-vector {nv:.4} rad, Laurent {la:.4} rad");
+        assert!(nv < 0.025, "normal-vector error {nv} at d = {d}");
+        assert!(
+            la > 0.08,
+            "Laurent error {la} at d = {d}: should converge slowly"
+        );
+        assert!(nv < la / 3.0, "d = {d}: normal-vector {nv} vs Laurent {la}");
+    }
+}

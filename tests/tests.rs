@@ -23,3 +23,6 @@ mod verify;
 
 // Back-simulation: propagation against exact answers, ideal lens, the stage end to end.
 mod backsim;
+
+// MTF regression: exact differences per curve, interpolation, missing cases.
+mod regress;

@@ -53,8 +53,10 @@ fn interp(curve: &[[f64; 2]], v: f64) -> f64 {
     }
     for w in curve.windows(2) {
         if v <= w[1][0] {
+            // (1 - t) a + t b: exact at both nodes, so a curve compared with itself
+            // differs by exactly 0.
             let t = (v - w[0][0]) / (w[1][0] - w[0][0]);
-            return w[0][1] + t * (w[1][1] - w[0][1]);
+            return (1.0 - t) * w[0][1] + t * w[1][1];
         }
     }
     0.0

@@ -306,16 +306,31 @@ fn cli_writes_reports_and_exits_3_on_failure() {
     let pe: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("phase_error.json")).unwrap())
             .unwrap();
-    for k in [
-        "rms_rad",
-        "max_rad",
-        "marechal_strehl",
-        "aliased_area_fraction",
-    ] {
-        assert!(pe[k].is_number(), "{k}");
-    }
+    // The file says what the in-memory check says (7 equal levels: 0.259 rad, at most pi / 7).
+    let direct = check(&Mini::default()).phase.unwrap();
+    let rms = pe["rms_rad"].as_f64().unwrap();
+    assert!((rms - direct.rms_rad).abs() < 1e-12, "{rms}");
+    assert!((rms - 0.259).abs() < 0.03, "{rms}");
+    assert!((pe["max_rad"].as_f64().unwrap() - direct.max_rad).abs() < 1e-12);
+    assert!((pe["marechal_strehl"].as_f64().unwrap() - (-rms * rms).exp()).abs() < 1e-12);
+    assert_eq!(pe["aliased_area_fraction"].as_f64(), Some(0.0));
+    assert_eq!(pe["posts"].as_u64(), Some(mini::site_count()));
+    assert_eq!(pe["posts_unmatched"].as_u64(), Some(0));
+    assert_eq!(
+        pe["histogram_counts"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c.as_u64().unwrap())
+            .sum::<u64>(),
+        mini::site_count()
+    );
     let md = std::fs::read_to_string(out.join("verify.md")).unwrap();
     assert!(md.contains("*Definition:*") && md.contains("PASS"));
+    assert!(
+        md.contains(&format!("RMS {rms:.4} rad")),
+        "verify.md does not quote the RMS {rms:.4}"
+    );
     // A broken mask: exit 3 with a one-line message naming the rule.
     let dir2 = crate::util::tempdir();
     let recipe2 = mini::write(
@@ -360,4 +375,112 @@ fn aliased_area_matches_the_quadratic_phase() {
         p.aliased_area_fraction
     );
     assert!((p.aliased_from_radius_um.unwrap() - ra).abs() < 0.02);
+}
+
+/// Verify the clean miniature with every library phase (and table entry) shifted by `c`.
+fn phase_with_library_offset(c: f64) -> verify::phase_error::PhaseErrorReport {
+    let dir = crate::util::tempdir();
+    mini::write(dir.path(), &Mini::default());
+    let file = dir.path().join("pdk/library_si_lowloss.json");
+    let mut lib: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    for p in lib["posts"].as_array_mut().unwrap() {
+        let ph = p["phase_rad"].as_f64().unwrap() + c;
+        p["phase_rad"] = serde_json::json!(ph.rem_euclid(std::f64::consts::TAU));
+    }
+    for pol in ["te", "tm"] {
+        for post in lib["table"][pol].as_array_mut().unwrap() {
+            for w in post.as_array_mut().unwrap() {
+                for t in w.as_array_mut().unwrap() {
+                    let z =
+                        num_complex::Complex64::new(t[0].as_f64().unwrap(), t[1].as_f64().unwrap())
+                            * num_complex::Complex64::from_polar(1.0, c);
+                    *t = serde_json::json!([z.re, z.im]);
+                }
+            }
+        }
+    }
+    std::fs::write(&file, lib.to_string()).unwrap();
+    let pdk = metafab::pdk::Pdk::load(dir.path().join("pdk"), None).unwrap();
+    let inputs = VerifyInputs {
+        pdk: &pdk,
+        metasurface_diameter_um: mini::MS_DIAMETER_UM,
+        aperture_diameter_um: mini::AP_DIAMETER_UM,
+        dir: dir.path().join("out"),
+        use_local_angle: false,
+    };
+    let c = verify::check(
+        &inputs,
+        &VerifyOptions::default(),
+        &metafab::progress::Progress::hidden(),
+    )
+    .unwrap();
+    c.phase.unwrap()
+}
+
+#[test]
+fn phase_error_is_blind_to_a_global_library_offset_and_reports_it() {
+    use std::f64::consts::{PI, TAU};
+    let wrap = |x: f64| (x + PI).rem_euclid(TAU) - PI;
+    // Direct sum over the miniature's sites: realised 2 pi k / 7 minus designed a1 (r/R)^2,
+    // the least-squares offset about the circular mean, and the RMS about it.
+    let m = Mini::default();
+    let p = mini::PITCH as f64 / 1000.0;
+    let h = (mini::MS_DIAMETER_UM / 2.0 / p) as i64;
+    let mut e = Vec::new();
+    for j in -h..=h {
+        for i in -h..=h {
+            if mini::inside(i, j) {
+                let k = mini::level(m.a1, i, j) as f64;
+                e.push(TAU * k / 7.0 - mini::phase(m.a1, ((i * i + j * j) as f64) * p * p));
+            }
+        }
+    }
+    let (s, c) = e
+        .iter()
+        .fold((0.0, 0.0), |a, x| (a.0 + x.sin(), a.1 + x.cos()));
+    let c0 = s.atan2(c);
+    let r: Vec<f64> = e.iter().map(|x| wrap(x - c0)).collect();
+    let mean = r.iter().sum::<f64>() / r.len() as f64;
+    let rms = (r.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / r.len() as f64).sqrt();
+    let base = phase_with_library_offset(0.0);
+    assert_eq!(base.posts, e.len() as u64);
+    assert_eq!(base.posts_unmatched, 0);
+    // The drawn 32-gons differ from the library diameters by a fraction of a nm (corrected
+    // by dphase/dd = 0.05 rad/nm): agreement to 5e-3 rad.
+    assert!(
+        (base.rms_rad - rms).abs() < 5e-3,
+        "{} vs direct {rms}",
+        base.rms_rad
+    );
+    assert!(
+        wrap(base.offset_rad - (c0 + mean)).abs() < 5e-3,
+        "{} vs {}",
+        base.offset_rad,
+        c0 + mean
+    );
+    // A constant added to every library phase (up to and across +-pi) changes nothing but the
+    // reported offset, which moves by exactly that constant.
+    for shift in [1.0, 2.5, 3.0, -3.0, PI - 0.01, -2.0] {
+        let s = phase_with_library_offset(shift);
+        assert!(
+            (s.rms_rad - base.rms_rad).abs() < 1e-9,
+            "shift {shift}: rms {} vs {}",
+            s.rms_rad,
+            base.rms_rad
+        );
+        assert!(
+            (s.max_rad - base.max_rad).abs() < 1e-9,
+            "shift {shift}: max {} vs {}",
+            s.max_rad,
+            base.max_rad
+        );
+        assert!(
+            wrap(s.offset_rad - base.offset_rad - shift).abs() < 1e-9,
+            "shift {shift}: offset {} vs {} + shift",
+            s.offset_rad,
+            base.offset_rad
+        );
+        assert_eq!(s.histogram_counts, base.histogram_counts, "shift {shift}");
+    }
 }

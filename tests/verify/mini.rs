@@ -83,17 +83,17 @@ pub fn library_json(with_fat: bool) -> String {
     .to_string()
 }
 
-fn phase(a1: f64, r2_um2: f64) -> f64 {
+pub fn phase(a1: f64, r2_um2: f64) -> f64 {
     a1 * r2_um2 / (r_um() * r_um())
 }
 
-fn level(a1: f64, i: i64, j: i64) -> usize {
+pub fn level(a1: f64, i: i64, j: i64) -> usize {
     let p = PITCH as f64 / 1000.0;
     let ph = phase(a1, (i * i + j * j) as f64 * p * p).rem_euclid(TAU);
     ((ph / (TAU / 7.0)).round() as usize) % 7
 }
 
-fn inside(i: i64, j: i64) -> bool {
+pub fn inside(i: i64, j: i64) -> bool {
     let r = (r_um() * 1000.0) as i64;
     let p = PITCH as i64;
     (i * p) * (i * p) + (j * p) * (j * p) <= r * r

@@ -97,8 +97,13 @@ impl AsmPlan {
         }
         let n = g.n;
         let fft = Fft2::new(n, planner);
-        let offset = spec.method.offset();
-        let half = 0.5 * g.width_um();
+        // Plain methods classify with Matsushima's rule (kernel within half the window)
+        // around their offset, but keep the aliased components.
+        let (limit, drop_aliased) = match spec.method {
+            Method::BandLimited(b) => (b, true),
+            _ => (BandLimit::matsushima(&g, spec.method.offset()), false),
+        };
+        let offset = limit.offset_um;
         let mut h = vec![Complex64::new(0.0, 0.0); n * n];
         let mut class = vec![KEPT; n * n];
         h.par_chunks_mut(n)
@@ -108,20 +113,13 @@ impl AsmPlan {
                 let fx = g.freq(kx);
                 for ky in 0..n {
                     let fy = g.freq(ky);
-                    let Some([x, y]) = walk(&spec.layers, spec.wavelength_um, fx, fy) else {
+                    let Some(w) = walk(&spec.layers, spec.wavelength_um, fx, fy) else {
                         crow[ky] = EVANESCENT;
                         continue;
                     };
-                    let ok = match spec.method {
-                        Method::BandLimited(b) => {
-                            (x - b.offset_um[0]).abs() <= b.half_range_um[0]
-                                && (y - b.offset_um[1]).abs() <= b.half_range_um[1]
-                        }
-                        _ => (x - offset[0]).abs() <= half && (y - offset[1]).abs() <= half,
-                    };
-                    if !ok {
+                    if !limit.admits(w) {
                         crow[ky] = ALIASED;
-                        if matches!(spec.method, Method::BandLimited(_)) {
+                        if drop_aliased {
                             continue;
                         }
                     }

@@ -37,15 +37,11 @@ pub fn walk(layers: &[Layer], wavelength_um: f64, fx: f64, fy: f64) -> Option<[f
 }
 
 impl BandLimit {
-    /// Whether the component (fx, fy) is kept.
-    pub fn keeps(&self, layers: &[Layer], wavelength_um: f64, fx: f64, fy: f64) -> bool {
-        match walk(layers, wavelength_um, fx, fy) {
-            None => false,
-            Some([x, y]) => {
-                (x - self.offset_um[0]).abs() <= self.half_range_um[0]
-                    && (y - self.offset_um[1]).abs() <= self.half_range_um[1]
-            }
-        }
+    /// Whether a component whose lateral walk is `walk_um` (from [`walk`]) lands inside the
+    /// allowed range around the output offset: the one test of the band limit.
+    pub fn admits(&self, walk_um: [f64; 2]) -> bool {
+        (walk_um[0] - self.offset_um[0]).abs() <= self.half_range_um[0]
+            && (walk_um[1] - self.offset_um[1]).abs() <= self.half_range_um[1]
     }
 
     /// Matsushima's rule for a grid: kernel within half the window.
