@@ -8,17 +8,6 @@ pub const MAX_WIDTH_VERTICES: usize = 1024;
 /// A point in database units (f64 so that general transforms can be represented).
 pub type P = (f64, f64);
 
-/// Twice the signed area of an integer polygon (exact).
-pub fn area2_i(v: &[(i32, i32)]) -> i64 {
-    let n = v.len();
-    (0..n)
-        .map(|k| {
-            let (a, b) = (v[k], v[(k + 1) % n]);
-            a.0 as i64 * b.1 as i64 - b.0 as i64 * a.1 as i64
-        })
-        .sum()
-}
-
 /// Signed area (positive counter-clockwise).
 pub fn area(v: &[P]) -> f64 {
     let n = v.len();

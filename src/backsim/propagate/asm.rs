@@ -139,11 +139,6 @@ impl AsmPlan {
         self.spec.grid.n
     }
 
-    /// Fraction of grid bins that are kept (a measure of the band limit).
-    pub fn kept_bin_fraction(&self) -> f64 {
-        self.class.iter().filter(|&&c| c == KEPT).count() as f64 / self.class.len() as f64
-    }
-
     /// Forward FFT of `field` into the transposed spectrum `spec_t` (`field` clobbered).
     pub fn spectrum(&self, field: &mut [Complex64], spec_t: &mut [Complex64]) {
         self.fft.forward_t(field, spec_t);
