@@ -429,6 +429,72 @@ fn backsim_cli_end_to_end_and_bad_input() {
         );
     }
     assert!((fields[1]["incidence_deg"].as_f64().unwrap() - 40.0).abs() < 0.1);
+    // The report's bookkeeping: units, cut-offs 2 NA / lambda, miss = 1 - efficiency, the
+    // USAF 1951 group 8 element 3 target (322.5 lp/mm, 1.55 um lines, BRIEF).
+    for f in fields {
+        assert_eq!(f["wavelength_nm"].as_f64(), Some(532.0));
+        let dl = &f["diffraction_limit"];
+        for (cut, na) in [
+            ("cutoff_tangential_cycles_per_mm", "na_tangential"),
+            ("cutoff_sagittal_cycles_per_mm", "na_sagittal"),
+        ] {
+            let want = 2.0 * dl["pupil"][na].as_f64().unwrap() / 0.532 * 1e3;
+            assert!((dl[cut].as_f64().unwrap() - want).abs() < 1e-9, "{cut}");
+        }
+        let e = f["efficiency"].as_f64().unwrap();
+        assert!((f["miss_fraction"].as_f64().unwrap() - (1.0 - e)).abs() < 1e-12);
+    }
+    let usaf = &v["usaf"];
+    assert!((usaf["lp_per_mm"].as_f64().unwrap() - 322.54).abs() < 0.01);
+    assert!((usaf["line_width_um"].as_f64().unwrap() - 1.5502).abs() < 1e-3);
+    assert_eq!(usaf["wavelength_nm"].as_f64(), Some(532.0));
+    // Both contrasts of the on-axis PSF pass the 20 % criterion, and the pass flag says so.
+    let (cv, ch) = (
+        usaf["contrast_vertical"].as_f64().unwrap(),
+        usaf["contrast_horizontal"].as_f64().unwrap(),
+    );
+    assert!(cv > 0.2 && ch > 0.2 && usaf["pass"] == true, "{usaf}");
+    assert!(
+        (cv - ch).abs() < 0.02,
+        "on axis the two bar orientations agree: {cv} {ch}"
+    );
+    // Without masks the report says where the posts came from, with the synthetic library
+    // and with a PDK library alike.
+    assert!(v["warnings"][0]
+        .as_str()
+        .unwrap()
+        .starts_with("posts from the design phase"));
+    let pdk = d.join("pdk");
+    std::fs::create_dir_all(&pdk).unwrap();
+    std::fs::copy(
+        crate::util::repo().join("pdk/rules.toml"),
+        pdk.join("rules.toml"),
+    )
+    .unwrap();
+    std::fs::copy(
+        crate::util::repo().join("tests/data/library_synthetic7.json"),
+        pdk.join("library_si_lowloss.json"),
+    )
+    .unwrap();
+    std::fs::create_dir_all(d.join("p")).unwrap();
+    std::fs::copy(d.join("o/design.json"), d.join("p/design.json")).unwrap();
+    let out = crate::util::metafab(d, &["backsim", r, "--out", "p", "--pdk", "pdk", "--quiet"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let w: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("p/backsim/mtf.json")).unwrap())
+            .unwrap();
+    assert!(
+        w["warnings"][0]
+            .as_str()
+            .unwrap()
+            .starts_with("posts from the design phase"),
+        "{}",
+        w["warnings"]
+    );
     // The on-axis image is at 0, the 70 deg image near the ray-traced height.
     assert!(fields[0]["image_height_um"].as_f64().unwrap().abs() < 0.5);
     let h70 = fields[1]["image_height_um"].as_f64().unwrap();
@@ -615,6 +681,10 @@ fn metafab_run_runs_every_stage_then_skips_unchanged_ones() {
         "{}",
         mtf["post_source"]
     );
+    assert!(!mtf["warnings"].as_array().unwrap().iter().any(|w| w
+        .as_str()
+        .unwrap()
+        .starts_with("posts from the design phase")));
     // Second run: nothing changed, every stage skipped, same exit code.
     let second = crate::util::metafab(d, &args);
     assert_eq!(second.status.code(), first.status.code());
@@ -914,4 +984,69 @@ fn band_limit_removes_real_wide_angle_power_and_keeps_the_region_exact() {
         plain_err > 3.0 * bl_err,
         "plain {plain_err} vs band-limited {bl_err}"
     );
+}
+
+/// A PSF on an m x m grid from a function of (x, y).
+fn psf_of(
+    m: usize,
+    pitch: f64,
+    cx: f64,
+    f: impl Fn(f64, f64) -> f64,
+) -> metafab::backsim::psf::Psf {
+    let mut p = metafab::backsim::psf::Psf {
+        m,
+        pitch_um: pitch,
+        cx_um: cx,
+        cy_um: 0.0,
+        intensity: vec![0.0; m * m],
+    };
+    for j in 0..m {
+        for i in 0..m {
+            p.intensity[j * m + i] = f(p.x(i), p.y(j));
+        }
+    }
+    p
+}
+
+#[test]
+fn spot_figures_are_exact_on_known_spots() {
+    use metafab::backsim::efficiency::{power_in_disc, spot_figures};
+    let (m, pitch, cx) = (101, 0.1, 30.0);
+    // A paraboloid cap 1 - ((x - x0)^2 + (y - y0)^2) / s^2 off the grid points: the 3 x 3
+    // refinement of the peak is exact for a paraboloid (peak 1 at (x0, y0)), and the
+    // equivalent-area FWHM is the diameter of the I > 1/2 disc, 2 s / sqrt 2.
+    let (x0, y0, s) = (cx + 0.437, -0.268, 1.2);
+    let para = psf_of(m, pitch, cx, |x, y| {
+        (1.0 - ((x - x0).powi(2) + (y - y0).powi(2)) / (s * s)).max(0.0)
+    });
+    let f = spot_figures(&para);
+    assert!((f.peak - 1.0).abs() < 1e-12, "{f:?}");
+    assert!(
+        (f.peak_x_um - x0).abs() < 1e-9 && (f.peak_y_um - y0).abs() < 1e-9,
+        "{f:?}"
+    );
+    let fwhm = 2.0 * s / 2f64.sqrt();
+    assert!(
+        (f.fwhm_um - fwhm).abs() < 0.02 * fwhm,
+        "{} vs {fwhm}",
+        f.fwhm_um
+    );
+    // Centroid of a spot symmetric about x0 is x0 (the 3 FWHM disc holds all of it).
+    assert!((f.centroid_x_um - x0).abs() < 1e-3, "{}", f.centroid_x_um);
+    // Power in a disc: the whole cap (volume pi s^2 / 2) for a large radius, a quarter of the
+    // area's worth inside r = s / 2 (volume of the cap above r: pi s^2 / 2 (1 - (1 - r^2/s^2)^2)).
+    let total = power_in_disc(&para, x0, y0, 10.0);
+    let v = std::f64::consts::PI * s * s / 2.0;
+    assert!((total - v).abs() < 2e-3 * v, "{total} vs {v}");
+    assert!((total - para.power()).abs() < 1e-12 * v);
+    let r = 0.5 * s;
+    let inner = power_in_disc(&para, x0, y0, r);
+    let want = v * (1.0 - (1.0 - r * r / (s * s)).powi(2));
+    assert!((inner - want).abs() < 0.02 * want, "{inner} vs {want}");
+    // A peak on the window's edge is taken as sampled (no refinement reaches outside).
+    let edge = psf_of(m, pitch, cx, |x, y| x - cx - y * y);
+    let f = spot_figures(&edge);
+    assert_eq!(f.peak, edge.x(m - 1) - cx);
+    assert_eq!(f.peak_x_um, edge.x(m - 1));
+    assert_eq!(f.peak_y_um, 0.0);
 }
