@@ -1033,6 +1033,22 @@ fn spot_figures_are_exact_on_known_spots() {
     );
     // Centroid of a spot symmetric about x0 is x0 (the 3 FWHM disc holds all of it).
     assert!((f.centroid_x_um - x0).abs() < 1e-3, "{}", f.centroid_x_um);
+    // A dim satellite cap (height 0.3 < 1/2: FWHM and peak unchanged) 2.5 um to the right,
+    // inside the 3 FWHM disc: the centroid moves to the volume-weighted mean position.
+    let (h2, s2, d2) = (0.3, 0.5, 2.5);
+    let sat = psf_of(m, pitch, cx, |x, y| {
+        (1.0 - ((x - x0).powi(2) + (y - y0).powi(2)) / (s * s)).max(0.0)
+            + h2 * (1.0 - ((x - x0 - d2).powi(2) + (y - y0).powi(2)) / (s2 * s2)).max(0.0)
+    });
+    let g = spot_figures(&sat);
+    assert_eq!((g.peak, g.fwhm_um), (f.peak, f.fwhm_um));
+    let (v1, v2) = (s * s, h2 * s2 * s2); // volumes / (pi / 2)
+    let want = x0 + d2 * v2 / (v1 + v2);
+    assert!(
+        (g.centroid_x_um - want).abs() < 2e-3,
+        "{} vs {want}",
+        g.centroid_x_um
+    );
     // Power in a disc: the whole cap (volume pi s^2 / 2) for a large radius, a quarter of the
     // area's worth inside r = s / 2 (volume of the cap above r: pi s^2 / 2 (1 - (1 - r^2/s^2)^2)).
     let total = power_in_disc(&para, x0, y0, 10.0);
@@ -1049,4 +1065,146 @@ fn spot_figures_are_exact_on_known_spots() {
     assert_eq!(f.peak, edge.x(m - 1) - cx);
     assert_eq!(f.peak_x_um, edge.x(m - 1));
     assert_eq!(f.peak_y_um, 0.0);
+}
+
+#[test]
+fn the_window_is_the_smallest_even_fft_size_that_holds_the_beam() {
+    use metafab::backsim::options::Polarisations;
+    use metafab::backsim::propagate::fft_size;
+    // Documented sizing (engine::Setup::sampling): W >= a + b + 2 m (substrate step, source a,
+    // region b = a + m) and W >= 2 b + b_psf + m (sensor step), m = max(10, 2 sqrt(lambda d / n)).
+    let setup = small_setup(Polarisations::Te);
+    let s = setup.sampling().unwrap();
+    let n_sub = setup.substrate.n(0.532).unwrap();
+    let m = (2.0 * (0.532 * 100.0 / n_sub).sqrt()).max(10.0);
+    let (a, b) = (20.0, 20.0 + m);
+    let need = (a + b + 2.0 * m).max(2.0 * b + 8.0 + m);
+    let k = (need / 0.22).ceil() as usize;
+    let want = fft_size(k) + fft_size(k) % 2;
+    assert_eq!(s.n, want, "need {need} um");
+    assert_eq!(s.n % 2, 0);
+    assert!(s.window_um >= need && (s.window_um - s.n as f64 * 0.22).abs() < 1e-12);
+    assert!((s.metasurface_half_width_um - b).abs() < 1e-12);
+    assert!((s.grid_nyquist_per_um - 0.5 / 0.22).abs() < 1e-12);
+    assert!((s.air_band_per_um - 1.0 / 0.532).abs() < 1e-12);
+}
+
+#[test]
+fn power_budget_is_a_partition_and_the_landing_map_finds_the_image() {
+    use metafab::backsim::options::Polarisations;
+    let lib = metafab::backsim::synthetic::synthetic_library();
+    for angle in [0.0, 15.0] {
+        let c = simulate_small(Polarisations::Te, &lib, angle);
+        let b = c.budget;
+        // Power through the aperture: the sampled disc of radius 20 um (unit amplitude).
+        let disc = std::f64::consts::PI * 400.0;
+        assert!(
+            (b.aperture - disc).abs() < 0.01 * disc,
+            "{angle}: {}",
+            b.aperture
+        );
+        // Every fraction in [0, 1]; what reaches the PSF window is at most what is left after
+        // every counted loss, and the focal disc is part of the window.
+        for (name, v) in [
+            ("substrate_cut", b.substrate_cut),
+            ("outside_region", b.outside_region),
+            ("post_loss", b.post_loss),
+            ("zero_order", b.zero_order),
+            ("sensor_cut", b.sensor_cut),
+            ("evanescent", b.evanescent),
+            ("psf_window", b.psf_window),
+            ("focal_disc", b.focal_disc),
+        ] {
+            assert!((0.0..=1.0).contains(&v), "{angle} deg {name} = {v}");
+        }
+        let left =
+            1.0 - b.substrate_cut - b.outside_region - b.post_loss - b.sensor_cut - b.evanescent;
+        assert!(
+            b.psf_window <= left + 1e-9,
+            "{angle}: window {} > left {left}",
+            b.psf_window
+        );
+        assert!(
+            b.psf_window > 0.9 * left,
+            "{angle}: window {} of {left}",
+            b.psf_window
+        );
+        assert!(b.focal_disc <= b.psf_window && b.focal_disc > 0.8 * b.psf_window);
+        assert!((b.psf_window - c.psf.power() / b.aperture).abs() < 1e-12);
+        // Post loss = 1 - T of the synthetic TE table at the substrate incidence (the bare
+        // sites outside the 60 um metasurface are not lit).
+        let t = 0.95 * (1.0 - 0.35 * c.incidence_deg.to_radians().sin().powi(2));
+        let region = 1.0 - b.substrate_cut - b.outside_region;
+        assert!(
+            (b.post_loss - region * (1.0 - t)).abs() < 0.01,
+            "{angle}: {} vs {}",
+            b.post_loss,
+            region * (1.0 - t)
+        );
+        // The landing map holds every propagating component after the metasurface, and its
+        // brightest bin contains the image.
+        let l = &c.landing;
+        let total: f64 = l.power.iter().sum();
+        let after = b.aperture * (region - b.post_loss - b.evanescent);
+        assert!(
+            (total - after).abs() < 1e-9 * after,
+            "{angle}: map {total} vs {after}"
+        );
+        let k = (0..l.power.len())
+            .max_by(|&i, &j| l.power[i].total_cmp(&l.power[j]))
+            .unwrap();
+        let (bx, by) = (k % l.nx, k / l.nx);
+        let x = c.image_height_um;
+        assert!(
+            x >= l.x0_um + bx as f64 * l.bin_um && x < l.x0_um + (bx + 1) as f64 * l.bin_um,
+            "{angle}: image {x} not in bin {bx}"
+        );
+        assert!(
+            0.0 >= l.y0_um + by as f64 * l.bin_um && 0.0 < l.y0_um + (by + 1) as f64 * l.bin_um
+        );
+        // The window was centred where the chief ray lands: the image is within 2 um of the
+        // prediction.
+        assert!(
+            (c.predicted_image_um - x).abs() < 2.0,
+            "{angle}: predicted {} vs {x}",
+            c.predicted_image_um
+        );
+    }
+}
+
+#[test]
+fn design_posts_pick_the_nearest_phase_on_the_circle() {
+    use metafab::backsim::metasurface::{DesignPosts, PostSource, NO_POST};
+    let lib = metafab::backsim::synthetic::synthetic_library();
+    // phi = c (r / p)^2: site (1, 0) sees c, site (2, 0) 4 c; the centre 0.
+    let step = std::f64::consts::TAU / 7.0;
+    for (c, want1) in [
+        (3.0 * step - 0.1, 3u8),
+        (3.0 * step + 0.1, 3),
+        (6.0 * step + 0.5, 0),
+        (-0.2, 0),
+        (-0.5 * step - 0.05, 6),
+    ] {
+        let src = DesignPosts::new(
+            metafab::design::EvenPhase {
+                norm_radius_um: 0.22,
+                coefficients_rad: vec![c],
+            },
+            0.5,
+            &lib,
+        );
+        let mut out = vec![0u8; 9];
+        src.fill(-1, -1, 3, &mut out).unwrap();
+        assert_eq!(out[4], 0, "centre");
+        assert_eq!(out[5], want1, "phase {c}: site (1, 0)");
+        assert_eq!(out[3], want1, "phase {c}: site (-1, 0)");
+        // Corners at r = p sqrt 2 = 0.311 um are inside the 0.5 um radius too.
+        assert_ne!(out[0], NO_POST);
+        let mut far = vec![0u8; 1];
+        src.fill(3, 0, 1, &mut far).unwrap();
+        assert_eq!(
+            far[0], NO_POST,
+            "site (3, 0) at 0.66 um is outside the 0.5 um disc"
+        );
+    }
 }

@@ -1,0 +1,71 @@
+#!/usr/bin/env python3
+"""Summarise a cargo-mutants run (mutants.out/outcomes.json) as the tables of reports/mutants.md.
+
+Usage: python3 examples/mutants_report.py MUTANTS_OUT [NOTES.json] > table.md
+
+NOTES.json maps a mutant's name to how it was resolved after the run ("caught by <test>" or
+"equivalent: <why>"); mutants with a note are listed with it, the others as open. Prints the
+per-file counts and the list of missed and timed-out mutants. Standard library only.
+"""
+
+import json
+import sys
+from collections import defaultdict
+
+
+def main():
+    out = sys.argv[1]
+    notes = json.load(open(sys.argv[2])) if len(sys.argv) > 2 else {}
+    d = json.load(open(f"{out}/outcomes.json"))
+    per_file = defaultdict(lambda: defaultdict(int))
+    missed, timeouts = [], []
+    for o in d["outcomes"]:
+        sc = o["scenario"]
+        if not isinstance(sc, dict) or "Mutant" not in sc:
+            continue
+        m = sc["Mutant"]
+        kind = o["summary"]
+        per_file[m["file"]][kind] += 1
+        if kind == "MissedMutant":
+            missed.append(m["name"])
+        elif kind == "Timeout":
+            timeouts.append(m["name"])
+    keys = ["CaughtMutant", "Timeout", "MissedMutant", "Unviable"]
+    tot = defaultdict(int)
+    print("| file | tried | caught | timeout | missed | unviable |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for f in sorted(per_file):
+        c = per_file[f]
+        n = sum(c[k] for k in keys)
+        for k in keys:
+            tot[k] += c[k]
+        print(f"| `{f}` | {n} | {c['CaughtMutant']} | {c['Timeout']} | {c['MissedMutant']} | {c['Unviable']} |")
+    n = sum(tot[k] for k in keys)
+    print(f"| **all** | **{n}** | **{tot['CaughtMutant']}** | **{tot['Timeout']}** | **{tot['MissedMutant']}** | **{tot['Unviable']}** |")
+    viable = n - tot["Unviable"]
+    killed = tot["CaughtMutant"] + tot["Timeout"]
+    print()
+    print(f"Viable {viable}; caught or timed out {killed} ({100.0 * killed / max(viable, 1):.1f} %); missed {tot['MissedMutant']}.")
+    resolved = sum(1 for m in missed if notes.get(m, "").startswith("caught"))
+    equivalent = sum(1 for m in missed if notes.get(m, "").startswith("equivalent"))
+    if notes:
+        print(f"Of the missed: {resolved} now caught by a test added after the run, {equivalent} equivalent, "
+              f"{len(missed) - resolved - equivalent} open. Caught counting those added tests: "
+              f"{killed + resolved} of {viable} ({100.0 * (killed + resolved) / max(viable, 1):.1f} %); "
+              f"of the non-equivalent viable mutants: {killed + resolved} of {viable - equivalent} "
+              f"({100.0 * (killed + resolved) / max(viable - equivalent, 1):.1f} %).")
+    print()
+    print("| missed mutant | resolution |")
+    print("| --- | --- |")
+    for m in missed:
+        print(f"| `{m}` | {notes.get(m, 'open')} |")
+    if timeouts:
+        print()
+        print("Timed out (counted as caught: the mutant hangs or slows the suite past the limit):")
+        print()
+        for m in timeouts:
+            print(f"- `{m}`")
+
+
+if __name__ == "__main__":
+    main()
