@@ -549,6 +549,7 @@ fn backsim_cli_end_to_end_and_bad_input() {
     for (fields, wls, needle) in [
         ("[0.0, 75.0]", "[0.532]", "beyond the design field of view"),
         ("[0.0]", "[0.9]", "outside the PDK tables"),
+        ("[0.0]", "[5.0]", "out of range (allowed: 0.2 to 2.0 um)"),
     ] {
         let bad = quick_recipe(d, fields, wls);
         let out = crate::util::metafab(
@@ -1207,4 +1208,84 @@ fn design_posts_pick_the_nearest_phase_on_the_circle() {
             "site (3, 0) at 0.66 um is outside the 0.5 um disc"
         );
     }
+}
+
+#[test]
+fn usaf_contrast_of_a_point_and_of_a_gaussian_blur() {
+    use metafab::backsim::usaf::{contrast, usaf_lp_per_mm};
+    assert!((usaf_lp_per_mm(8, 3) - 2f64.powf(8.0 + 2.0 / 6.0)).abs() < 1e-12);
+    assert_eq!(usaf_lp_per_mm(0, 1), 1.0);
+    assert!((usaf_lp_per_mm(1, 1) - 2.0).abs() < 1e-12);
+    let lp = usaf_lp_per_mm(8, 3);
+    let w = 1e3 / (2.0 * lp); // 1.55 um bars
+                              // A point PSF images the target perfectly: bars 1, gaps 0, contrast 1.
+    let (m, pitch) = (81, 0.05);
+    let mut point = psf_of(m, pitch, 0.0, |_, _| 0.0);
+    point.intensity[(m / 2) * m + m / 2] = 1.0;
+    assert!((contrast(&point, lp, true) - 1.0).abs() < 1e-12);
+    assert!((contrast(&point, lp, false) - 1.0).abs() < 1e-12);
+    // A Gaussian blur of sigma 0.6 um: the image across the bars is the 1D convolution of the
+    // three-bar profile with the Gaussian (the bars are 5 w long: the other direction only
+    // scales both the bar and the gap values by the same factor, to 1e-3); computed here by a
+    // direct Simpson quadrature.
+    let sigma = 0.6;
+    let g = psf_of(m, pitch, 0.0, |x, y| {
+        (-(x * x + y * y) / (2.0 * sigma * sigma)).exp()
+    });
+    let gauss_mass = |a: f64, b: f64| {
+        let n = 2000;
+        let h = (b - a) / n as f64;
+        let f = |t: f64| (-(t * t) / (2.0 * sigma * sigma)).exp();
+        let mut s = f(a) + f(b);
+        for k in 1..n {
+            s += f(a + k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 };
+        }
+        s * h / 3.0
+    };
+    let image = |u: f64| -> f64 {
+        [-2.0, 0.0, 2.0]
+            .iter()
+            .map(|&c| gauss_mass(u - (c * w + 0.5 * w), u - (c * w - 0.5 * w)))
+            .sum()
+    };
+    let imax = (image(-2.0 * w) + image(0.0) + image(2.0 * w)) / 3.0;
+    let imin = (image(-w) + image(w)) / 2.0;
+    let want = (imax - imin) / (imax + imin);
+    let (cv, ch) = (contrast(&g, lp, true), contrast(&g, lp, false));
+    eprintln!("USAF 8-3 through a sigma {sigma} um Gaussian: {cv:.4} / {ch:.4}, direct {want:.4}");
+    assert!((cv - want).abs() < 5e-3, "{cv} vs {want}");
+    assert!(
+        (cv - ch).abs() < 1e-12,
+        "a circular blur gives equal contrasts"
+    );
+    assert!(want > 0.2 && want < 0.9);
+}
+
+#[test]
+fn mtf50_of_the_diffraction_limit() {
+    use metafab::backsim::mtf::{diffraction_mtf, mtf50};
+    // MTF_DL(s) = 0.5 at s = 0.40397 (solved by bisection here), so MTF50 = 0.40397 v_c.
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if diffraction_mtf(mid, 1.0) > 0.5 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    assert!((lo - 0.40397).abs() < 1e-4, "{lo}");
+    let vc = 628.0;
+    let curve: Vec<[f64; 2]> = (0..=70)
+        .map(|k| 10.0 * k as f64)
+        .map(|v| [v, diffraction_mtf(v, vc)])
+        .collect();
+    let m = mtf50(&curve).unwrap();
+    // Linear interpolation between 10 cycles/mm samples of a nearly straight curve.
+    assert!((m - lo * vc).abs() < 0.1, "{m} vs {}", lo * vc);
+    assert_eq!(
+        mtf50(&curve[..20]),
+        None,
+        "the curve above 0.5 everywhere has no MTF50"
+    );
 }

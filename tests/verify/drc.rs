@@ -418,12 +418,11 @@ fn phase_with_library_offset(c: f64) -> verify::phase_error::PhaseErrorReport {
     c.phase.unwrap()
 }
 
-#[test]
-fn phase_error_is_blind_to_a_global_library_offset_and_reports_it() {
+/// Direct sum over the miniature's sites: realised phase 2 pi k / 7 + `extra(r)` minus the
+/// designed a1 (r/R)^2; returns (count, least-squares offset about the circular mean, RMS).
+fn direct_phase_error(extra: impl Fn(f64) -> f64) -> (usize, f64, f64) {
     use std::f64::consts::{PI, TAU};
     let wrap = |x: f64| (x + PI).rem_euclid(TAU) - PI;
-    // Direct sum over the miniature's sites: realised 2 pi k / 7 minus designed a1 (r/R)^2,
-    // the least-squares offset about the circular mean, and the RMS about it.
     let m = Mini::default();
     let p = mini::PITCH as f64 / 1000.0;
     let h = (mini::MS_DIAMETER_UM / 2.0 / p) as i64;
@@ -432,7 +431,8 @@ fn phase_error_is_blind_to_a_global_library_offset_and_reports_it() {
         for i in -h..=h {
             if mini::inside(i, j) {
                 let k = mini::level(m.a1, i, j) as f64;
-                e.push(TAU * k / 7.0 - mini::phase(m.a1, ((i * i + j * j) as f64) * p * p));
+                let r2 = ((i * i + j * j) as f64) * p * p;
+                e.push(TAU * k / 7.0 + extra(r2.sqrt()) - mini::phase(m.a1, r2));
             }
         }
     }
@@ -443,8 +443,16 @@ fn phase_error_is_blind_to_a_global_library_offset_and_reports_it() {
     let r: Vec<f64> = e.iter().map(|x| wrap(x - c0)).collect();
     let mean = r.iter().sum::<f64>() / r.len() as f64;
     let rms = (r.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / r.len() as f64).sqrt();
+    (e.len(), c0 + mean, rms)
+}
+
+#[test]
+fn phase_error_is_blind_to_a_global_library_offset_and_reports_it() {
+    use std::f64::consts::{PI, TAU};
+    let wrap = |x: f64| (x + PI).rem_euclid(TAU) - PI;
+    let (n, offset, rms) = direct_phase_error(|_| 0.0);
     let base = phase_with_library_offset(0.0);
-    assert_eq!(base.posts, e.len() as u64);
+    assert_eq!(base.posts, n as u64);
     assert_eq!(base.posts_unmatched, 0);
     // The drawn 32-gons differ from the library diameters by a fraction of a nm (corrected
     // by dphase/dd = 0.05 rad/nm): agreement to 5e-3 rad.
@@ -454,10 +462,9 @@ fn phase_error_is_blind_to_a_global_library_offset_and_reports_it() {
         base.rms_rad
     );
     assert!(
-        wrap(base.offset_rad - (c0 + mean)).abs() < 5e-3,
-        "{} vs {}",
-        base.offset_rad,
-        c0 + mean
+        wrap(base.offset_rad - offset).abs() < 5e-3,
+        "{} vs {offset}",
+        base.offset_rad
     );
     // A constant added to every library phase (up to and across +-pi) changes nothing but the
     // reported offset, which moves by exactly that constant.
@@ -483,4 +490,99 @@ fn phase_error_is_blind_to_a_global_library_offset_and_reports_it() {
         );
         assert_eq!(s.histogram_counts, base.histogram_counts, "shift {shift}");
     }
+}
+
+#[test]
+fn phase_error_uses_the_library_at_each_site_s_local_incidence() {
+    // design.json says the local incidence grows linearly with radius, 0 to 40 deg at the rim;
+    // the library's 40 deg entries are its normal-incidence ones turned by delta = 1 rad. At
+    // radius r the realised phase gains arg((1 - f) + f exp(i delta)), f = r / R (bilinear in
+    // angle): a radial phase error that the direct sum predicts.
+    let delta: f64 = 1.0;
+    let dir = crate::util::tempdir();
+    mini::write(dir.path(), &Mini::default());
+    let r_max = mini::MS_DIAMETER_UM / 2.0;
+    let file = dir.path().join("pdk/library_si_lowloss.json");
+    let mut lib: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    // The miniature's table holds t = 1 for every post; make it the posts' own phases
+    // (amplitude 0.95) at 0 deg, turned by delta at 40 deg.
+    lib["table"]["angles_deg"] = serde_json::json!([0.0, 40.0]);
+    let phases: Vec<f64> = lib["posts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["phase_rad"].as_f64().unwrap())
+        .collect();
+    for pol in ["te", "tm"] {
+        for (k, post) in lib["table"][pol]
+            .as_array_mut()
+            .unwrap()
+            .iter_mut()
+            .enumerate()
+        {
+            for w in post.as_array_mut().unwrap() {
+                let t0 = num_complex::Complex64::from_polar(0.95, phases[k]);
+                let t1 = t0 * num_complex::Complex64::from_polar(1.0, delta);
+                *w = serde_json::json!([[t0.re, t0.im], [t1.re, t1.im]]);
+            }
+        }
+    }
+    std::fs::write(&file, lib.to_string()).unwrap();
+    let design_file = dir.path().join("out/design.json");
+    let mut design: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&design_file).unwrap()).unwrap();
+    let rows: Vec<serde_json::Value> = (0..=60)
+        .map(|k| {
+            let r = r_max * k as f64 / 60.0;
+            serde_json::json!({"radius_um": r, "max_deg": 40.0 * r / r_max, "mean_deg": 40.0 * r / r_max})
+        })
+        .collect();
+    design["local_incidence"] = serde_json::json!({ "rows": rows });
+    std::fs::write(&design_file, design.to_string()).unwrap();
+    let pdk = metafab::pdk::Pdk::load(dir.path().join("pdk"), None).unwrap();
+    let run = |local: bool| {
+        let inputs = VerifyInputs {
+            pdk: &pdk,
+            metasurface_diameter_um: mini::MS_DIAMETER_UM,
+            aperture_diameter_um: mini::AP_DIAMETER_UM,
+            dir: dir.path().join("out"),
+            use_local_angle: local,
+        };
+        verify::check(
+            &inputs,
+            &VerifyOptions::default(),
+            &metafab::progress::Progress::hidden(),
+        )
+        .unwrap()
+        .phase
+        .unwrap()
+    };
+    let extra = |r: f64| {
+        let f = (r / r_max).min(1.0);
+        (f * delta.sin()).atan2(1.0 - f + f * delta.cos())
+    };
+    let (_, offset, rms) = direct_phase_error(extra);
+    let got = run(true);
+    assert!(
+        (got.rms_rad - rms).abs() < 5e-3,
+        "local angle: {} vs direct {rms}",
+        got.rms_rad
+    );
+    let wrap = |x: f64| {
+        (x + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+    };
+    assert!(
+        wrap(got.offset_rad - offset).abs() < 5e-3,
+        "{} vs {offset}",
+        got.offset_rad
+    );
+    // Without the local angle the library's normal-incidence phase is used: the plain case.
+    let (_, offset0, rms0) = direct_phase_error(|_| 0.0);
+    let plain = run(false);
+    assert!((plain.rms_rad - rms0).abs() < 5e-3 && wrap(plain.offset_rad - offset0).abs() < 5e-3);
+    assert!(
+        (rms - rms0).abs() > 0.02,
+        "the test needs the angle to matter: {rms} vs {rms0}"
+    );
 }
