@@ -1098,11 +1098,33 @@ fn power_budget_is_a_partition_and_the_landing_map_finds_the_image() {
         let c = simulate_small(Polarisations::Te, &lib, angle);
         let b = c.budget;
         // Power through the aperture: the sampled disc of radius 20 um (unit amplitude).
-        let disc = std::f64::consts::PI * 400.0;
+        // Power through the aperture: the clipped unit wave has amplitude = the pixel's area
+        // coverage, so the sampled power is sum cover^2 p^2 (0.4 % below pi a^2 here); the
+        // coverage computed here independently by 32 x 32 supersampling on the lattice.
+        let (a, p) = (20.0f64, 0.22f64);
+        let k = (a / p).ceil() as i64 + 1;
+        let ss = 32;
+        let mut want = 0.0;
+        for j in -k..=k {
+            for i in -k..=k {
+                let mut c = 0;
+                for u in 0..ss {
+                    for v in 0..ss {
+                        let x = (i as f64 + (u as f64 + 0.5) / ss as f64 - 0.5) * p;
+                        let y = (j as f64 + (v as f64 + 0.5) / ss as f64 - 0.5) * p;
+                        if x * x + y * y <= a * a {
+                            c += 1;
+                        }
+                    }
+                }
+                want += (c as f64 / (ss * ss) as f64).powi(2) * p * p;
+            }
+        }
         assert!(
-            (b.aperture - disc).abs() < 0.01 * disc,
-            "{angle}: {}",
-            b.aperture
+            (b.aperture - want).abs() < 1e-4 * want,
+            "{angle}: aperture power {} vs {want} (pi a^2 = {})",
+            b.aperture,
+            std::f64::consts::PI * a * a
         );
         // Every fraction in [0, 1]; what reaches the PSF window is at most what is left after
         // every counted loss, and the focal disc is part of the window.
