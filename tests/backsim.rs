@@ -545,6 +545,36 @@ fn backsim_cli_end_to_end_and_bad_input() {
     assert_eq!(out.status.code(), Some(3), "{err}");
     assert!(err.contains("MTF regressed"), "{err}");
     assert!(d.join("compare_mtf.json").exists() && d.join("compare_mtf.png").exists());
+    // The lattice grid (Nyquist 1 / (2 p) = 2.273 / um) holds every propagating air-side
+    // component down to lambda = 2 p = 0.44 um exactly, not below: warned at 0.43 only.
+    for (wl, warned) in [("[0.44]", false), ("[0.43]", true)] {
+        let rec = quick_recipe(d, "[0.0]", wl);
+        let out = crate::util::metafab(
+            d,
+            &[
+                "backsim",
+                rec.to_str().unwrap(),
+                "--out",
+                "o",
+                "--quiet",
+                "--synthetic-library",
+            ],
+        );
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let r: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("o/backsim/mtf.json")).unwrap())
+                .unwrap();
+        let has = r["warnings"].as_array().unwrap().iter().any(|w| {
+            w.as_str()
+                .unwrap()
+                .contains("does not hold every propagating")
+        });
+        assert_eq!(has, warned, "{wl}: {}", r["warnings"]);
+    }
     // Bad input: a field beyond the design FOV, a wavelength outside the PDK tables.
     for (fields, wls, needle) in [
         ("[0.0, 75.0]", "[0.532]", "beyond the design field of view"),
