@@ -91,3 +91,38 @@ fn wrong_type() {
         "optics.na_eff",
     );
 }
+
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    // `metafab check --json | head -c 0`: the reader is gone before the first write, so every
+    // write gets EPIPE. The command must finish without a panic or backtrace and keep its own
+    // exit code (0 here, 2 for a bad recipe).
+    use std::process::{Command, Stdio};
+    let dir = crate::util::tempdir();
+    let recipe = crate::util::default_recipe().display().to_string();
+    let bad = crate::util::write(dir.path(), "bad.toml", "name = 1\n")
+        .display()
+        .to_string();
+    for (args, code) in [
+        (vec!["check", recipe.as_str(), "--json"], 0),
+        (vec!["check", recipe.as_str()], 0),
+        (vec!["design", recipe.as_str(), "--out", "d", "--quiet"], 0),
+        (vec!["check", bad.as_str()], 2),
+    ] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_metafab"))
+            .args(&args)
+            .current_dir(dir.path())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !err.contains("panicked") && !err.contains("Broken pipe"),
+            "{args:?}: {err}"
+        );
+        assert_eq!(out.status.code(), Some(code), "{args:?}: {err}");
+    }
+}

@@ -8,7 +8,6 @@ use metafab::backsim::LibraryChoice;
 use metafab::progress::Progress;
 use metafab::Result;
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -91,7 +90,7 @@ pub fn print_summary(global: &Global, rep: &BacksimReport, dir: &std::path::Path
     if global.json {
         text = serde_json::to_string_pretty(rep).expect("json");
         text.push('\n');
-        let _ = std::io::stdout().write_all(text.as_bytes());
+        out!("{text}");
         return;
     }
     let _ = writeln!(text, "{}", dir.join("mtf.json").display());
@@ -130,5 +129,5 @@ pub fn print_summary(global: &Global, rep: &BacksimReport, dir: &std::path::Path
         100.0 * u.criterion,
         if u.pass { "pass" } else { "FAIL" }
     );
-    let _ = std::io::stdout().write_all(text.as_bytes());
+    out!("{text}");
 }

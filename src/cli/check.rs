@@ -24,14 +24,14 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
         "mtf_cutoff_cycles_per_mm": 2.0 * s.optics.na_eff / s.optics.wavelength_um * 1000.0,
     });
     if global.json {
-        println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
+        outln!("{}", serde_json::to_string_pretty(&summary).expect("json"));
     } else {
-        println!("{}: ok", args.recipe.display());
-        println!(
+        outln!("{}: ok", args.recipe.display());
+        outln!(
             "  Airy radius 0.61 lambda/NA   {:.3} um",
             s.airy_radius_um()
         );
-        println!("  substrate index at lambda    {n_sub:.5}");
+        outln!("  substrate index at lambda    {n_sub:.5}");
     }
     Ok(())
 }

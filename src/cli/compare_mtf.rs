@@ -4,7 +4,6 @@
 use super::Global;
 use metafab::Result;
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -54,7 +53,7 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
                 c.worst, c.tolerance
             );
         }
-        let _ = std::io::stdout().write_all(text.as_bytes());
+        out!("{text}");
     }
     res.map(|_| ())
 }

@@ -5,7 +5,6 @@ use super::Global;
 use metafab::progress::Progress;
 use metafab::Result;
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -27,12 +26,12 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
         global.quiet,
     );
     let rep = metafab::design::run(&loaded, &out, &progress)?;
-    // Written in one piece and a closed pipe (`| head`) ignored, so printing never panics.
+    // Written in one piece through `out!`, which ignores a closed pipe (`| head`).
     let mut text = String::new();
     if global.json {
         text = serde_json::to_string_pretty(&rep).expect("json");
         text.push('\n');
-        let _ = std::io::stdout().write_all(text.as_bytes());
+        out!("{text}");
         return Ok(());
     }
     let _ = writeln!(text, "{}", out.join("design.json").display());
@@ -58,6 +57,6 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
             f.angle_deg, f.rms_spot_um, f.airy_radius_um, f.image_height_um
         );
     }
-    let _ = std::io::stdout().write_all(text.as_bytes());
+    out!("{text}");
     Ok(())
 }

@@ -38,31 +38,34 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
     let progress = Progress::bar(1, "layout", global.quiet || global.json);
     let report = metafab::layout::run(&loaded, &inputs, &progress)?;
     if global.json {
-        println!("{}", serde_json::to_string_pretty(&report).expect("json"));
+        outln!("{}", serde_json::to_string_pretty(&report).expect("json"));
         return Ok(());
     }
-    println!(
+    outln!(
         "{}: {} posts ({} hierarchy), {:.2} s",
         args.recipe.display(),
         report.posts,
         report.hierarchy,
         report.seconds
     );
-    println!("  cell  diameter_um  posts        diameter error (nm)");
+    outln!("  cell  diameter_um  posts        diameter error (nm)");
     for c in &report.post_cells {
-        println!(
+        outln!(
             "  {:<5} {:<12.4} {:<12} {:+.3}",
-            c.cell, c.diameter_um, c.posts, c.diameter_error_nm
+            c.cell,
+            c.diameter_um,
+            c.posts,
+            c.diameter_error_nm
         );
     }
-    println!(
+    outln!(
         "  aperture: {} um disc, {} vertices, max radial error {:.3} dbu",
         report.aperture.diameter_um,
         report.aperture.film.disc_vertices,
         report.aperture.film.max_radial_error_dbu
     );
     for f in &report.files {
-        println!(
+        outln!(
             "  {}  {} bytes  sha256 {}",
             f.path,
             f.bytes,

@@ -1,6 +1,18 @@
 //! Command-line interface: clap definitions and dispatch to one file per subcommand. Only this
 //! module (and `main`) talks to the terminal.
 
+/// `println!` for summaries on stdout that stays quiet when the reader goes away (`| head`):
+/// see [`write_stdout`].
+macro_rules! outln {
+    () => { $crate::cli::write_stdout(format_args!(""), true) };
+    ($($t:tt)*) => { $crate::cli::write_stdout(format_args!($($t)*), true) };
+}
+
+/// `print!` counterpart of [`outln!`].
+macro_rules! out {
+    ($($t:tt)*) => { $crate::cli::write_stdout(format_args!($($t)*), false) };
+}
+
 mod backsim;
 mod check;
 mod compare_mtf;
@@ -12,6 +24,30 @@ mod verify;
 
 use clap::{Parser, Subcommand};
 use metafab::Result;
+use std::io::Write;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Set once stdout has failed (its reader closed the pipe): later output is dropped.
+static STDOUT_GONE: AtomicBool = AtomicBool::new(false);
+
+/// Write a summary to stdout. When the reader has gone (`metafab run | head -1`) the rest of
+/// the output is dropped without a panic, and the command still finishes its work and exits
+/// with its own code; any other write error is reported once on stderr.
+pub fn write_stdout(args: std::fmt::Arguments, newline: bool) {
+    if STDOUT_GONE.load(Ordering::Relaxed) {
+        return;
+    }
+    let mut o = std::io::stdout().lock();
+    let r = o
+        .write_fmt(args)
+        .and_then(|()| if newline { o.write_all(b"\n") } else { Ok(()) });
+    if let Err(e) = r {
+        STDOUT_GONE.store(true, Ordering::Relaxed);
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            eprintln!("error: writing to stdout: {e}");
+        }
+    }
+}
 
 /// Options shared by every subcommand.
 #[derive(Debug, Clone, clap::Args)]

@@ -95,7 +95,7 @@ fn run_build(global: &Global, a: BuildArgs) -> Result<()> {
         let old = Library::load(&path)?;
         let diffs = build::compare(&built.library, &old, CHECK_TOLERANCE);
         if diffs.is_empty() {
-            println!(
+            outln!(
                 "{}: matches the recomputation (tolerance {CHECK_TOLERANCE:.0e}), {:.1} s",
                 path.display(),
                 secs
@@ -140,17 +140,17 @@ fn run_build(global: &Global, a: BuildArgs) -> Result<()> {
     });
     metafab::io::write_json(dir.join("summary.json"), &summary)?;
     if global.json {
-        println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
+        outln!("{}", serde_json::to_string_pretty(&summary).expect("json"));
     } else {
-        println!(
+        outln!(
             "{}: {} posts, N = {}",
             path.display(),
             lib.posts.len(),
             lib.harmonics
         );
-        println!("  post  d (nm)  phase (rad)  T       phase err  dphi/dd (rad/nm)");
+        outln!("  post  d (nm)  phase (rad)  T       phase err  dphi/dd (rad/nm)");
         for (i, (c, p)) in built.chosen.iter().zip(&lib.posts).enumerate() {
-            println!(
+            outln!(
                 "  {i:>4}  {:>6.0}  {:>11.4}  {:.4}  {:>+9.4}  {:>+8.4}",
                 p.diameter_um * 1000.0,
                 p.phase_rad,
@@ -159,11 +159,13 @@ fn run_build(global: &Global, a: BuildArgs) -> Result<()> {
                 p.dphase_dd_rad_per_nm
             );
         }
-        println!(
+        outln!(
             "  mean T {:.4}; {} solves in {:.1} s",
-            built.mean_transmission, built.solves, secs
+            built.mean_transmission,
+            built.solves,
+            secs
         );
-        println!("  figures and summary in {}", dir.display());
+        outln!("  figures and summary in {}", dir.display());
     }
     Ok(())
 }
@@ -248,7 +250,7 @@ fn run_convergence(global: &Global, a: ConvArgs) -> Result<()> {
         &by_t,
     )?;
     if !global.json {
-        print!("{md}");
+        out!("{md}");
     }
     Ok(())
 }

@@ -8,7 +8,6 @@ use metafab::pipeline::RunOptions;
 use metafab::progress::Progress;
 use metafab::{Error, Result};
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -72,7 +71,7 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
             );
         }
     }
-    let _ = std::io::stdout().write_all(text.as_bytes());
+    out!("{text}");
     if rec.pass {
         Ok(())
     } else {

@@ -70,14 +70,14 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
             "timings_s": out.timings,
             "files": out.files,
         });
-        println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
+        outln!("{}", serde_json::to_string_pretty(&summary).expect("json"));
     } else {
-        println!(
+        outln!(
             "{}: {}",
             dir.display(),
             if d.pass { "PASS" } else { "FAIL" }
         );
-        println!("  posts checked                {}", d.posts_checked);
+        outln!("  posts checked                {}", d.posts_checked);
         for e in d
             .violations
             .iter()
@@ -94,21 +94,22 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
                     )
                 })
                 .unwrap_or_default();
-            println!("  {:<28} {:>9} {:?}{ex}", e.rule, e.count, e.severity);
+            outln!("  {:<28} {:>9} {:?}{ex}", e.rule, e.count, e.severity);
         }
         if let Some(p) = &out.phase {
-            println!(
+            outln!(
                 "  phase error RMS / max        {:.4} / {:.4} rad",
-                p.rms_rad, p.max_rad
+                p.rms_rad,
+                p.max_rad
             );
-            println!("  Marechal Strehl exp(-s^2)    {:.4}", p.marechal_strehl);
-            println!(
+            outln!("  Marechal Strehl exp(-s^2)    {:.4}", p.marechal_strehl);
+            outln!(
                 "  aliased area fraction        {:.4}",
                 p.aliased_area_fraction
             );
         }
-        println!("  time                         {:.2} s (read {:.2}, place {:.2}, gaps {:.2}, phase {:.2})", out.timings.total_s + out.timings.reports_s, out.timings.read_s, out.timings.place_s, out.timings.gaps_s, out.timings.phase_s);
-        println!(
+        outln!("  time                         {:.2} s (read {:.2}, place {:.2}, gaps {:.2}, phase {:.2})", out.timings.total_s + out.timings.reports_s, out.timings.read_s, out.timings.place_s, out.timings.gaps_s, out.timings.phase_s);
+        outln!(
             "  report                       {}",
             dir.join("verify.md").display()
         );
