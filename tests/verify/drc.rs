@@ -379,6 +379,12 @@ fn aliased_area_matches_the_quadratic_phase() {
 
 /// Verify the clean miniature with every library phase (and table entry) shifted by `c`.
 fn phase_with_library_offset(c: f64) -> verify::phase_error::PhaseErrorReport {
+    phase_with_library(c, None)
+}
+
+/// The same, optionally with the library's dphase/dd set (0: the drawn diameters' sub-nm
+/// errors then change no phase, and the report must equal a direct sum exactly).
+fn phase_with_library(c: f64, dphase_dd: Option<f64>) -> verify::phase_error::PhaseErrorReport {
     let dir = crate::util::tempdir();
     mini::write(dir.path(), &Mini::default());
     let file = dir.path().join("pdk/library_si_lowloss.json");
@@ -387,6 +393,9 @@ fn phase_with_library_offset(c: f64) -> verify::phase_error::PhaseErrorReport {
     for p in lib["posts"].as_array_mut().unwrap() {
         let ph = p["phase_rad"].as_f64().unwrap() + c;
         p["phase_rad"] = serde_json::json!(ph.rem_euclid(std::f64::consts::TAU));
+        if let Some(d) = dphase_dd {
+            p["dphase_dd_rad_per_nm"] = serde_json::json!(d);
+        }
     }
     for pol in ["te", "tm"] {
         for post in lib["table"][pol].as_array_mut().unwrap() {
@@ -584,5 +593,98 @@ fn phase_error_uses_the_library_at_each_site_s_local_incidence() {
     assert!(
         (rms - rms0).abs() > 0.02,
         "the test needs the angle to matter: {rms} vs {rms0}"
+    );
+}
+
+#[test]
+fn phase_error_report_equals_a_direct_sum_post_by_post() {
+    // With dphase/dd = 0 the realised phase of each post is exactly its level 2 pi k / 7:
+    // RMS, maximum, offset, histogram, radial profile and map must equal a direct sum over
+    // the sites (to rounding), whichever thread summed which rows.
+    use std::f64::consts::{PI, TAU};
+    let wrap = |x: f64| {
+        let y = x + PI;
+        y - TAU * (y / TAU).floor() - PI
+    };
+    let rep = phase_with_library(0.0, Some(0.0));
+    let m = Mini::default();
+    let p = mini::PITCH as f64 / 1000.0;
+    let r_um = mini::MS_DIAMETER_UM / 2.0;
+    let h = (r_um / p) as i64;
+    // (x, y, realised - designed) per post.
+    let mut sites = Vec::new();
+    for j in -h..=h {
+        for i in -h..=h {
+            if mini::inside(i, j) {
+                let (x, y) = (i as f64 * p, j as f64 * p);
+                let k = mini::level(m.a1, i, j) as f64;
+                sites.push((x, y, TAU * k / 7.0 - mini::phase(m.a1, x * x + y * y)));
+            }
+        }
+    }
+    // c0 from every 8th row, as documented; then residuals about c0 and their mean.
+    let (sn, cs) = sites
+        .iter()
+        .filter(|s| ((s.1 / p).round() as i64).rem_euclid(8) == 0)
+        .fold((0.0, 0.0), |a, s| (a.0 + s.2.sin(), a.1 + s.2.cos()));
+    let c0 = sn.atan2(cs);
+    let r: Vec<f64> = sites.iter().map(|s| wrap(s.2 - c0)).collect();
+    let n = r.len() as f64;
+    let mean = r.iter().sum::<f64>() / n;
+    let rms = (r.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+    let max = r.iter().map(|x| (x - mean).abs()).fold(0.0, f64::max);
+    assert!(
+        (rep.offset_first_estimate_rad - c0).abs() < 1e-9,
+        "{} vs {c0}",
+        rep.offset_first_estimate_rad
+    );
+    assert!((rep.offset_rad - (c0 + mean)).abs() < 1e-9);
+    assert!((rep.rms_rad - rms).abs() < 1e-9, "{} vs {rms}", rep.rms_rad);
+    assert!((rep.max_rad - max).abs() < 1e-9, "{} vs {max}", rep.max_rad);
+    // Histogram of the residuals about c0 (edges shifted by -mean), radial RMS about the mean.
+    let hb = rep.histogram_counts.len();
+    let mut hist = vec![0u64; hb];
+    let rb = rep.radial_posts.len();
+    let (mut rad2, mut radn) = (vec![0.0; rb], vec![0u64; rb]);
+    for (s, e) in sites.iter().zip(&r) {
+        hist[(((e + PI) * hb as f64 / TAU) as usize).min(hb - 1)] += 1;
+        let b = ((s.0.hypot(s.1) * rb as f64 / r_um) as usize).min(rb - 1);
+        rad2[b] += (e - mean).powi(2);
+        radn[b] += 1;
+    }
+    assert_eq!(rep.histogram_counts, hist);
+    assert!((rep.histogram_edges_rad[0] - (-PI - mean)).abs() < 1e-12);
+    assert_eq!(rep.radial_posts, radn);
+    for b in 0..rb {
+        if radn[b] > 0 {
+            let want = (rad2[b] / radn[b] as f64).sqrt();
+            assert!(
+                (rep.radial_rms_rad[b] - want).abs() < 1e-9,
+                "bin {b}: {} vs {want}",
+                rep.radial_rms_rad[b]
+            );
+        } else {
+            assert!(rep.radial_rms_rad[b].is_nan());
+        }
+    }
+    // The map: at most one post per 30 nm pixel here, so each lit pixel is |r - mean|.
+    let mp = rep.map_pixels;
+    let sc = mp as f64 / (2.0 * r_um);
+    let mut lit = 0;
+    for (s, e) in sites.iter().zip(&r) {
+        let px = ((s.0 + r_um) * sc).clamp(0.0, mp as f64 - 1.0) as usize;
+        let py = ((s.1 + r_um) * sc).clamp(0.0, mp as f64 - 1.0) as usize;
+        let v = rep.map_rms_rad[py * mp + px];
+        assert!(
+            (v - (e - mean).abs()).abs() < 1e-9,
+            "pixel ({px}, {py}): {v} vs {}",
+            (e - mean).abs()
+        );
+        lit += 1;
+    }
+    assert_eq!(rep.map_rms_rad.iter().filter(|v| !v.is_nan()).count(), lit);
+    assert!(
+        mean.abs() > 1e-6,
+        "the test needs a non-zero mean residual: {mean}"
     );
 }
