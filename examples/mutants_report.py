@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
 """Summarise a cargo-mutants run (mutants.out/outcomes.json) as the tables of reports/mutants.md.
 
-Usage: python3 examples/mutants_report.py MUTANTS_OUT [NOTES.json] > table.md
+Usage: python3 examples/mutants_report.py MUTANTS_OUT [NOTES.json [RERUN_OUT]] > table.md
 
 NOTES.json maps a mutant's name to how it was resolved after the run ("caught by <test>" or
-"equivalent: <why>"); mutants with a note are listed with it, the others as open. Prints the
+"equivalent: <why>"); mutants with a note are listed with it, the others as open. RERUN_OUT is
+the output of the same command run again with --iterate after the new tests: a note that says
+"caught" must then show the mutant caught there, else it is reported as open. Prints the
 per-file counts and the list of missed and timed-out mutants. Standard library only.
 """
 
@@ -16,6 +18,19 @@ from collections import defaultdict
 def main():
     out = sys.argv[1]
     notes = json.load(open(sys.argv[2])) if len(sys.argv) > 2 else {}
+    rerun = {}
+    if len(sys.argv) > 3:
+        for o in json.load(open(f"{sys.argv[3]}/outcomes.json"))["outcomes"]:
+            sc = o["scenario"]
+            if isinstance(sc, dict) and "Mutant" in sc:
+                rerun[sc["Mutant"]["name"]] = o["summary"]
+        for name, note in list(notes.items()):
+            if note.startswith("caught"):
+                got = rerun.get(name)
+                if got in ("CaughtMutant", "Timeout"):
+                    notes[name] = note + " (re-run: caught)"
+                else:
+                    notes[name] = f"open: the note says caught, the re-run says {got}"
     d = json.load(open(f"{out}/outcomes.json"))
     per_file = defaultdict(lambda: defaultdict(int))
     missed, timeouts = [], []
