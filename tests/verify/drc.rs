@@ -688,3 +688,29 @@ fn phase_error_report_equals_a_direct_sum_post_by_post() {
         "the test needs a non-zero mean residual: {mean}"
     );
 }
+
+#[test]
+fn examples_are_the_smallest_lattice_indices_whatever_the_visiting_order() {
+    // 40 missing posts on a diagonal band, more than the 10 examples kept: the report keeps
+    // the 10 smallest (i, j) in order, with every one counted, in both hierarchies' reading.
+    let missing: Vec<(i64, i64)> = (0..40).map(|k| (k % 13 - 6, k / 13 * 3 - 5)).collect();
+    let c = check(&flat(Defects {
+        missing: missing.clone(),
+        ..Defects::default()
+    }));
+    assert_eq!(count(&c, "missing_post"), 40);
+    let ex: Vec<[i64; 2]> = c
+        .drc
+        .violations
+        .iter()
+        .find(|e| e.rule == "missing_post")
+        .unwrap()
+        .examples
+        .iter()
+        .map(|v| v.lattice_index.unwrap())
+        .collect();
+    let mut want: Vec<[i64; 2]> = missing.iter().map(|&(i, j)| [i, j]).collect();
+    want.sort();
+    want.truncate(10);
+    assert_eq!(ex, want);
+}
