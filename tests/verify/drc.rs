@@ -714,3 +714,25 @@ fn examples_are_the_smallest_lattice_indices_whatever_the_visiting_order() {
     want.truncate(10);
     assert_eq!(ex, want);
 }
+
+#[test]
+fn off_lattice_posts_beyond_the_limit_are_counted_not_checked() {
+    // 30 posts shifted off their sites, room for 10: the 10 kept are checked (off-lattice),
+    // the other 20 counted as overflow (a warning): 30 in all.
+    let shifted: Vec<((i64, i64), (i32, i32))> = (0..30)
+        .map(|k| ((k % 10 - 5, k / 10 * 4 - 4), (20, 0)))
+        .collect();
+    let opts = VerifyOptions {
+        max_irregular: 10,
+        ..VerifyOptions::default()
+    };
+    let (_dir, c) = check_with(
+        &flat(Defects {
+            shifted,
+            ..Defects::default()
+        }),
+        &opts,
+    );
+    assert_eq!(count(&c, "irregular_overflow"), 20);
+    assert_eq!(count(&c, "off_lattice"), 10);
+}
