@@ -29,6 +29,8 @@ def main():
                 got = rerun.get(name)
                 if got in ("CaughtMutant", "Timeout"):
                     notes[name] = note + " (re-run: caught)"
+                elif got is None:
+                    notes[name] = note + " (not re-run)"
                 else:
                     notes[name] = f"open: the note says caught, the re-run says {got}"
     d = json.load(open(f"{out}/outcomes.json"))
@@ -62,8 +64,12 @@ def main():
     print()
     print(f"Viable {viable}; caught or timed out {killed} ({100.0 * killed / max(viable, 1):.1f} %); missed {tot['MissedMutant']}.")
     resolved = sum(1 for m in missed if notes.get(m, "").startswith("caught"))
+    confirmed = sum(1 for m in missed if notes.get(m, "").endswith("(re-run: caught)"))
     equivalent = sum(1 for m in missed if notes.get(m, "").startswith("equivalent"))
     if notes:
+        if rerun:
+            print(f"Re-run of the missed mutants with the new tests: {confirmed} of {resolved} confirmed caught, "
+                  f"{resolved - confirmed} not re-run.")
         print(f"Of the missed: {resolved} now caught by a test added after the run, {equivalent} equivalent, "
               f"{len(missed) - resolved - equivalent} open. Caught counting those added tests: "
               f"{killed + resolved} of {viable} ({100.0 * (killed + resolved) / max(viable, 1):.1f} %); "

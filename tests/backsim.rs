@@ -1096,6 +1096,11 @@ fn spot_figures_are_exact_on_known_spots() {
     assert_eq!(f.peak, edge.x(m - 1) - cx);
     assert_eq!(f.peak_x_um, edge.x(m - 1));
     assert_eq!(f.peak_y_um, 0.0);
+    // And on its last row.
+    let top = psf_of(m, pitch, cx, |x, y| y - (x - cx).powi(2));
+    let f = spot_figures(&top);
+    assert_eq!(f.peak, top.y(m - 1));
+    assert_eq!((f.peak_x_um, f.peak_y_um), (cx, top.y(m - 1)));
 }
 
 #[test]
