@@ -509,6 +509,21 @@ fn backsim_cli_end_to_end_and_bad_input() {
         .as_f64()
         .unwrap();
     assert!((h70 - traced).abs() < 2.0, "{h70} vs traced {traced}");
+    // The window's centre: the chief ray by generalised Snell through the sensor layers, the
+    // same ray the design stage traced (to 0.1 um).
+    let chief = design["fields"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["angle_deg"].as_f64() == Some(70.0))
+        .unwrap()["chief_ray_image_um"]
+        .as_f64()
+        .unwrap();
+    let predicted = fields[1]["predicted_image_um"].as_f64().unwrap();
+    assert!(
+        (predicted - chief).abs() < 0.1,
+        "predicted {predicted} vs chief ray {chief}"
+    );
     assert!(v["usaf"]["contrast_vertical"].as_f64().unwrap() > 0.2);
     assert!(d.join("o/backsim/psf/psf_0p0deg_532nm.npy").exists());
     // NPY header is v1.0 and the shape matches.
