@@ -8,16 +8,25 @@ use metafab::verify::{self, NeighbourSearch, VerifyInputs, VerifyOptions};
 fn check_with(m: &Mini, opts: &VerifyOptions) -> (tempfile::TempDir, verify::Checked) {
     let dir = crate::util::tempdir();
     mini::write(dir.path(), m);
-    let pdk = metafab::pdk::Pdk::load(dir.path().join("pdk"), None).unwrap();
+    let c = check_dir(dir.path(), opts, false);
+    (dir, c)
+}
+
+/// Verify a miniature already written to `dir` (its PDK read from `dir/pdk`).
+fn check_dir(
+    dir: &std::path::Path,
+    opts: &VerifyOptions,
+    use_local_angle: bool,
+) -> verify::Checked {
+    let pdk = metafab::pdk::Pdk::load(dir.join("pdk"), None).unwrap();
     let inputs = VerifyInputs {
         pdk: &pdk,
         metasurface_diameter_um: mini::MS_DIAMETER_UM,
         aperture_diameter_um: mini::AP_DIAMETER_UM,
-        dir: dir.path().join("out"),
-        use_local_angle: false,
+        dir: dir.join("out"),
+        use_local_angle,
     };
-    let c = verify::check(&inputs, opts, &metafab::progress::Progress::hidden()).unwrap();
-    (dir, c)
+    verify::check(&inputs, opts, &metafab::progress::Progress::hidden()).unwrap()
 }
 
 fn check(m: &Mini) -> verify::Checked {
@@ -410,21 +419,9 @@ fn phase_with_library(c: f64, dphase_dd: Option<f64>) -> verify::phase_error::Ph
         }
     }
     std::fs::write(&file, lib.to_string()).unwrap();
-    let pdk = metafab::pdk::Pdk::load(dir.path().join("pdk"), None).unwrap();
-    let inputs = VerifyInputs {
-        pdk: &pdk,
-        metasurface_diameter_um: mini::MS_DIAMETER_UM,
-        aperture_diameter_um: mini::AP_DIAMETER_UM,
-        dir: dir.path().join("out"),
-        use_local_angle: false,
-    };
-    let c = verify::check(
-        &inputs,
-        &VerifyOptions::default(),
-        &metafab::progress::Progress::hidden(),
-    )
-    .unwrap();
-    c.phase.unwrap()
+    check_dir(dir.path(), &VerifyOptions::default(), false)
+        .phase
+        .unwrap()
 }
 
 /// Direct sum over the miniature's sites: realised phase 2 pi k / 7 + `extra(r)` minus the
@@ -549,23 +546,10 @@ fn phase_error_uses_the_library_at_each_site_s_local_incidence() {
         .collect();
     design["local_incidence"] = serde_json::json!({ "rows": rows });
     std::fs::write(&design_file, design.to_string()).unwrap();
-    let pdk = metafab::pdk::Pdk::load(dir.path().join("pdk"), None).unwrap();
     let run = |local: bool| {
-        let inputs = VerifyInputs {
-            pdk: &pdk,
-            metasurface_diameter_um: mini::MS_DIAMETER_UM,
-            aperture_diameter_um: mini::AP_DIAMETER_UM,
-            dir: dir.path().join("out"),
-            use_local_angle: local,
-        };
-        verify::check(
-            &inputs,
-            &VerifyOptions::default(),
-            &metafab::progress::Progress::hidden(),
-        )
-        .unwrap()
-        .phase
-        .unwrap()
+        check_dir(dir.path(), &VerifyOptions::default(), local)
+            .phase
+            .unwrap()
     };
     let extra = |r: f64| {
         let f = (r / r_max).min(1.0);
