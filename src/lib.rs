@@ -36,6 +36,7 @@
 pub mod backsim;
 pub mod design;
 pub mod error;
+pub mod gds;
 pub mod io;
 pub mod layout;
 pub mod material;

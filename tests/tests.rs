@@ -18,7 +18,10 @@ mod pdk;
 // Layout: GDS encoder, symmetric = flat, post polygons, golden file, KLayout read-back.
 mod layout;
 
-// Verification from the GDS as written: reader robustness, design rules on broken masks.
+// The GDSII format: reader robustness, mutation stress, an independent encoder.
+mod gds;
+
+// Verification from the GDS as written: design rules and phase error on broken masks.
 mod verify;
 
 // Back-simulation: propagation against exact answers, ideal lens, the stage end to end.

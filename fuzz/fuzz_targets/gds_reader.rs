@@ -4,7 +4,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use metafab::verify::gds_read::{GdsLibrary, Hierarchy, ReadLimits, WalkLimits};
+use metafab::gds::read::{GdsLibrary, Hierarchy, ReadLimits, WalkLimits};
 
 fuzz_target!(|data: &[u8]| {
     let limits = ReadLimits {

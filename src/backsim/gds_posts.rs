@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::pdk::Pdk;
 use crate::verify::drc::shapes::{Match, ShapeTable};
 use crate::verify::drc::sites::{decode, place, PlaceLimits, SiteGrid};
-use crate::verify::gds_read::{gds_error, Hierarchy};
+use crate::gds::read::{gds_error, Hierarchy};
 use crate::verify::VerifyOptions;
 use rayon::prelude::*;
 use std::path::Path;

@@ -9,7 +9,7 @@
 //! below a quarter database unit; snapping adds at most half a unit per coordinate, and the
 //! largest radial error of the snapped polygon is measured and reported.
 
-use super::gds::records::MAX_XY_POINTS;
+use crate::gds::write::elements::MAX_XY_POINTS;
 use super::marks::Poly;
 use crate::error::{Error, Result};
 use serde::Serialize;

@@ -6,7 +6,7 @@
 //! site exactly once.
 
 use super::design_input::DesignInput;
-use super::gds::Orient;
+use crate::gds::Orient;
 use super::lookup::LookupPlan;
 use crate::design::EvenPhase;
 

@@ -6,8 +6,8 @@
 //! become AREFs. Flat: one SREF per post. Post cells come last, only those used, so the file
 //! has a single top cell.
 
-use super::gds::records::{self, to_i32};
-use super::gds::{GdsStream, GdsTime, Orient};
+use crate::gds::write::elements::{self as records, to_i32};
+use crate::gds::{GdsStream, GdsTime, Orient};
 use super::lattice::{Lattice, SiteChooser, OCTANT_ORIENTS, QUARTER_ORIENTS};
 use super::marks::Poly;
 use super::post_cell::PostPolygon;

@@ -8,7 +8,7 @@
 pub mod aperture;
 pub mod design_input;
 pub mod font;
-pub mod gds;
+
 pub mod lattice;
 pub mod lookup;
 pub mod lyp;
@@ -27,8 +27,8 @@ use crate::error::Result;
 use crate::pdk::LayerSpec;
 use crate::progress::Progress;
 use crate::recipe::LoadedRecipe;
-use gds::records;
-use gds::GdsStream;
+use crate::gds::write::elements as records;
+use crate::gds::GdsStream;
 use marks::{mirror_x, rect, Poly};
 use metasurface::{LayerPoly, MetasurfaceJob};
 use post_cell::PostPolygon;

@@ -180,7 +180,7 @@ impl LayoutOptions {
                 ),
             ));
         }
-        super::gds::GdsTime::parse(&self.timestamp).map_err(|_| {
+        crate::gds::GdsTime::parse(&self.timestamp).map_err(|_| {
             Error::input(
                 file,
                 "layout.timestamp",

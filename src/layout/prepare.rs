@@ -3,7 +3,8 @@
 //! the mark plan and the lookup plan, and reject bad input with one-line errors before any file
 //! is opened.
 
-use super::gds::{records, GdsTime};
+use crate::gds::write::elements as records;
+use crate::gds::GdsTime;
 use super::lattice::{Lattice, SiteChooser};
 use super::lookup::LookupPlan;
 use super::marks::MarkPlan;

@@ -8,7 +8,7 @@
 //! only the files, the PDK and the design's phase.
 
 pub mod drc;
-pub mod gds_read;
+
 pub mod geometry;
 pub mod options;
 pub mod phase_error;
@@ -24,7 +24,7 @@ use crate::progress::Progress;
 use drc::sites::{self, OtherPoly, PlaceLimits, Posts, SiteGrid};
 use drc::spacing::Units;
 use drc::Findings;
-use gds_read::{GdsLibrary, Hierarchy};
+use crate::gds::read::{self as gds_read, GdsLibrary, Hierarchy};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;

@@ -1,7 +1,7 @@
 //! Options of the verification stage, every one with a default: tolerances of the rules, the
 //! neighbour search, report resolutions and the reader's limits.
 
-use super::gds_read::{ReadLimits, WalkLimits};
+use crate::gds::read::{ReadLimits, WalkLimits};
 
 /// How neighbouring posts are found for the gap rule.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -5,7 +5,7 @@
 
 #![allow(dead_code)]
 
-use super::encoder::{post_polygon, Gds, Xf};
+use crate::gds::encoder::{post_polygon, Gds, Xf};
 use std::f64::consts::{PI, TAU};
 use std::path::{Path, PathBuf};
 

@@ -3,7 +3,7 @@
 //! PDK library by diameter. Instances then only carry a shape id and a transform.
 
 use crate::pdk::Library;
-use crate::verify::gds_read::GdsLibrary;
+use crate::gds::read::GdsLibrary;
 use crate::verify::geometry::{self as geo, P};
 
 /// Why a shape matches no library post.

@@ -6,7 +6,7 @@
 //! layers' polygons are collected (bounded) for the mark and keep-out rules.
 
 use super::shapes::ShapeTable;
-use crate::verify::gds_read::{GdsLibrary, Hierarchy, Placement, Transform, WalkLimits};
+use crate::gds::read::{GdsLibrary, Hierarchy, Placement, Transform, WalkLimits};
 use crate::verify::geometry::P;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -248,7 +248,7 @@ impl<'a> Posts<'a> {
                 (
                     s,
                     Transform::Exact {
-                        m: crate::verify::gds_read::transform::D4[o as usize],
+                        m: crate::gds::read::transform::D4[o as usize],
                         t: [i * q, j * q],
                     },
                 )

@@ -1,4 +1,5 @@
-//! GDSII 8-byte reals (excess-64, base-16 exponent, 56-bit mantissa), converted exactly: an
+//! GDSII 8-byte reals (excess-64, base-16 exponent, 56-bit mantissa), the one codec the reader
+//! and the writer share, converted exactly: an
 //! IEEE f64 has 53 mantissa bits, so after a shift of at most 3 bits to align the exponent to a
 //! multiple of 4 it fits the 56-bit GDS mantissa without rounding.
 
@@ -11,7 +12,7 @@ pub fn encode(v: f64) -> Result<[u8; 8]> {
     }
     if !v.is_finite() {
         return Err(Error::numerical(
-            "layout",
+            "gds",
             format!("GDS real: {v} is not finite"),
         ));
     }
@@ -19,7 +20,7 @@ pub fn encode(v: f64) -> Result<[u8; 8]> {
     let exp2 = ((bits >> 52) & 0x7ff) as i32;
     if exp2 == 0 {
         return Err(Error::numerical(
-            "layout",
+            "gds",
             format!("GDS real: {v} is subnormal"),
         ));
     }
@@ -33,7 +34,7 @@ pub fn encode(v: f64) -> Result<[u8; 8]> {
     let biased = e16 + 64;
     if !(0..=127).contains(&biased) {
         return Err(Error::numerical(
-            "layout",
+            "gds",
             format!("GDS real: {v} is out of the representable range"),
         ));
     }
@@ -89,6 +90,7 @@ mod tests {
             // Cross-check with gds21's decoder.
             assert_eq!(gds21::GdsFloat64::decode(u64::from_be_bytes(b)), v, "{v}");
         }
+        assert_eq!(decode([0xC1, 0x20, 0, 0, 0, 0, 0, 0]), -2.0);
         assert!(encode(1e80).is_err());
         assert!(encode(f64::NAN).is_err());
     }

@@ -2,31 +2,32 @@
 //! (or one library/structure record) in big-endian stream format. No I/O, no allocation beyond
 //! the buffer's growth, so rows of references can be encoded in parallel and written in order.
 
-use super::real;
-use super::time::GdsTime;
+use crate::gds::real8 as real;
+use crate::gds::time::GdsTime;
 use crate::error::{Error, Result};
 
-/// Record types (high byte) with their data types (low byte).
-pub mod rt {
-    pub const HEADER: u16 = 0x0002;
-    pub const BGNLIB: u16 = 0x0102;
-    pub const LIBNAME: u16 = 0x0206;
-    pub const UNITS: u16 = 0x0305;
-    pub const ENDLIB: u16 = 0x0400;
-    pub const BGNSTR: u16 = 0x0502;
-    pub const STRNAME: u16 = 0x0606;
-    pub const ENDSTR: u16 = 0x0700;
-    pub const BOUNDARY: u16 = 0x0800;
-    pub const SREF: u16 = 0x0A00;
-    pub const AREF: u16 = 0x0B00;
-    pub const LAYER: u16 = 0x0D02;
-    pub const DATATYPE: u16 = 0x0E02;
-    pub const XY: u16 = 0x1003;
-    pub const ENDEL: u16 = 0x1100;
-    pub const SNAME: u16 = 0x1206;
-    pub const COLROW: u16 = 0x1302;
-    pub const STRANS: u16 = 0x1A01;
-    pub const ANGLE: u16 = 0x1C05;
+/// The tags (record type, data type) this encoder writes, from the one record table.
+mod rt {
+    use crate::gds::record_types::{rt, tag};
+    pub const HEADER: u16 = tag(rt::HEADER);
+    pub const BGNLIB: u16 = tag(rt::BGNLIB);
+    pub const LIBNAME: u16 = tag(rt::LIBNAME);
+    pub const UNITS: u16 = tag(rt::UNITS);
+    pub const ENDLIB: u16 = tag(rt::ENDLIB);
+    pub const BGNSTR: u16 = tag(rt::BGNSTR);
+    pub const STRNAME: u16 = tag(rt::STRNAME);
+    pub const ENDSTR: u16 = tag(rt::ENDSTR);
+    pub const BOUNDARY: u16 = tag(rt::BOUNDARY);
+    pub const SREF: u16 = tag(rt::SREF);
+    pub const AREF: u16 = tag(rt::AREF);
+    pub const LAYER: u16 = tag(rt::LAYER);
+    pub const DATATYPE: u16 = tag(rt::DATATYPE);
+    pub const XY: u16 = tag(rt::XY);
+    pub const ENDEL: u16 = tag(rt::ENDEL);
+    pub const SNAME: u16 = tag(rt::SNAME);
+    pub const COLROW: u16 = tag(rt::COLROW);
+    pub const STRANS: u16 = tag(rt::STRANS);
+    pub const ANGLE: u16 = tag(rt::ANGLE);
 }
 
 /// Largest number of points in one XY record (65535-byte record limit, 8 bytes a point);

@@ -5,11 +5,11 @@
 //! nothing is allocated from an untrusted count beyond [`ReadLimits`].
 
 pub mod parse;
-pub mod record;
+pub mod framing;
 pub mod transform;
 pub mod walk;
 
-pub use record::GdsError;
+pub use framing::GdsError;
 pub use transform::Transform;
 pub use walk::{Hierarchy, Placement, WalkLimits};
 

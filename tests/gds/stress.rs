@@ -3,8 +3,8 @@
 //! `fuzz/corpus/gds_reader/` files plus files crafted here), bounded in iterations and time.
 //! Every mutant must parse or fail with a one-line error naming a byte offset; no panic.
 
-use super::encoder::{Gds, Xf};
-use metafab::verify::gds_read::{GdsLibrary, Hierarchy, ReadLimits, WalkLimits};
+use crate::gds::encoder::{Gds, Xf};
+use metafab::gds::read::{GdsLibrary, Hierarchy, ReadLimits, WalkLimits};
 use std::time::{Duration, Instant};
 
 struct Rng(u64);
@@ -26,7 +26,7 @@ pub fn crafted_seeds() -> Vec<Vec<u8>> {
     let mut out = Vec::new();
     let mut g = Gds::new();
     g.begin_cell("P")
-        .polygon(1, &super::encoder::post_polygon(120.0, 32))
+        .polygon(1, &crate::gds::encoder::post_polygon(120.0, 32))
         .end_cell();
     g.begin_cell("Q")
         .sref(
@@ -235,11 +235,11 @@ fn write_fuzz_corpus() {
         std::fs::write(dir.join(format!("crafted_{k}.gds")), s).unwrap();
     }
     let t = crate::util::tempdir();
-    let m = super::mini::Mini {
+    let m = crate::verify::mini::Mini {
         symmetric: true,
-        ..super::mini::Mini::default()
+        ..crate::verify::mini::Mini::default()
     };
-    super::mini::write(t.path(), &m);
+    crate::verify::mini::write(t.path(), &m);
     std::fs::copy(
         t.path().join("out/aperture.gds"),
         dir.join("mini_aperture.gds"),

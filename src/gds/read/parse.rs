@@ -4,7 +4,8 @@
 //! checked: required ones present, none repeated, none foreign to the element. Counts are
 //! bounded by [`ReadLimits`] before anything is allocated from them.
 
-use super::record::{rt, GdsError, RecordReader};
+use super::framing::{GdsError, RecordReader};
+use crate::gds::record_types::rt;
 use super::{Array, Cell, GdsLibrary, Polygon, ReadLimits, Reference, Strans};
 use std::collections::HashMap;
 use std::io::Read;
@@ -221,7 +222,7 @@ fn parse_element<R: Read>(
     el_off: u64,
     limits: &ReadLimits,
 ) -> Result<Element, GdsError> {
-    let kname = super::record::record_name(kind);
+    let kname = crate::gds::record_types::record_name(kind);
     let allowed: &[u8] = match kind {
         rt::BOUNDARY => &[rt::ELFLAGS, rt::PLEX, rt::LAYER, rt::DATATYPE, rt::XY],
         rt::SREF => &[

@@ -4,7 +4,7 @@
 //! its accumulated transform through a callback, in per-thread states merged at the end. The
 //! flat layout is never materialised.
 
-use super::record::GdsError;
+use super::framing::GdsError;
 use super::transform::Transform;
 use super::GdsLibrary;
 use rayon::prelude::*;

@@ -1,8 +1,8 @@
 //! The GDS reader against malformed files: each case is a clear one-line error naming the record
 //! or byte offset, never a panic, and bounded memory.
 
-use super::encoder::{Gds, Xf};
-use metafab::verify::gds_read::{GdsLibrary, Hierarchy, ReadLimits, WalkLimits};
+use crate::gds::encoder::{Gds, Xf};
+use metafab::gds::read::{GdsLibrary, Hierarchy, ReadLimits, WalkLimits};
 
 fn parse(bytes: &[u8]) -> Result<GdsLibrary, String> {
     GdsLibrary::from_bytes(bytes, &ReadLimits::default())
@@ -281,7 +281,7 @@ fn reader_agrees_with_gds21_on_a_gds21_written_file() {
     let dir = crate::util::tempdir();
     let path = dir.path().join("g21.gds");
     lib.save(&path).unwrap();
-    let ours = metafab::verify::gds_read::GdsLibrary::read(&path, &ReadLimits::default()).unwrap();
+    let ours = metafab::gds::read::GdsLibrary::read(&path, &ReadLimits::default()).unwrap();
     let h = Hierarchy::new(&ours, None, &WalkLimits::default()).unwrap();
     assert_eq!(h.flat_polygons(), 6);
     let mut pts = h.walk(
