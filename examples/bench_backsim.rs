@@ -34,12 +34,13 @@ fn main() -> metafab::Result<()> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let loaded = metafab::recipe::load(root.join("layouts/fisheye140.toml"))?;
     let work = root.join("target/bench_backsim");
-    let design = metafab::design::run(&loaded, &work, &Progress::hidden())?;
+    let (sys, r, origin) = (&loaded.recipe.system, &loaded.recipe, loaded.origin());
+    let design = metafab::design::run(sys, &r.design, &origin, &work, &Progress::hidden())?;
     // The PDK: `METAFAB_BENCH_PDK` (a folder with rules.toml and the library), else the
     // repository's, else the synthetic library with posts from the design.
     let pdk_dir = std::env::var("METAFAB_BENCH_PDK")
         .map(PathBuf::from)
-        .unwrap_or_else(|_| metafab::pdk::default_dir());
+        .unwrap_or_else(|_| root.join("pdk"));
     let pdk = metafab::pdk::Pdk::load(&pdk_dir, None).ok();
     let radius = 0.5 * loaded.recipe.system.metasurface.diameter_um;
     let (lib, lib_note, choice) = match &pdk {
@@ -47,11 +48,13 @@ fn main() -> metafab::Result<()> {
             // The masks: the layout stage writes metasurface.gds (38.5 M posts).
             let t = Instant::now();
             metafab::layout::run(
-                &loaded,
+                sys,
+                &r.layout,
+                &origin,
+                p,
                 &metafab::layout::LayoutInputs {
                     out_dir: work.clone(),
                     design: None,
-                    pdk_dir: Some(pdk_dir.clone()),
                     timestamp: None,
                 },
                 &Progress::hidden(),
@@ -67,10 +70,7 @@ fn main() -> metafab::Result<()> {
                     p.library.material,
                     pdk_dir.display()
                 ),
-                metafab::backsim::LibraryChoice::Pdk {
-                    dir: Some(pdk_dir.clone()),
-                    name: None,
-                },
+                Some(p),
             )
         }
         None => {
@@ -78,13 +78,14 @@ fn main() -> metafab::Result<()> {
             (
                 metafab::backsim::synthetic::synthetic_library(),
                 "synthetic library (no PDK library file found), posts from the design".into(),
-                metafab::backsim::LibraryChoice::Synthetic,
+                None,
             )
         }
     };
+    let design_file = metafab::design::DesignFile::load(work.join("design.json"))?;
     let source = DesignPosts::new(design.phase.clone(), radius, &lib);
     let t = Instant::now();
-    let rep = metafab::backsim::stage(&loaded, &work, &choice, &Progress::hidden())?;
+    let rep = metafab::backsim::stage(sys, &r.backsim, &origin, &work, choice, &Progress::hidden())?;
     let full_s = t.elapsed().as_secs_f64();
     let rss = peak_rss_mb();
     println!(
@@ -93,7 +94,7 @@ fn main() -> metafab::Result<()> {
         rep.sampling.n
     );
     // One field, one polarisation, Rust.
-    let mut setup = metafab::backsim::setup(&loaded, &design, &lib);
+    let mut setup = metafab::backsim::setup(sys, &r.backsim, &design_file, design.air_gap_um, &lib);
     setup.options.polarisations = Polarisations::Te;
     let sampling = setup.sampling()?;
     let (angle, wl) = (70.0, 0.532);

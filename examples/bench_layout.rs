@@ -8,7 +8,8 @@
 //! Env: `METAFAB_BENCH_PYTHON` (python with gdstk and numpy; default
 //! `/tmp/venv-gdstk/bin/python`), `METAFAB_BENCH_REPEAT` (runs each, default 3; best is kept).
 
-use metafab::layout::{DesignInput, LayoutInputs};
+use metafab::design::DesignFile;
+use metafab::layout::LayoutInputs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -80,7 +81,7 @@ fn main() {
     };
     std::fs::copy(&library, work.join("pdk/library_si_lowloss.json")).unwrap();
     // Reference design: 5-term fit of a 570 um focal lens over R = 770 um at 532 nm.
-    let design = DesignInput::reference_lens(770.0, 570.0, 0.532, 5);
+    let design = DesignFile::reference_lens(770.0, 570.0, 0.532, 5);
     let design_path = work.join("design.json");
     std::fs::write(&design_path, serde_json::to_string_pretty(&design).unwrap()).unwrap();
     let recipe_path = repo.join("layouts/fisheye140.toml");
@@ -90,10 +91,12 @@ fn main() {
     let inputs = LayoutInputs {
         out_dir: work.join("ours"),
         design: Some(design_path.clone()),
-        pdk_dir: Some(work.join("pdk")),
         timestamp: None,
     };
-    let prep = metafab::layout::prepare(&loaded, &inputs).unwrap();
+    let pdk = loaded.resolve_pdk(Some(work.join("pdk")), None).unwrap();
+    let r = &loaded.recipe;
+    let prep =
+        metafab::layout::prepare(&r.system, &r.layout, &loaded.origin(), &pdk, &inputs).unwrap();
     let ch = prep.chooser(&loaded.recipe.layout);
     let l = prep.lattice;
     let mut bytes = Vec::with_capacity(5_000_000);

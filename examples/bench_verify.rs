@@ -14,7 +14,7 @@
 //! e.g. `reports/bench/klayout_full_space.json`), `METAFAB_BENCH_LIBRARY` (library file
 //! relative to the repo instead of `pdk/library_si_lowloss.json`).
 
-use metafab::layout::DesignInput;
+use metafab::design::DesignFile;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -69,7 +69,7 @@ fn run_json(cmd: &mut Command, ok_codes: &[i32]) -> Timed {
 fn seeded_window(
     path: &Path,
     lib: &metafab::pdk::Library,
-    design: &DesignInput,
+    design: &DesignFile,
     centre_um: (f64, f64),
     half_sites: i64,
     pdk_vertices: usize,
@@ -225,10 +225,10 @@ fn main() {
     if design_src.is_file() {
         std::fs::copy(&design_src, &design_path).unwrap();
     } else {
-        let d = DesignInput::reference_lens(770.0, 570.0, 0.532, 5);
+        let d = DesignFile::reference_lens(770.0, 570.0, 0.532, 5);
         std::fs::write(&design_path, serde_json::to_string_pretty(&d).unwrap()).unwrap();
     }
-    let design = DesignInput::load(&design_path).unwrap();
+    let design = DesignFile::load(&design_path).unwrap();
     let t = Instant::now();
     let st = Command::new(&bin)
         .args(["--quiet", "layout"])

@@ -90,3 +90,25 @@ pub fn write_json<T: serde::Serialize>(path: impl AsRef<Path>, value: &T) -> Res
 pub fn read_text(path: impl AsRef<Path>) -> Result<String> {
     std::fs::read_to_string(path.as_ref()).map_err(|e| Error::io(path.as_ref(), e))
 }
+
+/// Lower-case hex SHA-256 of `bytes`.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// The file names of a run's output folder, shared by every stage that writes or reads them.
+pub mod names {
+    pub const DESIGN_JSON: &str = "design.json";
+    pub const METASURFACE_GDS: &str = "metasurface.gds";
+    pub const APERTURE_GDS: &str = "aperture.gds";
+    pub const LYP: &str = "masks.lyp";
+    pub const LAYOUT_JSON: &str = "layout.json";
+    pub const DRC_JSON: &str = "drc.json";
+    pub const PHASE_JSON: &str = "phase_error.json";
+    pub const VERIFY_MD: &str = "verify.md";
+    pub const RUN_JSON: &str = "run.json";
+}

@@ -37,8 +37,10 @@ pub mod backsim;
 pub mod design;
 pub mod error;
 pub mod gds;
+pub mod input;
 pub mod io;
 pub mod layout;
+pub mod mask;
 pub mod material;
 pub mod pdk;
 pub mod pipeline;
@@ -47,6 +49,7 @@ pub mod progress;
 pub mod rcwa;
 pub mod recipe;
 pub mod regress;
+pub mod system;
 pub mod verify;
 
 pub use error::{Error, Result};

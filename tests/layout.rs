@@ -3,9 +3,9 @@
 //! a golden small lens, determinism, and bad input leaving no file behind.
 
 use crate::util::*;
-use metafab::layout::lattice::Lattice;
-use metafab::layout::post_cell::{area2, PostPolygon};
-use metafab::layout::{DesignInput, LocalIncidence};
+use metafab::mask::Lattice;
+use metafab::mask::post_polygon::{area2, PostPolygon};
+use metafab::design::file::{DesignFile, LocalIncidence};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -41,7 +41,7 @@ pub fn small_recipe(dir: &Path, layout_extra: &[(&str, &str)]) -> PathBuf {
 
 /// A realistic design.json for a lens of radius `r_um` (focal 0.74 r, 532 nm).
 pub fn design_json(dir: &Path, r_um: f64, incidence: bool) -> PathBuf {
-    let mut d = DesignInput::reference_lens(r_um, 0.74 * r_um, 0.532, 5);
+    let mut d = DesignFile::reference_lens(r_um, 0.74 * r_um, 0.532, 5);
     if incidence {
         d.local_incidence = (0..=10)
             .map(|i| LocalIncidence {
@@ -309,7 +309,7 @@ fn angle_lookup_uses_local_incidence_and_table_is_exact() {
     let pdk_dir = tempdir();
     let pdk = test_pdk(pdk_dir.path());
     let lib = metafab::pdk::Library::load(pdk.join("library_si_lowloss.json")).unwrap();
-    let mut design = DesignInput::reference_lens(30.0, 22.0, 0.532, 5);
+    let mut design = DesignFile::reference_lens(30.0, 22.0, 0.532, 5);
     design.local_incidence = vec![
         LocalIncidence {
             radius_um: 0.0,
@@ -617,10 +617,12 @@ fn expected_window(
     let inputs = metafab::layout::LayoutInputs {
         out_dir: out.to_path_buf(),
         design: Some(d.join("design.json")),
-        pdk_dir: Some(d.join("pdk")),
         timestamp: None,
     };
-    let prep = metafab::layout::prepare(&loaded, &inputs).unwrap();
+    let pdk = loaded.resolve_pdk(Some(d.join("pdk")), None).unwrap();
+    let r = &loaded.recipe;
+    let prep =
+        metafab::layout::prepare(&r.system, &r.layout, &loaded.origin(), &pdk, &inputs).unwrap();
     let ch = prep.chooser(&loaded.recipe.layout);
     let p = 0.22;
     let mut counts = vec![0u64; 7];

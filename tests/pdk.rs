@@ -44,7 +44,7 @@ fn unknown_material_is_a_clear_error() {
 fn wavelength_outside_material_data_is_an_error() {
     let mut o = tiny("si_green2008");
     o.wavelengths_um = vec![0.5, 1.6]; // Green 2008 ends at 1.45 um
-    let e = build::build(&metafab::pdk::default_dir(), &o, &Progress::hidden())
+    let e = build::build(&crate::util::repo().join("pdk"), &o, &Progress::hidden())
         .unwrap_err()
         .to_string();
     assert!(e.contains("si_green2008") && e.contains("1.6"), "{e}");
@@ -52,7 +52,7 @@ fn wavelength_outside_material_data_is_an_error() {
 
 #[test]
 fn build_is_deterministic_and_well_formed() {
-    let pdk = metafab::pdk::default_dir();
+    let pdk = crate::util::repo().join("pdk");
     let a = build::build(&pdk, &tiny("si_lowloss"), &Progress::hidden()).unwrap();
     let b = build::build(&pdk, &tiny("si_lowloss"), &Progress::hidden()).unwrap();
     let ja = serde_json::to_string(&a.library).unwrap();
@@ -100,10 +100,10 @@ fn selection_picks_equal_phase_steps_on_an_ideal_sweep() {
 
 #[test]
 fn committed_libraries_load_for_layout() {
-    let pdk = Pdk::load(metafab::pdk::default_dir(), None).unwrap();
+    let pdk = Pdk::load(crate::util::repo().join("pdk"), None).unwrap();
     assert_eq!(pdk.library.material, pdk.rules.default_library);
     for name in ["si_lowloss", "si_green2008"] {
-        let lib = Library::load(metafab::pdk::default_dir().join(format!("library_{name}.json")))
+        let lib = Library::load(crate::util::repo().join("pdk").join(format!("library_{name}.json")))
             .unwrap();
         assert_eq!(lib.posts.len(), 7);
         assert_eq!(lib.harmonics, build::LIBRARY_HARMONICS);

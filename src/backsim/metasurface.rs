@@ -5,31 +5,16 @@
 //! incidence angles within the aperture's diffracted field (one angle per field is used: the
 //! plane wave's, exact away from the aperture's shadow edge), higher lattice orders
 //! (evanescent in air for the PDK's wavelengths and a 220 nm pitch) and polarisation
-//! conversion. Posts come from a [`PostSource`]: the GDS masks (verify branch's reader) or,
-//! until that exists, the design's phase looked up in the library ([`DesignPosts`]).
+//! conversion. Posts come from a [`PostSource`]: the GDS masks ([`crate::mask::MaskPosts`]) or
+//! the design's phase looked up in the library ([`DesignPosts`], when there is no mask).
 
 use crate::design::EvenPhase;
 use crate::error::{Error, Result};
+pub use crate::mask::{PostSource, NO_POST};
 use crate::pdk::{Library, Polarisation};
 use num_complex::Complex64;
 use rayon::prelude::*;
 use std::f64::consts::TAU;
-
-/// Marker of a lattice site without a post (outside the metasurface).
-pub const NO_POST: u8 = u8::MAX;
-
-/// Where the posts come from.
-pub trait PostSource: Sync {
-    /// Lattice pitch (um); sites sit at (i p, j p).
-    fn pitch_um(&self) -> f64;
-    /// Number of library posts the source refers to (indices 0..count).
-    fn post_count(&self) -> usize;
-    /// One line describing the source (for reports).
-    fn describe(&self) -> String;
-    /// Fill `out[j * n + i]` with the post index at site (i0 + i, j0 + j), [`NO_POST`] where
-    /// there is none.
-    fn fill(&self, i0: i64, j0: i64, n: usize, out: &mut [u8]) -> Result<()>;
-}
 
 /// Posts from the design's phase: at each site inside the metasurface radius, the library
 /// post whose normal-incidence phase at the design wavelength is nearest the target (mod
@@ -81,6 +66,15 @@ impl PostSource for DesignPosts {
             "design phase looked up in the library (nearest phase, {} posts), not the GDS",
             self.post_count()
         )
+    }
+    fn post_at(&self, i: i64, j: i64) -> u8 {
+        let (x, y) = (i as f64 * self.pitch_um, j as f64 * self.pitch_um);
+        let r2 = x * x + y * y;
+        if r2 <= self.radius_um * self.radius_um * (1.0 + 1e-12) {
+            self.nearest(self.phase.phase_r2(r2))
+        } else {
+            NO_POST
+        }
     }
     fn fill(&self, i0: i64, j0: i64, n: usize, out: &mut [u8]) -> Result<()> {
         let p = self.pitch_um;

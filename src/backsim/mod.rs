@@ -5,7 +5,6 @@
 
 pub mod efficiency;
 pub mod engine;
-pub mod gds_posts;
 pub mod metasurface;
 pub mod mtf;
 pub mod npy;
@@ -20,11 +19,11 @@ pub mod usaf;
 
 pub use options::BacksimOptions;
 
-use crate::design::report::DesignReport;
+use crate::design::DesignFile;
 use crate::error::{Error, Result};
-use crate::pdk::Library;
+use crate::pdk::{Library, Pdk, PdkRecord};
 use crate::progress::Progress;
-use crate::recipe::LoadedRecipe;
+use crate::system::{Origin, System};
 use engine::{simulate, Buffers, CaseResult, Setup};
 use metasurface::{check_source, PostSource};
 use options::Polarisations;
@@ -34,29 +33,40 @@ use std::path::Path;
 
 /// What a back-simulation reads.
 pub struct Inputs<'a> {
-    pub recipe: &'a LoadedRecipe,
-    pub design: &'a DesignReport,
+    pub system: &'a System,
+    pub options: &'a BacksimOptions,
+    pub origin: &'a Origin<'a>,
+    pub design: &'a DesignFile,
+    /// The design's air gap (um).
+    pub air_gap_um: f64,
     pub library: &'a Library,
     /// The library file (for error messages and the report).
     pub library_file: &'a Path,
+    /// The PDK's record (None for the synthetic library).
+    pub pdk: Option<PdkRecord>,
     pub source: &'a dyn PostSource,
 }
 
-/// The setup of a recipe and design.
-pub fn setup(recipe: &LoadedRecipe, design: &DesignReport, library: &Library) -> Setup {
-    let sys = &recipe.recipe.system;
+/// The setup of a system, options and design.
+pub fn setup(
+    sys: &System,
+    options: &BacksimOptions,
+    design: &DesignFile,
+    air_gap_um: f64,
+    library: &Library,
+) -> Setup {
     Setup {
         aperture_radius_um: 0.5 * sys.aperture.diameter_um,
         substrate_um: sys.substrate.thickness_um,
         substrate: sys.substrate_material(),
-        air_gap_um: design.air_gap_um,
+        air_gap_um,
         cover_um: sys.sensor.cover_glass_thickness_um,
         cover: sys.cover_glass_material(),
         cover_to_pixels_um: sys.sensor.cover_to_pixels_um,
         metasurface_radius_um: 0.5 * sys.metasurface.diameter_um,
         phase: design.phase.clone(),
         pitch_um: library.cell.pitch_um,
-        options: recipe.recipe.backsim.clone(),
+        options: options.clone(),
     }
 }
 
@@ -66,7 +76,7 @@ pub fn check_inputs(inp: &Inputs, setup: &Setup) -> Result<()> {
     for (i, &wl) in setup.options.wavelengths_um.iter().enumerate() {
         if wl < w0 - 1e-9 || wl > w1 + 1e-9 {
             return Err(Error::input(
-                &inp.recipe.path,
+                inp.origin.file,
                 format!("backsim.wavelengths_um[{i}]"),
                 format!(
                     "{wl} um is outside the PDK tables of {} ({w0} to {w1} um)",
@@ -83,7 +93,13 @@ pub fn check_inputs(inp: &Inputs, setup: &Setup) -> Result<()> {
 /// Run every field and wavelength; write `out/mtf.json`, PSFs (PNG + NPY), landing maps and
 /// figures. Cases run one after another, each parallel inside (rayon).
 pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimReport> {
-    let setup = setup(inp.recipe, inp.design, inp.library);
+    let setup = setup(
+        inp.system,
+        inp.options,
+        inp.design,
+        inp.air_gap_um,
+        inp.library,
+    );
     check_inputs(inp, &setup)?;
     let sampling = setup.sampling()?;
     let opts = &setup.options;
@@ -191,10 +207,11 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
     let cv = usaf::contrast(&axis.psf, lp, true);
     let ch = usaf::contrast(&axis.psf, lp, false);
     let report = BacksimReport {
-        recipe: inp.recipe.recipe.name.clone(),
-        version: inp.recipe.recipe.version.clone(),
+        recipe: inp.origin.name.to_string(),
+        version: inp.origin.version.to_string(),
         post_source: inp.source.describe(),
         library: format!("{} ({})", inp.library.material, inp.library_file.display()),
+        pdk: inp.pdk.clone(),
         sampling,
         polarisation: match opts.polarisations {
             Polarisations::Both => {
@@ -224,77 +241,51 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
     Ok(report)
 }
 
-/// Which meta-atom library the stage uses.
-#[derive(Debug, Clone, PartialEq)]
-pub enum LibraryChoice {
-    /// The PDK's: `dir` (default: the recipe's `layout.pdk_dir`, else the repository's `pdk/`)
-    /// and library `name` (default: the recipe's `layout.library`, else `rules.toml`'s).
-    Pdk {
-        dir: Option<std::path::PathBuf>,
-        name: Option<String>,
-    },
-    /// The synthetic 7-level library (development only; posts then come from the design).
-    Synthetic,
-}
-
-/// The PDK folder of a recipe (the layout stage's rule).
-pub fn pdk_dir(recipe: &LoadedRecipe, dir: Option<&Path>) -> std::path::PathBuf {
-    match (dir, recipe.recipe.layout.pdk_dir.as_str()) {
-        (Some(d), _) => d.to_path_buf(),
-        (None, "") => crate::pdk::default_dir(),
-        (None, d) => recipe.path.parent().unwrap_or(Path::new(".")).join(d),
-    }
-}
-
 /// The stage: read `dir/design.json`, the library and the posts (`dir/metasurface.gds` when
-/// present and the PDK library is used, else the design phase looked up in the library), run,
-/// write `dir/backsim/`.
+/// present and a PDK is given, else the design phase looked up in the library), run, write
+/// `dir/backsim/`. `pdk` is the resolved PDK ([`crate::pdk::resolve`]); `None` uses the
+/// synthetic 7-level library (development only; posts then come from the design).
 pub fn stage(
-    recipe: &LoadedRecipe,
+    system: &System,
+    options: &BacksimOptions,
+    origin: &Origin,
     dir: &Path,
-    choice: &LibraryChoice,
+    pdk: Option<&Pdk>,
     progress: &Progress,
 ) -> Result<BacksimReport> {
-    let design_path = dir.join("design.json");
-    let text = crate::io::read_text(&design_path)?;
-    let design: DesignReport = serde_json::from_str(&text)
-        .map_err(|e| Error::input(&design_path, format!("line {}", e.line()), e.to_string()))?;
-    let diameter = recipe.recipe.system.metasurface.diameter_um;
-    let (library, library_file, pdk) = match choice {
-        LibraryChoice::Synthetic => (
-            synthetic::synthetic_library(),
-            std::path::PathBuf::from("<synthetic library>"),
-            None,
-        ),
-        LibraryChoice::Pdk { dir: d, name } => {
-            let d = pdk_dir(recipe, d.as_deref());
-            let lay = &recipe.recipe.layout.library;
-            let name = name
-                .clone()
-                .or_else(|| (!lay.is_empty()).then(|| lay.clone()));
-            let p = crate::pdk::Pdk::load(&d, name.as_deref())?;
-            let n = name.unwrap_or(p.rules.default_library.clone());
-            let f = d.join(format!("library_{n}.json"));
-            (p.library.clone(), f, Some(p))
+    let design_path = dir.join(crate::io::names::DESIGN_JSON);
+    let design = DesignFile::load(&design_path)?;
+    let air_gap_um = design.air_gap(&design_path)?;
+    let diameter = system.metasurface.diameter_um;
+    let synthetic;
+    let (library, library_file) = match pdk {
+        None => {
+            synthetic = synthetic::synthetic_library();
+            (&synthetic, std::path::PathBuf::from("<synthetic library>"))
         }
+        Some(p) => (&p.library, p.library_file.clone()),
     };
-    let gds = dir.join(crate::verify::METASURFACE_GDS);
-    let source: Box<dyn PostSource> = match (&pdk, gds.is_file()) {
+    let gds = dir.join(crate::io::names::METASURFACE_GDS);
+    let source: Box<dyn PostSource> = match (pdk, gds.is_file()) {
         (Some(p), true) => {
             progress.set_message("read GDS");
-            Box::new(gds_posts::GdsPosts::read(&gds, p, diameter)?)
+            Box::new(crate::mask::MaskPosts::read(&gds, p, diameter)?)
         }
         _ => Box::new(metasurface::DesignPosts::new(
             design.phase.clone(),
             0.5 * diameter,
-            &library,
+            library,
         )),
     };
     let inputs = Inputs {
-        recipe,
+        system,
+        options,
+        origin,
         design: &design,
-        library: &library,
+        air_gap_um,
+        library,
         library_file: &library_file,
+        pdk: pdk.map(Pdk::record),
         source: source.as_ref(),
     };
     let mut rep = run(&inputs, &dir.join("backsim"), progress)?;

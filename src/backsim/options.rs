@@ -2,7 +2,7 @@
 //! window, MTF sampling, polarisations and the aliasing tolerances. Every key has a default.
 
 use crate::error::{Error, Result};
-use crate::recipe::System;
+use crate::system::System;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

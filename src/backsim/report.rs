@@ -14,6 +14,10 @@ pub struct BacksimReport {
     pub post_source: String,
     /// The PDK library used (material key and file).
     pub library: String,
+    /// The PDK folder, library and its sha256 (absent for the synthetic library and in
+    /// reports written before it was recorded).
+    #[serde(default)]
+    pub pdk: Option<crate::pdk::PdkRecord>,
     /// The sampling chosen automatically.
     pub sampling: Sampling,
     /// Polarisation rule.

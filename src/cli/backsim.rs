@@ -4,7 +4,6 @@
 
 use super::Global;
 use metafab::backsim::report::BacksimReport;
-use metafab::backsim::LibraryChoice;
 use metafab::progress::Progress;
 use metafab::Result;
 use std::fmt::Write as _;
@@ -19,12 +18,8 @@ pub struct Args {
     /// `DIR/backsim/`.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// PDK folder (default: the repository's `pdk/`).
-    #[arg(long)]
-    pdk: Option<PathBuf>,
-    /// Library name (`pdk/library_<name>.json`; default from `pdk/rules.toml`).
-    #[arg(long)]
-    library: Option<String>,
+    #[command(flatten)]
+    pdk: super::PdkArgs,
     /// Development only: use the synthetic 7-level library instead of the PDK's.
     #[arg(long)]
     synthetic_library: bool,
@@ -33,14 +28,7 @@ pub struct Args {
 pub fn run(global: &Global, args: Args) -> Result<()> {
     let loaded = metafab::recipe::load(&args.recipe)?;
     let out = args.out.unwrap_or_else(|| super::default_out_dir(&loaded));
-    let rep = run_in(
-        global,
-        &loaded,
-        &out,
-        args.pdk,
-        args.library,
-        args.synthetic_library,
-    )?;
+    let rep = run_in(global, &loaded, &out, &args.pdk, args.synthetic_library)?;
     print_summary(global, &rep, &out.join("backsim"));
 
     Ok(())
@@ -51,20 +39,24 @@ pub fn run_in(
     global: &Global,
     loaded: &metafab::recipe::LoadedRecipe,
     out: &std::path::Path,
-    pdk: Option<PathBuf>,
-    library: Option<String>,
+    pdk: &super::PdkArgs,
     synthetic: bool,
 ) -> Result<BacksimReport> {
-    let choice = if synthetic {
-        LibraryChoice::Synthetic
+    let pdk = if synthetic {
+        None
     } else {
-        LibraryChoice::Pdk {
-            dir: pdk,
-            name: library,
-        }
+        Some(pdk.resolve(loaded)?)
     };
     let progress = Progress::bar(1, "backsim", global.quiet);
-    let rep = metafab::backsim::stage(loaded, out, &choice, &progress)?;
+    let r = &loaded.recipe;
+    let rep = metafab::backsim::stage(
+        &r.system,
+        &r.backsim,
+        &loaded.origin(),
+        out,
+        pdk.as_ref(),
+        &progress,
+    )?;
     if !global.quiet {
         let s = &rep.sampling;
         eprintln!(

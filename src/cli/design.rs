@@ -25,7 +25,8 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
         "design",
         global.quiet,
     );
-    let rep = metafab::design::run(&loaded, &out, &progress)?;
+    let r = &loaded.recipe;
+    let rep = metafab::design::run(&r.system, &r.design, &loaded.origin(), &out, &progress)?;
     // Written in one piece through `out!`, which ignores a closed pipe (`| head`).
     let mut text = String::new();
     if global.json {

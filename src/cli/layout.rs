@@ -18,9 +18,8 @@ pub struct Args {
     /// `design.json` to read instead of `DIR/design.json`.
     #[arg(long)]
     design: Option<PathBuf>,
-    /// PDK folder instead of the recipe's `layout.pdk_dir`.
-    #[arg(long)]
-    pdk: Option<PathBuf>,
+    #[command(flatten)]
+    pdk: super::PdkArgs,
     /// GDS timestamp `YYYY-MM-DDTHH:MM:SS` instead of the recipe's `layout.timestamp`.
     #[arg(long)]
     timestamp: Option<String>,
@@ -32,11 +31,19 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
     let inputs = LayoutInputs {
         out_dir,
         design: args.design,
-        pdk_dir: args.pdk,
         timestamp: args.timestamp,
     };
     let progress = Progress::bar(1, "layout", global.quiet || global.json);
-    let report = metafab::layout::run(&loaded, &inputs, &progress)?;
+    let pdk = args.pdk.resolve(&loaded)?;
+    let r = &loaded.recipe;
+    let report = metafab::layout::run(
+        &r.system,
+        &r.layout,
+        &loaded.origin(),
+        &pdk,
+        &inputs,
+        &progress,
+    )?;
     if global.json {
         outln!("{}", serde_json::to_string_pretty(&report).expect("json"));
         return Ok(());

@@ -49,6 +49,26 @@ pub fn write_stdout(args: std::fmt::Arguments, newline: bool) {
     }
 }
 
+/// Which PDK a stage uses: overrides of the recipe, resolved by `metafab::pdk::resolve`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct PdkArgs {
+    /// PDK folder. Default, first found: the recipe's `layout.pdk_dir`, `$METAFAB_PDK`, a `pdk/`
+    /// beside the recipe (its folder or the one above), the PDK built into the binary.
+    #[arg(long)]
+    pub pdk: Option<std::path::PathBuf>,
+    /// Library name (`library_<name>.json`). Default: the recipe's `layout.library`, else the
+    /// PDK's `default_library`.
+    #[arg(long)]
+    pub library: Option<String>,
+}
+
+impl PdkArgs {
+    /// Resolve against a recipe.
+    pub fn resolve(&self, loaded: &metafab::recipe::LoadedRecipe) -> Result<metafab::pdk::Pdk> {
+        loaded.resolve_pdk(self.pdk.clone(), self.library.clone())
+    }
+}
+
 /// Options shared by every subcommand.
 #[derive(Debug, Clone, clap::Args)]
 pub struct Global {

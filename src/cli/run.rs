@@ -3,7 +3,6 @@
 //! design rule fails or the MTF regresses past tolerance.
 
 use super::Global;
-use metafab::backsim::LibraryChoice;
 use metafab::pipeline::RunOptions;
 use metafab::progress::Progress;
 use metafab::{Error, Result};
@@ -27,6 +26,8 @@ pub struct Args {
     /// Re-run every stage even if its inputs are unchanged.
     #[arg(long)]
     force: bool,
+    #[command(flatten)]
+    pdk: super::PdkArgs,
 }
 
 pub fn run(global: &Global, args: Args) -> Result<()> {
@@ -41,10 +42,8 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
             baseline: args.baseline,
             tolerance: args.tolerance,
             force: args.force,
-            library: LibraryChoice::Pdk {
-                dir: None,
-                name: None,
-            },
+            pdk_dir: args.pdk.pdk.clone(),
+            library: args.pdk.library.clone(),
         },
         &bar,
     )?;

@@ -14,12 +14,8 @@ pub struct Args {
     /// Folder with metasurface.gds, aperture.gds and design.json (default out/<recipe stem>/).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// PDK folder (default: the repository's pdk/).
-    #[arg(long)]
-    pdk: Option<PathBuf>,
-    /// Library name (library_<name>.json; default: the PDK's default_library).
-    #[arg(long)]
-    library: Option<String>,
+    #[command(flatten)]
+    pdk: super::PdkArgs,
     /// Neighbour search of the gap rule: the lattice (fast) or an R-tree (reference).
     #[arg(long, default_value = "lattice", value_parser = ["lattice", "rtree"])]
     neighbours: String,
@@ -31,8 +27,7 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| super::default_out_dir(&loaded));
-    let pdk_dir = args.pdk.clone().unwrap_or_else(metafab::pdk::default_dir);
-    let pdk = metafab::pdk::Pdk::load(&pdk_dir, args.library.as_deref())?;
+    let pdk = args.pdk.resolve(&loaded)?;
     let s = &loaded.recipe.system;
     let inputs = VerifyInputs {
         pdk: &pdk,

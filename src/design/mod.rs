@@ -3,6 +3,7 @@
 //! RMS spot radius over the field of view. Entry point: [`run`].
 
 pub mod analysis;
+pub mod file;
 pub mod lm;
 pub mod merit;
 pub mod optimise;
@@ -18,11 +19,12 @@ pub mod system;
 pub mod trace;
 
 pub use options::DesignOptions;
+pub use file::DesignFile;
 pub use phase::EvenPhase;
 
 use crate::error::{Error, Result};
 use crate::progress::Progress;
-use crate::recipe::LoadedRecipe;
+use crate::system::{Origin, System};
 use analysis::{coverage, coverage_fields, footprint, footprint_rays, local_incidence, sampling};
 use merit::spots;
 use nalgebra::Vector2;
@@ -41,12 +43,15 @@ use trace::{field_direction, trace};
 const CONVERGENCE_RINGS: [usize; 7] = [2, 3, 4, 6, 8, 12, 24];
 
 /// Optimise the recipe's design and build its report (nothing is written).
-pub fn design(recipe: &LoadedRecipe, progress: &Progress) -> Result<(DesignReport, Optimum)> {
-    let r = &recipe.recipe;
-    let opts = &r.design;
-    let sys0 = LensSystem::from_recipe(&r.system)?;
-    let fields_opt = opts.optimisation_fields(r.system.optics.half_fov_deg);
-    let p = params(&sys0, opts, r.system.sensor.optimise_air_gap);
+pub fn design(
+    system: &System,
+    opts: &DesignOptions,
+    origin: &Origin,
+    progress: &Progress,
+) -> Result<(DesignReport, Optimum)> {
+    let sys0 = LensSystem::from_recipe(system)?;
+    let fields_opt = opts.optimisation_fields(system.optics.half_fov_deg);
+    let p = params(&sys0, opts, system.sensor.optimise_air_gap);
     progress.set_message("spots");
     // Stage 1: spots only. Stage 2 (if the penalty is on): from stage 1's optimum, with the
     // sampling penalty; kept only if the spots stay within the budget.
@@ -78,7 +83,7 @@ pub fn design(recipe: &LoadedRecipe, progress: &Progress) -> Result<(DesignRepor
             progress,
         )?;
         let rms1 = max_rms(&opt1);
-        let budget = pen.rms_budget_airy * r.system.airy_radius_um();
+        let budget = pen.rms_budget_airy * system.airy_radius_um();
         if rms1 <= budget {
             let note =
                 format!("kept: largest RMS {rms1:.4} um is within the budget {budget:.4} um");
@@ -118,20 +123,20 @@ pub fn design(recipe: &LoadedRecipe, progress: &Progress) -> Result<(DesignRepor
         )
     };
     progress.finish();
-    let report = evaluate(recipe, &opt, &fields_opt, outcome)?;
+    let report = evaluate(system, opts, origin, &opt, &fields_opt, outcome)?;
     Ok((report, opt))
 }
 
 /// The report of a given design (phase and air gap) of a recipe.
 pub fn evaluate(
-    recipe: &LoadedRecipe,
+    system: &System,
+    opts: &DesignOptions,
+    origin: &Origin,
     opt: &Optimum,
     fields_opt: &[f64],
     penalty: PenaltyOutcome,
 ) -> Result<DesignReport> {
-    let r = &recipe.recipe;
-    let opts = &r.design;
-    let s = &r.system;
+    let s = system;
     let sys = LensSystem::from_recipe(s)?.with_air_gap(opt.air_gap_um);
     let phase = &opt.phase;
     let airy = s.airy_radius_um();
@@ -204,8 +209,8 @@ pub fn evaluate(
             .fold(0.0, f64::max);
     }
     Ok(DesignReport {
-        recipe: r.name.clone(),
-        version: r.version.clone(),
+        recipe: origin.name.to_string(),
+        version: origin.version.to_string(),
         wavelength_um: sys.wavelength_um,
         na_eff: s.optics.na_eff,
         airy_radius_um: airy,
@@ -260,10 +265,16 @@ pub fn evaluate(
 }
 
 /// The stage: optimise, write `out_dir/design.json` and the figures, return the report.
-pub fn run(recipe: &LoadedRecipe, out_dir: &Path, progress: &Progress) -> Result<DesignReport> {
-    let (mut report, opt) = design(recipe, progress)?;
-    let sys = LensSystem::from_recipe(&recipe.recipe.system)?.with_air_gap(opt.air_gap_um);
-    report.plots = plots::write_all(out_dir, &recipe.recipe.design, &sys, &report)?;
+pub fn run(
+    system: &System,
+    opts: &DesignOptions,
+    origin: &Origin,
+    out_dir: &Path,
+    progress: &Progress,
+) -> Result<DesignReport> {
+    let (mut report, opt) = design(system, opts, origin, progress)?;
+    let sys = LensSystem::from_recipe(system)?.with_air_gap(opt.air_gap_um);
+    report.plots = plots::write_all(out_dir, opts, &sys, &report)?;
     crate::io::write_json(out_dir.join("design.json"), &report)?;
     Ok(report)
 }

@@ -6,7 +6,7 @@ use super::optimise::Seed;
 use super::penalty::SamplingPenalty;
 use super::pupil::PupilDensity;
 use crate::error::{Error, Result};
-use crate::recipe::System;
+use crate::system::System;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

@@ -3,7 +3,7 @@
 //! [`System`] and an air gap (which the optimiser may vary).
 
 use crate::error::Result;
-use crate::recipe::System;
+use crate::system::System;
 
 /// Aperture stop (front face) to pixel plane, all planar and normal to z.
 ///

@@ -199,7 +199,7 @@ pub fn film(half: (i64, i64), r: i64, windows: &[(i64, i64, i64, i64)]) -> Resul
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::layout::post_cell::area2;
+    use crate::mask::post_polygon::area2;
 
     fn check(half: (i64, i64), r: i64, windows: &[(i64, i64, i64, i64)]) -> Film {
         let f = film(half, r, windows).unwrap();

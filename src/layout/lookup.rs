@@ -5,7 +5,7 @@
 //! is tabulated once per angle over the wrapped phase; a bin that contains a decision boundary
 //! (found exactly, as zeros of the difference sinusoid) is marked and resolved exactly per site.
 
-use super::design_input::DesignInput;
+use crate::design::DesignFile;
 use super::options::{LayoutOptions, LookupRule};
 use crate::error::{Error, Result};
 use crate::pdk::{Library, Polarisation};
@@ -106,7 +106,7 @@ impl LookupPlan {
     pub fn new(
         library: &Library,
         wavelength_um: f64,
-        design: &DesignInput,
+        design: &DesignFile,
         opts: &LayoutOptions,
     ) -> Result<Self> {
         let n = library.posts.len();

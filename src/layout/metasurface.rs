@@ -8,9 +8,10 @@
 
 use crate::gds::write::elements::{self as records, to_i32};
 use crate::gds::{GdsStream, GdsTime, Orient};
-use super::lattice::{Lattice, SiteChooser, OCTANT_ORIENTS, QUARTER_ORIENTS};
+use super::lattice::{SiteChooser, OCTANT_ORIENTS, QUARTER_ORIENTS};
+use crate::mask::Lattice;
 use super::marks::Poly;
-use super::post_cell::PostPolygon;
+use crate::mask::post_polygon::PostPolygon;
 use crate::error::Result;
 use crate::progress::Progress;
 use rayon::prelude::*;

@@ -6,7 +6,6 @@
 //! from the recipe, PDK and design are converted once, here, by integer arithmetic on `dbu_nm`.
 
 pub mod aperture;
-pub mod design_input;
 pub mod font;
 
 pub mod lattice;
@@ -15,33 +14,30 @@ pub mod lyp;
 pub mod marks;
 pub mod metasurface;
 mod options;
-pub mod post_cell;
 mod prepare;
 pub mod report;
 
-pub use design_input::{DesignInput, LocalIncidence};
+
 pub use options::{LayoutOptions, LookupRule, Symmetry};
 pub use prepare::{prepare, Prepared};
 
 use crate::error::Result;
 use crate::pdk::LayerSpec;
 use crate::progress::Progress;
-use crate::recipe::LoadedRecipe;
+use crate::pdk::Pdk;
+use crate::system::{Origin, System};
 use crate::gds::write::elements as records;
 use crate::gds::GdsStream;
 use marks::{mirror_x, rect, Poly};
 use metasurface::{LayerPoly, MetasurfaceJob};
-use post_cell::PostPolygon;
+use crate::mask::post_polygon::PostPolygon;
 use prepare::layer;
 use report::*;
 use std::path::PathBuf;
 use std::time::Instant;
 
-/// File names written into the output folder.
-pub const METASURFACE_GDS: &str = "metasurface.gds";
-pub const APERTURE_GDS: &str = "aperture.gds";
-pub const LYP: &str = "masks.lyp";
-pub const REPORT_JSON: &str = "layout.json";
+/// File names read and written ([`crate::io::names`]).
+pub use crate::io::names::{METASURFACE_GDS, APERTURE_GDS, LYP, LAYOUT_JSON as REPORT_JSON};
 
 /// Where the inputs come from and where outputs go (CLI overrides of the recipe).
 #[derive(Debug, Clone, Default)]
@@ -50,8 +46,6 @@ pub struct LayoutInputs {
     pub out_dir: PathBuf,
     /// `design.json` to read instead of `out_dir/design.json`.
     pub design: Option<PathBuf>,
-    /// PDK folder instead of the recipe's.
-    pub pdk_dir: Option<PathBuf>,
     /// Timestamp instead of the recipe's (`YYYY-MM-DDTHH:MM:SS`).
     pub timestamp: Option<String>,
 }
@@ -96,14 +90,15 @@ fn gds_name(s: &str) -> String {
 
 /// Run the layout stage: check inputs, write the masks, the `.lyp` and `layout.json`.
 pub fn run(
-    loaded: &LoadedRecipe,
+    system: &System,
+    opts: &LayoutOptions,
+    origin: &Origin,
+    pdk: &Pdk,
     inputs: &LayoutInputs,
     progress: &Progress,
 ) -> Result<LayoutReport> {
     let start = Instant::now();
-    let prep = prepare(loaded, inputs)?;
-    let recipe = &loaded.recipe;
-    let opts = &recipe.layout;
+    let prep = prepare(system, opts, origin, pdk, inputs)?;
     let rules = &prep.pdk.rules;
     let dbu_nm = rules.dbu_nm;
     let (hx, hy) = prep.half_die_dbu;
@@ -113,12 +108,12 @@ pub fn run(
     let l_keep = layer(&prep.pdk, "keepout")?;
     let l_out = layer(&prep.pdk, "outline")?;
     let l_lab = layer(&prep.pdk, "labels")?;
-    let name = gds_name(&recipe.name);
+    let name = gds_name(origin.name);
     let date = prep.time.date();
     let label_y = -(prep.lattice.radius_dbu + (hy - prep.lattice.radius_dbu) / 2);
     let dot = um_to_dbu(4.0, dbu_nm).max(1);
     let label_text = |face: &str| {
-        format!("{} V{} {} {}", recipe.name, recipe.version, date, face).to_uppercase()
+        format!("{} V{} {} {}", origin.name, origin.version, date, face).to_uppercase()
     };
 
     // Metasurface face.
@@ -254,8 +249,9 @@ pub fn run(
         })
         .collect();
     let report = LayoutReport {
-        name: recipe.name.clone(),
-        version: recipe.version.clone(),
+        name: origin.name.to_string(),
+        version: origin.version.to_string(),
+        pdk: prep.pdk.record(),
         timestamp: prep.time.iso(),
         dbu_nm,
         die_dbu: [2 * hx, 2 * hy],
@@ -304,7 +300,7 @@ pub fn run(
                 "four quadrant polygons of the film meeting along the axes; mark windows cut in by keyholes; merged: die square with the disc and four windows as holes".into()
             },
             mirror: if prep.mirror_aperture { "x -> -x".into() } else { "none".into() },
-            diameter_um: recipe.system.aperture.diameter_um,
+            diameter_um: system.aperture.diameter_um,
             film,
         },
         top_cells: [ms_top, ap_top],

@@ -2,7 +2,7 @@
 //! default timestamp. Every field has a default; unknown keys are errors.
 
 use crate::error::{Error, Result};
-use crate::recipe::System;
+use crate::system::System;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

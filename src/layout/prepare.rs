@@ -5,19 +5,20 @@
 
 use crate::gds::write::elements as records;
 use crate::gds::GdsTime;
-use super::lattice::{Lattice, SiteChooser};
+use super::lattice::SiteChooser;
+use crate::mask::Lattice;
 use super::lookup::LookupPlan;
 use super::marks::MarkPlan;
-use super::post_cell::PostPolygon;
-use super::{um_to_dbu, DesignInput, LayoutInputs, LayoutOptions};
+use crate::mask::post_polygon::PostPolygon;
+use super::{um_to_dbu, LayoutInputs, LayoutOptions};
+use crate::design::DesignFile;
 use crate::error::{Error, Result};
 use crate::pdk::{LayerSpec, Pdk};
-use crate::recipe::LoadedRecipe;
-use std::path::Path;
+use crate::system::{Origin, System};
 /// Everything checked and derived before any file is opened.
 pub struct Prepared {
     pub pdk: Pdk,
-    pub design: DesignInput,
+    pub design: DesignFile,
     pub wavelength_um: f64,
     pub time: GdsTime,
     pub lattice: Lattice,
@@ -40,38 +41,17 @@ pub(super) fn layer(pdk: &Pdk, role: &str) -> Result<LayerSpec> {
     })
 }
 
-/// Load and check every input; nothing is written.
-pub fn prepare(loaded: &LoadedRecipe, inputs: &LayoutInputs) -> Result<Prepared> {
-    let recipe = &loaded.recipe;
-    let opts = &recipe.layout;
+/// Check every input against the resolved PDK ([`crate::pdk::resolve`]); nothing is written.
+pub fn prepare(
+    system: &System,
+    opts: &LayoutOptions,
+    origin: &Origin,
+    pdk: &Pdk,
+    inputs: &LayoutInputs,
+) -> Result<Prepared> {
     let time = GdsTime::parse(inputs.timestamp.as_deref().unwrap_or(&opts.timestamp))?;
-    let pdk_dir = match (&inputs.pdk_dir, opts.pdk_dir.as_str()) {
-        (Some(d), _) => d.clone(),
-        (None, "") => crate::pdk::default_dir(),
-        (None, d) => loaded.path.parent().unwrap_or(Path::new(".")).join(d),
-    };
-    if !pdk_dir.join("rules.toml").is_file() {
-        return Err(Error::input(
-            &pdk_dir,
-            "rules.toml",
-            "PDK folder has no rules.toml (pass --pdk DIR or set layout.pdk_dir)",
-        ));
-    }
-    let lib = (!opts.library.is_empty()).then_some(opts.library.as_str());
-    let rules = crate::pdk::Rules::load(pdk_dir.join("rules.toml"))?;
-    let lib_name = lib.unwrap_or(&rules.default_library);
-    let lib_path = pdk_dir.join(format!("library_{lib_name}.json"));
-    if !lib_path.is_file() {
-        return Err(Error::input(
-            &lib_path,
-            "library",
-            format!(
-                "PDK has no library `{lib_name}` (run `metafab pdk build` or set layout.library)"
-            ),
-        ));
-    }
-    let pdk = Pdk::load(&pdk_dir, lib)?;
-    let rules_path = pdk_dir.join("rules.toml");
+    let pdk = pdk.clone();
+    let rules_path = pdk.dir.join("rules.toml");
     let design_path = inputs
         .design
         .clone()
@@ -83,10 +63,10 @@ pub fn prepare(loaded: &LoadedRecipe, inputs: &LayoutInputs) -> Result<Prepared>
             "not found (run `metafab design` first or pass --design PATH)",
         ));
     }
-    let design = DesignInput::load(&design_path)?;
+    let design = DesignFile::load(&design_path)?;
     let wavelength_um = design
         .wavelength_um
-        .unwrap_or(recipe.system.optics.wavelength_um);
+        .unwrap_or(system.optics.wavelength_um);
     if (pdk.library.design_wavelength_um - wavelength_um).abs() > 1e-6 {
         return Err(Error::input(
             &design_path,
@@ -140,10 +120,10 @@ pub fn prepare(loaded: &LoadedRecipe, inputs: &LayoutInputs) -> Result<Prepared>
         }
         posts.push(poly);
     }
-    let sys = &recipe.system;
+    let sys = system;
     let radius_dbu = um(sys.metasurface.diameter_um / 2.0);
     let half_die_dbu = (um(opts.die_um[0] / 2.0), um(opts.die_um[1] / 2.0));
-    let rp = &loaded.path;
+    let rp = origin.file;
     if radius_dbu > half_die_dbu.0.min(half_die_dbu.1) {
         return Err(Error::input(
             rp,
@@ -229,6 +209,8 @@ impl Prepared {
             design: &self.design,
             pitch_um: self.pdk.library.cell.pitch_um,
             centre_um: opts.phase_centre_um,
+            lattice: self.lattice,
+            posts: self.pdk.library.posts.len(),
         }
     }
 }

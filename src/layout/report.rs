@@ -76,6 +76,8 @@ pub struct ApertureReport {
 pub struct LayoutReport {
     pub name: String,
     pub version: String,
+    /// The PDK folder and library the masks were made with.
+    pub pdk: crate::pdk::PdkRecord,
     pub timestamp: String,
     pub dbu_nm: u32,
     pub die_dbu: [i64; 2],

@@ -97,8 +97,12 @@ impl Library {
     /// Read and check a library file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = crate::io::read_text(path)?;
-        let lib: Library = serde_json::from_str(&text)
+        Self::parse(&crate::io::read_text(path)?, path)
+    }
+
+    /// Parse and check the text of a library file (`path` names it in errors).
+    pub fn parse(text: &str, path: &Path) -> Result<Self> {
+        let lib: Library = serde_json::from_str(text)
             .map_err(|e| Error::input(path, format!("line {}", e.line()), e.to_string()))?;
         if lib.schema_version != LIBRARY_SCHEMA_VERSION {
             return Err(Error::input(

@@ -92,9 +92,13 @@ impl Rules {
     /// Read and check `rules.toml`.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = crate::io::read_text(path)?;
+        Self::parse(&crate::io::read_text(path)?, path)
+    }
+
+    /// Parse and check the text of a `rules.toml` (`path` names it in errors).
+    pub fn parse(text: &str, path: &Path) -> Result<Self> {
         let rules: Rules =
-            toml::from_str(&text).map_err(|e| crate::recipe::toml_error(&text, path, &e))?;
+            toml::from_str(text).map_err(|e| crate::input::toml_error(text, path, &e))?;
         if rules.schema_version != RULES_SCHEMA_VERSION {
             return Err(Error::input(
                 path,

@@ -4,7 +4,6 @@
 //! design rule or an MTF regression past tolerance makes the run fail (after every stage has
 //! run and `run.json` is written).
 
-use crate::backsim::LibraryChoice;
 use crate::error::{Error, Result};
 use crate::progress::Progress;
 use crate::recipe::LoadedRecipe;
@@ -44,8 +43,10 @@ pub struct RunOptions {
     pub tolerance: f64,
     /// Re-run every stage.
     pub force: bool,
-    /// Library choice for the back-simulation.
-    pub library: LibraryChoice,
+    /// `--pdk DIR` (overrides the recipe's `layout.pdk_dir`; see [`crate::pdk::resolve`]).
+    pub pdk_dir: Option<PathBuf>,
+    /// `--library NAME` (overrides the recipe's `layout.library`).
+    pub library: Option<String>,
 }
 
 /// sha256 over `(name, content)` of each file (a missing file hashes as its name only).
@@ -79,22 +80,18 @@ pub fn run(
 ) -> Result<RunRecord> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let prev = previous(dir);
-    let pdk_dir = crate::backsim::pdk_dir(recipe, None);
-    let rules = pdk_dir.join("rules.toml");
-    let lib_name = {
-        let l = &recipe.recipe.layout.library;
-        if l.is_empty() {
-            crate::pdk::Rules::load(&rules)
-                .map(|r| r.default_library)
-                .unwrap_or_default()
-        } else {
-            l.clone()
-        }
+    // One PDK for every stage, resolved once; its identity (library and rules sha256) is part
+    // of every stage's input hash, so a different PDK re-runs them even when it is built in.
+    let pdk = recipe.resolve_pdk(opts.pdk_dir.clone(), opts.library.clone())?;
+    let pdk_id = format!("pdk {} {}", pdk.library_sha256, pdk.rules_sha256);
+    let (rules, library) = match &pdk.source {
+        crate::pdk::PdkSource::Folder(d) => (d.join("rules.toml"), pdk.library_file.clone()),
+        crate::pdk::PdkSource::BuiltIn => (PathBuf::new(), PathBuf::new()),
     };
-    let library = pdk_dir.join(format!("library_{lib_name}.json"));
     let recipe_file = recipe.path.clone();
     let f = |n: &str| dir.join(n);
-    let backsim_extra = format!("{:?}", opts.library);
+    let (sys, r) = (&recipe.recipe.system, &recipe.recipe);
+    let origin = recipe.origin();
     let stages: Vec<(&str, Vec<PathBuf>, Vec<PathBuf>, String)> = vec![
         (
             "design",
@@ -111,7 +108,7 @@ pub fn run(
                 library.clone(),
             ],
             vec![f("metasurface.gds"), f("aperture.gds"), f("layout.json")],
-            String::new(),
+            pdk_id.clone(),
         ),
         (
             "verify",
@@ -124,7 +121,7 @@ pub fn run(
                 library.clone(),
             ],
             vec![f("drc.json")],
-            String::new(),
+            pdk_id.clone(),
         ),
         (
             "backsim",
@@ -136,7 +133,7 @@ pub fn run(
                 library,
             ],
             vec![f("backsim/mtf.json")],
-            backsim_extra,
+            pdk_id.clone(),
         ),
     ];
     let mut record = RunRecord {
@@ -163,9 +160,9 @@ pub fn run(
             "design" => {
                 let p = progress(
                     "design",
-                    recipe.recipe.design.optimiser.max_iterations as u64,
+                    r.design.optimiser.max_iterations as u64,
                 );
-                let r = crate::design::run(recipe, dir, &p)?;
+                let r = crate::design::run(sys, &r.design, &origin, dir, &p)?;
                 p.finish();
                 let worst = r.fields.iter().map(|f| f.rms_spot_um).fold(0.0, f64::max);
                 (
@@ -179,11 +176,13 @@ pub fn run(
             "layout" => {
                 let p = progress("layout", 1);
                 let r = crate::layout::run(
-                    recipe,
+                    sys,
+                    &r.layout,
+                    &origin,
+                    &pdk,
                     &crate::layout::LayoutInputs {
                         out_dir: dir.to_path_buf(),
                         design: None,
-                        pdk_dir: None,
                         timestamp: None,
                     },
                     &p,
@@ -196,19 +195,14 @@ pub fn run(
             }
             "verify" => {
                 let p = progress("verify", 6);
-                let pdk = crate::pdk::Pdk::load(
-                    &pdk_dir,
-                    (!recipe.recipe.layout.library.is_empty())
-                        .then_some(recipe.recipe.layout.library.as_str()),
-                )?;
-                let s = &recipe.recipe.system;
+                let s = sys;
                 let out = crate::verify::run(
                     &crate::verify::VerifyInputs {
                         pdk: &pdk,
                         metasurface_diameter_um: s.metasurface.diameter_um,
                         aperture_diameter_um: s.aperture.diameter_um,
                         dir: dir.to_path_buf(),
-                        use_local_angle: recipe.recipe.layout.use_local_angle,
+                        use_local_angle: r.layout.use_local_angle,
                     },
                     &crate::verify::VerifyOptions::default(),
                     &p,
@@ -230,7 +224,8 @@ pub fn run(
             }
             _ => {
                 let p = progress("backsim", 1);
-                let r = crate::backsim::stage(recipe, dir, &opts.library, &p)?;
+                let r =
+                    crate::backsim::stage(sys, &r.backsim, &origin, dir, Some(&pdk), &p)?;
                 p.finish();
                 let first = r.fields.first().map_or(0.0, |f| f.wavelength_nm);
                 let effs: Vec<f64> = r

@@ -1,16 +1,16 @@
-//! Design recipes (`layouts/*.toml`): the lens system every stage shares, and one options
-//! section per stage (each stage's options type lives in its own module). Parsing is strict:
+//! Design recipes (`layouts/*.toml`): the lens system every stage shares ([`crate::system`]),
+//! and one options section per stage (each stage's options type lives in its own module). The
+//! recipe knows the stages' options; no stage knows the recipe (each takes the system, its own
+//! options and an [`Origin`]). Parsing is strict:
 //! unknown keys, missing keys and values out of range are one-line errors naming the file and
 //! the key, and nothing is written.
 
-mod system;
-
-pub use system::{ApertureSpec, MetasurfaceSpec, OpticsSpec, SensorSpec, SubstrateSpec, System};
 
 use crate::backsim::BacksimOptions;
 use crate::design::DesignOptions;
 use crate::error::{Error, Result};
 use crate::layout::LayoutOptions;
+use crate::system::{self, System};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -99,6 +99,40 @@ pub struct LoadedRecipe {
 }
 
 impl LoadedRecipe {
+    /// Name, version and file, for the stages.
+    pub fn origin(&self) -> system::Origin<'_> {
+        system::Origin {
+            name: &self.recipe.name,
+            version: &self.recipe.version,
+            file: &self.path,
+        }
+    }
+
+    /// The PDK request of a command: its `--pdk` / `--library` overrides over this recipe's
+    /// `[layout] pdk_dir` and `library` ([`crate::pdk::resolve`] decides).
+    pub fn pdk_request(
+        &self,
+        cli_dir: Option<PathBuf>,
+        cli_library: Option<String>,
+    ) -> crate::pdk::PdkRequest {
+        crate::pdk::PdkRequest {
+            cli_dir,
+            cli_library,
+            recipe_file: Some(self.path.clone()),
+            recipe_dir: self.recipe.layout.pdk_dir.clone(),
+            recipe_library: self.recipe.layout.library.clone(),
+        }
+    }
+
+    /// The PDK this recipe resolves to under a command's overrides.
+    pub fn resolve_pdk(
+        &self,
+        cli_dir: Option<PathBuf>,
+        cli_library: Option<String>,
+    ) -> Result<crate::pdk::Pdk> {
+        crate::pdk::resolve(&self.pdk_request(cli_dir, cli_library))
+    }
+
     /// The file stem (`fisheye140` for `layouts/fisheye140.toml`), the default output folder name.
     pub fn stem(&self) -> String {
         self.path
@@ -122,67 +156,10 @@ pub fn load(path: impl AsRef<Path>) -> Result<LoadedRecipe> {
 
 /// Parse and validate recipe text; `path` is used in error messages only.
 pub fn parse(text: &str, path: &Path) -> Result<Recipe> {
-    let recipe: Recipe = toml::from_str(text).map_err(|e| toml_error(text, path, &e))?;
+    let recipe: Recipe =
+        toml::from_str(text).map_err(|e| crate::input::toml_error(text, path, &e))?;
     recipe.validate(path)?;
     Ok(recipe)
-}
-
-/// Turn a TOML/serde error into a one-line input error: the line, the dotted key where it can
-/// be recovered from the span (`[section]` header plus the key text), and the message.
-pub(crate) fn toml_error(text: &str, path: &Path, e: &toml::de::Error) -> Error {
-    let key = match e.span() {
-        Some(span) => {
-            let start = span.start.min(text.len());
-            let line_no = text[..start].matches('\n').count() + 1;
-            let line_start = text[..start].rfind('\n').map_or(0, |i| i + 1);
-            let line = text[line_start..].lines().next().unwrap_or("").trim();
-            let header = |l: &str| {
-                let l = l.trim();
-                (l.starts_with('[') && !l.starts_with("[["))
-                    .then(|| l.trim_matches(['[', ']']).trim().to_string())
-            };
-            if let Some(h) = header(line) {
-                format!("line {line_no}: in [{h}]")
-            } else {
-                let section = text[..line_start].lines().rev().find_map(header);
-                let key = line.split('=').next().unwrap_or("").trim();
-                let key = if line.contains('=') && !key.is_empty() {
-                    key
-                } else {
-                    ""
-                };
-                match (section, key) {
-                    (Some(s), k) if !k.is_empty() => format!("line {line_no}: key `{s}.{k}`"),
-                    (None, k) if !k.is_empty() => format!("line {line_no}: key `{k}`"),
-                    (Some(s), _) => format!("line {line_no}: in [{s}]"),
-                    (None, _) => format!("line {line_no}"),
-                }
-            }
-        }
-        None => "recipe".to_string(),
-    };
-    let message = e.message().replace('\n', " ");
-    Error::input(path, key, message.trim().to_string())
-}
-
-/// Check `lo <= v <= hi` (or the open variants) for a recipe key.
-pub(crate) fn check_range(
-    file: &Path,
-    key: &str,
-    v: f64,
-    lo: f64,
-    hi: f64,
-    allowed: &str,
-) -> Result<()> {
-    if v.is_finite() && v >= lo && v <= hi {
-        Ok(())
-    } else {
-        Err(Error::input(
-            file,
-            key,
-            format!("{v} is out of range (allowed: {allowed})"),
-        ))
-    }
 }
 
 impl Recipe {

@@ -9,7 +9,6 @@
 
 pub mod drc;
 
-pub mod geometry;
 pub mod options;
 pub mod phase_error;
 pub mod plots;
@@ -17,40 +16,21 @@ pub mod report;
 
 pub use options::{NeighbourSearch, VerifyOptions};
 
-use crate::design::EvenPhase;
-use crate::error::{Error, Result};
+use crate::design::DesignFile;
+use crate::error::Result;
 use crate::pdk::Pdk;
 use crate::progress::Progress;
-use drc::sites::{self, OtherPoly, PlaceLimits, Posts, SiteGrid};
+use crate::mask::geometry;
+use crate::mask::sites::{self, OtherPoly, PlaceLimits, Posts, SiteGrid};
 use drc::spacing::Units;
 use drc::Findings;
 use crate::gds::read::{self as gds_read, GdsLibrary, Hierarchy};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// File names read and written.
-pub const METASURFACE_GDS: &str = "metasurface.gds";
-pub const APERTURE_GDS: &str = "aperture.gds";
-pub const DESIGN_JSON: &str = "design.json";
-pub const DRC_JSON: &str = "drc.json";
-pub const PHASE_JSON: &str = "phase_error.json";
-pub const VERIFY_MD: &str = "verify.md";
-
-/// The part of `design.json` the verifier needs.
-#[derive(Debug, Clone, Deserialize)]
-pub struct DesignPhase {
-    pub wavelength_um: f64,
-    pub phase: EvenPhase,
-}
-
-impl DesignPhase {
-    pub fn load(path: &Path) -> Result<Self> {
-        let text = crate::io::read_text(path)?;
-        serde_json::from_str(&text)
-            .map_err(|e| Error::input(path, format!("line {}", e.line()), e.to_string()))
-    }
-}
+/// File names read and written ([`crate::io::names`]).
+pub use crate::io::names::{METASURFACE_GDS, APERTURE_GDS, DESIGN_JSON, DRC_JSON, PHASE_JSON, VERIFY_MD};
 
 /// What the stage needs besides the files in `dir`.
 pub struct VerifyInputs<'a> {
@@ -101,19 +81,8 @@ fn layer_of(pdk: &Pdk, role: &str) -> Result<(i16, i16)> {
 }
 
 /// Read a mask file and check its database unit against the PDK's.
-pub(crate) fn read_gds(path: &Path, opts: &VerifyOptions, dbu_nm: f64) -> Result<GdsLibrary> {
-    let lib = GdsLibrary::read(path, &opts.read)?;
-    if (lib.dbu_nm() - dbu_nm).abs() > 1e-9 * dbu_nm {
-        return Err(Error::input(
-            path,
-            "UNITS",
-            format!(
-                "masks do not match the PDK: database unit {} nm vs the PDK's dbu_nm = {dbu_nm}",
-                lib.dbu_nm()
-            ),
-        ));
-    }
-    Ok(lib)
+fn read_gds(path: &Path, opts: &VerifyOptions, dbu_nm: f64) -> Result<GdsLibrary> {
+    crate::mask::read::read_mask(path, &opts.mask.read, dbu_nm)
 }
 
 /// One `unknown_layer` violation per polygon on a layer the PDK's layer map does not name.
@@ -142,7 +111,7 @@ fn unknown_layers(
 
 /// Collect every placed polygon of a file (for the aperture face).
 fn all_polygons(h: &Hierarchy, opts: &VerifyOptions) -> (Vec<OtherPoly>, u64) {
-    let shapes = drc::shapes::ShapeTable {
+    let shapes = crate::mask::shapes::ShapeTable {
         shapes: Vec::new(),
         shape_of: h
             .lib
@@ -160,9 +129,9 @@ fn all_polygons(h: &Hierarchy, opts: &VerifyOptions) -> (Vec<OtherPoly>, u64) {
         &PlaceLimits {
             lattice_tol_dbu: 0.0,
             max_irregular: 0,
-            max_other: opts.max_other_polygons,
+            max_other: opts.mask.max_other_polygons,
         },
-        &opts.walk,
+        &opts.mask.walk,
     );
     (placed.others, placed.others_overflow)
 }
@@ -176,58 +145,22 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     let dbu_nm = pdk.rules.dbu_nm as f64;
     let u = Units { dbu_nm };
     let dbu_um = dbu_nm * 1e-3;
-    let pitch_nm = pdk.library.cell.pitch_um * 1000.0;
-    let pitch = (pitch_nm / dbu_nm).round() as i64;
-    if ((pitch as f64) * dbu_nm - pitch_nm).abs() > 1e-6 || pitch <= 0 {
-        return Err(Error::input(
-            pdk.dir.join("rules.toml"),
-            "dbu_nm",
-            format!("the lattice pitch {pitch_nm} nm is not a whole number of database units"),
-        ));
-    }
+    let pitch = crate::mask::read::pitch_dbu(pdk)?;
     let radius = inputs.metasurface_diameter_um / 2.0 / dbu_um;
-    let posts_layer = layer_of(pdk, "posts")?;
     let ms_path = inputs.dir.join(METASURFACE_GDS);
-    progress.set_message("read GDS");
-    let lib = read_gds(&ms_path, opts, dbu_nm)?;
-    let h = Hierarchy::new(&lib, None, &opts.walk).map_err(|e| gds_read::gds_error(&ms_path, e))?;
-    tm.read_s = t0.elapsed().as_secs_f64();
-
-    let t = Instant::now();
-    progress.set_message("place posts");
+    progress.set_message("read and place posts");
+    let read = crate::mask::read::read_posts(
+        &ms_path,
+        pdk,
+        inputs.metasurface_diameter_um,
+        &opts.mask,
+    )?;
+    tm.read_s = read.read_s;
+    let (lib, shapes, grid, placed) = (read.lib, read.shapes, read.grid, read.placed);
+    let lattice_tol = opts.mask.lattice_tol_nm / dbu_nm;
     let pv = pdk.rules.post_vertices as usize;
-    let shapes = drc::shapes::ShapeTable::build(
-        &lib,
-        posts_layer,
-        &pdk.library,
-        pv,
-        opts.library_match_tol_nm,
-        dbu_nm,
-    );
-    let half = (radius / pitch as f64).floor() as i64 + 2;
-    let sites = ((2 * half + 1) as u64).pow(2);
-    if sites > opts.max_sites {
-        return Err(Error::input(
-            &ms_path,
-            "metasurface",
-            format!("{sites} lattice sites exceed the verifier's limit of {} (VerifyOptions::max_sites)", opts.max_sites),
-        ));
-    }
-    let grid = SiteGrid::new(pitch, half);
-    let lattice_tol = opts.lattice_tol_nm / dbu_nm;
-    let placed = sites::place(
-        &h,
-        &shapes,
-        &grid,
-        &PlaceLimits {
-            lattice_tol_dbu: lattice_tol,
-            max_irregular: opts.max_irregular,
-            max_other: opts.max_other_polygons,
-        },
-        &opts.walk,
-    );
     let posts = Posts::new(&shapes, grid, placed.irregular);
-    tm.place_s = t.elapsed().as_secs_f64();
+    tm.place_s = read.place_s;
     progress.inc(1);
 
     let t = Instant::now();
@@ -241,7 +174,7 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
         height_nm: pdk.library.cell.post_height_um * 1000.0,
         library: &pdk.library,
         post_vertices: pv,
-        match_tol_nm: opts.library_match_tol_nm,
+        match_tol_nm: opts.mask.library_match_tol_nm,
         grid_tol_dbu: opts.grid_tol_dbu,
     };
     drc::posts::run(&posts, &shapes, &names, &post_rules, u, &mut f);
@@ -283,7 +216,7 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     let ap_path = inputs.dir.join(APERTURE_GDS);
     let ap_lib = read_gds(&ap_path, opts, dbu_nm)?;
     let ap_h =
-        Hierarchy::new(&ap_lib, None, &opts.walk).map_err(|e| gds_read::gds_error(&ap_path, e))?;
+        Hierarchy::new(&ap_lib, None, &opts.mask.walk).map_err(|e| gds_read::gds_error(&ap_path, e))?;
     let (ap_polys, _) = all_polygons(&ap_h, opts);
     let mirror_x = match pdk.rules.mask.get("aperture_face_mirror").map(|s| s.trim()) {
         Some("x") => -1.0,
@@ -326,29 +259,27 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     progress.set_message("phase error");
     let design_path = inputs.dir.join(DESIGN_JSON);
     let phase = if design_path.exists() {
-        let d = DesignPhase::load(&design_path)?;
-        let incidence = if inputs.use_local_angle {
-            Some(crate::layout::DesignInput::load(&design_path)?)
-                .filter(|i| !i.local_incidence.is_empty())
-        } else {
-            None
-        };
-        Some(phase_error::run(
+        let d = DesignFile::load(&design_path)?;
+        let wavelength_um = d.wavelength(&design_path)?;
+        let incidence = (inputs.use_local_angle && !d.local_incidence.is_empty()).then_some(&d);
+        let mut report = phase_error::run(
             &posts,
             &phase_error::PhaseInputs {
                 phase: &d.phase,
                 library: &pdk.library,
-                wavelength_um: d.wavelength_um,
+                wavelength_um,
                 radius_um: inputs.metasurface_diameter_um / 2.0,
                 dbu_um,
-                incidence: incidence.as_ref(),
+                incidence,
             },
             &phase_error::PhaseGrid {
                 map_pixels: opts.map_pixels,
                 histogram_bins: opts.histogram_bins,
                 radial_bins: opts.radial_bins,
             },
-        ))
+        );
+        report.pdk = Some(pdk.record());
+        Some(report)
     } else {
         None
     };
@@ -360,6 +291,7 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     let (violations, warnings) = drc::entries(&f);
     let pass = violations.iter().all(|e| e.count == 0);
     let drc = drc::DrcReport {
+        pdk: pdk.record(),
         posts_checked: placed.posts,
         violations,
         warnings,
@@ -378,8 +310,8 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
             "pitch_um": pdk.library.cell.pitch_um,
             "metasurface_radius_um": inputs.metasurface_diameter_um / 2.0,
             "aperture_diameter_um": inputs.aperture_diameter_um,
-            "library_match_tol_nm": opts.library_match_tol_nm,
-            "lattice_tol_nm": opts.lattice_tol_nm,
+            "library_match_tol_nm": opts.mask.library_match_tol_nm,
+            "lattice_tol_nm": opts.mask.lattice_tol_nm,
             "aperture_diameter_tol_um": opts.aperture_diameter_tol_um,
             "aperture_centre_tol_um": opts.aperture_centre_tol_um,
             "mark_tol_um": opts.mark_tol_um,

@@ -1,7 +1,7 @@
 //! Options of the verification stage, every one with a default: tolerances of the rules, the
 //! neighbour search, report resolutions and the reader's limits.
 
-use crate::gds::read::{ReadLimits, WalkLimits};
+use crate::mask::MaskOptions;
 
 /// How neighbouring posts are found for the gap rule.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -17,10 +17,8 @@ pub enum NeighbourSearch {
 /// Verification options.
 #[derive(Debug, Clone)]
 pub struct VerifyOptions {
-    /// A post matches a library post when its area-equivalent diameter is within this (nm).
-    pub library_match_tol_nm: f64,
-    /// A post is on its site when its centroid is within this distance (nm).
-    pub lattice_tol_nm: f64,
+    /// Reading the metasurface mask onto the lattice (tolerances and the reader's bounds).
+    pub mask: MaskOptions,
     /// A vertex is on the database grid when within this of an integer (dbu).
     pub grid_tol_dbu: f64,
     /// Aperture: allowed error of the clear disc's diameter (um).
@@ -33,12 +31,6 @@ pub struct VerifyOptions {
     pub mark_cluster_um: f64,
     /// Neighbour search for the gap rule.
     pub neighbour: NeighbourSearch,
-    /// Most off-lattice/irregular posts kept individually (beyond: counted only).
-    pub max_irregular: usize,
-    /// Most lattice sites of the dense site grid ((2 R / p + 5)^2, 4 bytes each).
-    pub max_sites: u64,
-    /// Most non-post polygons (marks, keep-outs, outline, labels) kept.
-    pub max_other_polygons: usize,
     /// Examples kept per rule.
     pub max_examples: usize,
     /// Rays cast to find the aperture's clear disc.
@@ -49,33 +41,23 @@ pub struct VerifyOptions {
     pub histogram_bins: usize,
     /// Radial bins of the profiles.
     pub radial_bins: usize,
-    /// Reader limits.
-    pub read: ReadLimits,
-    /// Walk limits.
-    pub walk: WalkLimits,
 }
 
 impl Default for VerifyOptions {
     fn default() -> Self {
         VerifyOptions {
-            library_match_tol_nm: 3.0,
-            lattice_tol_nm: 1.0,
+            mask: MaskOptions::default(),
             grid_tol_dbu: 1e-6,
             aperture_diameter_tol_um: 0.2,
             aperture_centre_tol_um: 0.5,
             mark_tol_um: 0.5,
             mark_cluster_um: 25.0,
             neighbour: NeighbourSearch::Lattice,
-            max_irregular: 1_000_000,
-            max_sites: 400_000_000,
-            max_other_polygons: 100_000,
             max_examples: 10,
             aperture_rays: 720,
             map_pixels: 400,
             histogram_bins: 72,
             radial_bins: 80,
-            read: ReadLimits::default(),
-            walk: WalkLimits::default(),
         }
     }
 }

@@ -10,8 +10,8 @@
 //! map, the Marechal Strehl estimate exp(-sigma^2), and the local sampling 2 pi / (p |dphi/dr|)
 //! with the aliased area (< 2 posts per 2 pi).
 
-use super::drc::shapes::{Match, ShapeTable};
-use super::drc::sites::{decode, PostId, Posts};
+use crate::mask::shapes::{Match, ShapeTable};
+use crate::mask::sites::{decode, PostId, Posts};
 use crate::design::EvenPhase;
 use crate::pdk::Library;
 use rayon::prelude::*;
@@ -28,6 +28,8 @@ pub struct PhaseGrid {
 /// `phase_error.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct PhaseErrorReport {
+    /// The PDK folder and library whose phases the masks were compared with (set by the stage).
+    pub pdk: Option<crate::pdk::PdkRecord>,
     pub rms_rad: f64,
     pub max_rad: f64,
     pub marechal_strehl: f64,
@@ -184,7 +186,7 @@ impl Acc {
 pub struct PhaseInputs<'a> {
     pub phase: &'a EvenPhase,
     /// Local incidence against radius (design.json); `None`: normal incidence.
-    pub incidence: Option<&'a crate::layout::DesignInput>,
+    pub incidence: Option<&'a crate::design::DesignFile>,
     pub library: &'a Library,
     pub wavelength_um: f64,
     pub radius_um: f64,
@@ -333,6 +335,7 @@ pub fn run(posts: &Posts, inp: &PhaseInputs, g: &PhaseGrid) -> PhaseErrorReport 
         })
         .collect();
     PhaseErrorReport {
+        pdk: None,
         rms_rad: rms,
         max_rad: max,
         marechal_strehl: (-rms * rms).exp(),

@@ -2,8 +2,8 @@
 //! rule with examples, figures with their definitions), all written atomically; and the
 //! per-cell table of drawn polygon against library circle.
 
-use super::drc::shapes::{Match, ShapeTable};
-use super::drc::sites::{decode, Posts};
+use crate::mask::shapes::{Match, ShapeTable};
+use crate::mask::sites::{decode, Posts};
 use super::drc::{RuleEntry, ShapeEntry};
 use super::Checked;
 use crate::error::Result;
@@ -144,6 +144,11 @@ pub fn write(dir: &Path, c: &Checked) -> Result<Vec<PathBuf>> {
     let d = &c.drc;
     let _ = writeln!(md, "# Verification from the GDS as written\n");
     let _ = writeln!(md, "Read back from `metasurface.gds` and `aperture.gds` with metafab's own GDSII reader; the hierarchy is walked, never flattened. Result: **{}**.\n", if d.pass { "PASS" } else { "FAIL" });
+    let _ = writeln!(
+        md,
+        "- PDK: `{}` ({}), library `{}` ({}), sha256 `{}`",
+        d.pdk.folder, d.pdk.found_by, d.pdk.library, d.pdk.library_file, d.pdk.library_sha256
+    );
     let _ = writeln!(md, "- posts checked: {}\n- neighbour search: {} (site offsets {:?}); post pairs measured exactly: {}", d.posts_checked, d.neighbour_search, d.neighbour_offsets, d.exact_pair_checks);
     if let Some(a) = &d.aperture {
         let _ = writeln!(md, "- aperture clear disc: diameter {:.3} um, centre ({:.3}, {:.3}) um in the metasurface frame (file frame ({:.3}, {:.3})), edge deviation {:.3} um over {} rays", a.diameter_um, a.centre_um[0], a.centre_um[1], a.centre_file_um[0], a.centre_file_um[1], a.max_edge_deviation_um, a.rays);

@@ -706,10 +706,8 @@ fn off_lattice_posts_beyond_the_limit_are_counted_not_checked() {
     let shifted: Vec<((i64, i64), (i32, i32))> = (0..30)
         .map(|k| ((k % 10 - 5, k / 10 * 4 - 4), (20, 0)))
         .collect();
-    let opts = VerifyOptions {
-        max_irregular: 10,
-        ..VerifyOptions::default()
-    };
+    let mut opts = VerifyOptions::default();
+    opts.mask.max_irregular = 10;
     let (_dir, c) = check_with(
         &flat(Defects {
             shifted,

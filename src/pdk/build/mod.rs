@@ -261,13 +261,13 @@ pub fn drawable_min_diameter_nm(rules: &Rules) -> Result<u32> {
     let start = min_feature_nm.ceil() as u32;
     for d_nm in start..start + 50 {
         let poly =
-            crate::layout::post_cell::PostPolygon::new(d_nm as f64 / dbu_nm, rules.post_vertices)?;
+            crate::mask::post_polygon::PostPolygon::new(d_nm as f64 / dbu_nm, rules.post_vertices)?;
         let verts: Vec<(f64, f64)> = poly
             .vertices
             .iter()
             .map(|&(x, y)| (x as f64 * dbu_nm, y as f64 * dbu_nm))
             .collect();
-        if crate::verify::geometry::min_width(&verts) >= min_feature_nm - 1e-9 {
+        if crate::mask::geometry::min_width(&verts) >= min_feature_nm - 1e-9 {
             return Ok(d_nm);
         }
     }
@@ -287,18 +287,18 @@ mod drawable_tests {
     /// Regression: the committed rules' smallest post must be drawable at min_feature width.
     #[test]
     fn smallest_post_is_wide_enough_as_drawn() {
-        let rules = Rules::load(crate::pdk::default_dir().join("rules.toml")).unwrap();
+        let rules = Rules::load(concat!(env!("CARGO_MANIFEST_DIR"), "/pdk/rules.toml")).unwrap();
         let d = drawable_min_diameter_nm(&rules).unwrap();
         assert!(d > 60 && d <= 64, "{d}");
         let width = |d: u32| {
             let p =
-                crate::layout::post_cell::PostPolygon::new(d as f64, rules.post_vertices).unwrap();
+                crate::mask::post_polygon::PostPolygon::new(d as f64, rules.post_vertices).unwrap();
             let v: Vec<(f64, f64)> = p
                 .vertices
                 .iter()
                 .map(|&(x, y)| (x as f64, y as f64))
                 .collect();
-            crate::verify::geometry::min_width(&v)
+            crate::mask::geometry::min_width(&v)
         };
         assert!(width(d) >= 60.0 && width(d - 1) < 60.0);
     }

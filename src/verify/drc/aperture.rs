@@ -5,8 +5,8 @@
 //! mirrored back to the metasurface frame and compared with the lens axis.
 
 use super::findings::{Findings, Violation};
-use super::sites::OtherPoly;
-use crate::verify::geometry::{self as geo, P};
+use crate::mask::sites::OtherPoly;
+use crate::mask::geometry::{self as geo, P};
 use serde::Serialize;
 
 /// The measured clear disc.

@@ -8,8 +8,6 @@ pub mod marks;
 pub mod occupancy;
 pub mod posts;
 pub mod rules;
-pub mod shapes;
-pub mod sites;
 pub mod spacing;
 
 pub use findings::{Findings, Severity, Violation};
@@ -57,6 +55,8 @@ pub struct ShapeEntry {
 /// `drc.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct DrcReport {
+    /// The PDK folder and library the masks were checked against.
+    pub pdk: crate::pdk::PdkRecord,
     pub posts_checked: u64,
     /// Errors (fail the check).
     pub violations: Vec<RuleEntry>,

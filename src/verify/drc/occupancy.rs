@@ -4,7 +4,7 @@
 //! site it left), and posts whose centroid lies outside the disc.
 
 use super::findings::{Findings, Violation};
-use super::sites::{PostId, Posts};
+use crate::mask::sites::{PostId, Posts};
 use super::spacing::Units;
 use rayon::prelude::*;
 use std::collections::HashMap;

@@ -5,8 +5,8 @@
 //! are measured after their own transform.
 
 use super::findings::{Findings, Violation};
-use super::shapes::{match_library, measure, Match, ShapeTable};
-use super::sites::{decode, PostId, Posts};
+use crate::mask::shapes::{match_library, measure, Match, ShapeTable};
+use crate::mask::sites::{decode, PostId, Posts};
 use super::spacing::Units;
 use crate::pdk::Library;
 use rayon::prelude::*;

@@ -8,8 +8,8 @@
 //! Both report the same pairs (tested).
 
 use super::findings::{Findings, Violation};
-use super::sites::{decode, PostId, Posts};
-use crate::verify::geometry::{self as geo, P};
+use crate::mask::sites::{decode, PostId, Posts};
+use crate::mask::geometry::{self as geo, P};
 use rayon::prelude::*;
 use std::collections::HashMap;
 

@@ -1,7 +1,7 @@
 //! The optical system of a recipe: wavelength and field, front aperture, substrate,
 //! metasurface and sensor package. Units per the crate conventions (um, degrees in air).
 
-use super::check_range;
+use crate::input::check_range;
 use crate::error::{Error, Result};
 use crate::material::Material;
 use serde::{Deserialize, Serialize};
@@ -202,4 +202,14 @@ impl System {
     pub fn sensor_distance_um(&self, air_gap_um: f64) -> f64 {
         air_gap_um + self.sensor.cover_glass_thickness_um + self.sensor.cover_to_pixels_um
     }
+}
+
+/// Who a stage works for: the recipe's name and version (written into reports and mask
+/// labels) and its file (named in error messages about the recipe's keys). Stages take the
+/// [`System`], their own options and this, never the whole recipe.
+#[derive(Debug, Clone, Copy)]
+pub struct Origin<'a> {
+    pub name: &'a str,
+    pub version: &'a str,
+    pub file: &'a Path,
 }

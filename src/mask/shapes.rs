@@ -4,7 +4,7 @@
 
 use crate::pdk::Library;
 use crate::gds::read::GdsLibrary;
-use crate::verify::geometry::{self as geo, P};
+use crate::mask::geometry::{self as geo, P};
 
 /// Why a shape matches no library post.
 #[derive(Debug, Clone, PartialEq)]

@@ -7,7 +7,7 @@
 
 use super::shapes::ShapeTable;
 use crate::gds::read::{GdsLibrary, Hierarchy, Placement, Transform, WalkLimits};
-use crate::verify::geometry::P;
+use crate::mask::geometry::P;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU32, Ordering};
 

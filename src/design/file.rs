@@ -1,8 +1,10 @@
-//! The part of `design.json` that layout reads: the even phase, the design wavelength and the
-//! optional local incidence angles (substrate) against radius. Other keys are ignored, so the
-//! design stage can add to its file freely. Also a reference-lens phase for tests and benches.
+//! `design.json` as every later stage reads it, once: the even phase, the design wavelength,
+//! the air gap and the local incidence angles (substrate) against radius. Layout, verify and
+//! backsim all read this one type; other keys of the file ([`super::report::DesignReport`], the
+//! design stage's whole report) are ignored, so the design stage can add to its file freely.
+//! Also a reference-lens phase for tests and benches.
 
-use crate::design::EvenPhase;
+use super::EvenPhase;
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -15,13 +17,18 @@ pub struct LocalIncidence {
     pub mean_deg: f64,
 }
 
-/// The keys of `design.json` that layout consumes.
+/// The keys of `design.json` that the later stages consume.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct DesignInput {
+pub struct DesignFile {
     pub phase: EvenPhase,
-    /// Design wavelength (um); when absent the recipe's `optics.wavelength_um` is used.
+    /// Design wavelength (um); layout falls back to the recipe's `optics.wavelength_um` when it
+    /// is absent, verify requires it ([`DesignFile::wavelength`]).
     #[serde(default)]
     pub wavelength_um: Option<f64>,
+    /// Air gap from the metasurface to the cover glass (um); the back-simulation requires it
+    /// ([`DesignFile::air_gap`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub air_gap_um: Option<f64>,
     /// Local incidence against radius, ascending in radius (may be empty). In the file it is
     /// the design stage's table `{ rows: [{ radius_um, max_deg, mean_deg }] }`; rows that no ray
     /// crosses (angles null) are dropped, so lookups clamp to the outermost crossed radius.
@@ -78,13 +85,18 @@ mod incidence_table {
     }
 }
 
-impl DesignInput {
+impl DesignFile {
     /// Read and check `design.json`.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
         let text = crate::io::read_text(path)?;
-        let d: DesignInput = serde_json::from_str(&text)
+        let d: DesignFile = serde_json::from_str(&text)
             .map_err(|e| Error::input(path, format!("line {}", e.line()), e.to_string()))?;
+        if let Some(g) = d.air_gap_um {
+            if !(g.is_finite() && g > 0.0) {
+                return Err(Error::input(path, "air_gap_um", format!("{g} must be > 0")));
+            }
+        }
         let p = &d.phase;
         if !(p.norm_radius_um.is_finite() && p.norm_radius_um > 0.0) {
             return Err(Error::input(path, "phase.norm_radius_um", "must be > 0"));
@@ -126,6 +138,18 @@ impl DesignInput {
         Ok(d)
     }
 
+    /// The design wavelength (um), or an error naming the file and key when it is absent.
+    pub fn wavelength(&self, path: &Path) -> Result<f64> {
+        self.wavelength_um
+            .ok_or_else(|| Error::input(path, "wavelength_um", "missing (the design stage writes it)"))
+    }
+
+    /// The air gap (um), or an error naming the file and key when it is absent.
+    pub fn air_gap(&self, path: &Path) -> Result<f64> {
+        self.air_gap_um
+            .ok_or_else(|| Error::input(path, "air_gap_um", "missing (the design stage writes it)"))
+    }
+
     /// Mean local incidence (deg) at radius `r_um`, linear between samples, clamped at the ends.
     pub fn mean_angle_deg(&self, r_um: f64) -> f64 {
         let t = &self.local_incidence;
@@ -164,12 +188,13 @@ impl DesignInput {
             .svd(true, true)
             .solve(&b, 1e-12)
             .expect("least squares of a full-rank Vandermonde");
-        DesignInput {
+        DesignFile {
             phase: EvenPhase {
                 norm_radius_um: radius_um,
                 coefficients_rad: x.iter().copied().collect(),
             },
             wavelength_um: Some(wavelength_um),
+            air_gap_um: None,
             local_incidence: Vec::new(),
         }
     }
@@ -181,7 +206,7 @@ mod tests {
 
     #[test]
     fn reference_lens_fits() {
-        let d = DesignInput::reference_lens(770.0, 570.0, 0.532, 5);
+        let d = DesignFile::reference_lens(770.0, 570.0, 0.532, 5);
         let k = 2.0 * std::f64::consts::PI / 0.532;
         let mut worst: f64 = 0.0;
         for i in 0..=77 {
@@ -208,7 +233,7 @@ mod tests {
                     { "radius_um": 10.0, "rays": 0, "max_deg": null, "mean_deg": null }
                 ] }
         }"#;
-        let d: DesignInput = serde_json::from_str(json).unwrap();
+        let d: DesignFile = serde_json::from_str(json).unwrap();
         assert_eq!(d.local_incidence.len(), 2);
         assert_eq!(d.mean_angle_deg(2.5), 4.5);
         assert_eq!(d.mean_angle_deg(50.0), 5.0);
