@@ -85,7 +85,8 @@ fn main() -> metafab::Result<()> {
     let design_file = metafab::design::DesignFile::load(work.join("design.json"))?;
     let source = DesignPosts::new(design.phase.clone(), radius, &lib);
     let t = Instant::now();
-    let rep = metafab::backsim::stage(sys, &r.backsim, &origin, &work, choice, &Progress::hidden())?;
+    let rep =
+        metafab::backsim::stage(sys, &r.backsim, &origin, &work, choice, &Progress::hidden())?;
     let full_s = t.elapsed().as_secs_f64();
     let rss = peak_rss_mb();
     println!(

@@ -29,13 +29,30 @@ fn main() -> metafab::Result<()> {
     let mut compute = Vec::with_capacity(reps);
     let mut report = None;
     // One warm-up run (page cache, font loading), not timed.
-    metafab::design::run(&recipe.recipe.system, &recipe.recipe.design, &recipe.origin(), &out, &hidden)?;
+    metafab::design::run(
+        &recipe.recipe.system,
+        &recipe.recipe.design,
+        &recipe.origin(),
+        &out,
+        &hidden,
+    )?;
     for _ in 0..reps {
         let t = Instant::now();
-        let (r, _) = metafab::design::design(&recipe.recipe.system, &recipe.recipe.design, &recipe.origin(), &hidden)?;
+        let (r, _) = metafab::design::design(
+            &recipe.recipe.system,
+            &recipe.recipe.design,
+            &recipe.origin(),
+            &hidden,
+        )?;
         compute.push(t.elapsed().as_secs_f64());
         let t = Instant::now();
-        let r2 = metafab::design::run(&recipe.recipe.system, &recipe.recipe.design, &recipe.origin(), &out, &hidden)?;
+        let r2 = metafab::design::run(
+            &recipe.recipe.system,
+            &recipe.recipe.design,
+            &recipe.origin(),
+            &out,
+            &hidden,
+        )?;
         full.push(t.elapsed().as_secs_f64());
         assert_eq!(r.fields, r2.fields, "design is not deterministic");
         report = Some(r2);

@@ -43,14 +43,7 @@ pub fn toml_error(text: &str, path: &Path, e: &toml::de::Error) -> Error {
 }
 
 /// Check `lo <= v <= hi` (or the open variants) for a recipe key.
-pub fn check_range(
-    file: &Path,
-    key: &str,
-    v: f64,
-    lo: f64,
-    hi: f64,
-    allowed: &str,
-) -> Result<()> {
+pub fn check_range(file: &Path, key: &str, v: f64, lo: f64, hi: f64, allowed: &str) -> Result<()> {
     if v.is_finite() && v >= lo && v <= hi {
         Ok(())
     } else {

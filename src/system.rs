@@ -1,8 +1,8 @@
 //! The optical system of a recipe: wavelength and field, front aperture, substrate,
 //! metasurface and sensor package. Units per the crate conventions (um, degrees in air).
 
-use crate::input::check_range;
 use crate::error::{Error, Result};
+use crate::input::check_range;
 use crate::material::Material;
 use serde::{Deserialize, Serialize};
 use std::path::Path;

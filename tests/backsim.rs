@@ -668,7 +668,7 @@ fn metafab_run_runs_every_stage_then_skips_unchanged_ones() {
         "fields_deg = [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 65.0, 70.0]\n\n[layout]",
         "fields_deg = [0.0, 5.0, 10.0]\n\n[layout]",
     )
-    .replace("pdk_dir = \"../pdk\"", "pdk_dir = \"pdk\"")
+    .replacen("[layout]\n", "[layout]\npdk_dir = \"pdk\"\n", 1)
     .replace(
         "mark_offset_um = [1000.0, 1000.0]",
         "mark_offset_um = [450.0, 450.0]",

@@ -343,7 +343,14 @@ fn a_fixed_air_gap_stays_fixed() {
     let p = write(dir.path(), "fixed.toml", &text);
     let rec = metafab::recipe::load(&p).unwrap();
     let out = dir.path().join("d");
-    let rep = metafab::design::run(&rec.recipe.system, &rec.recipe.design, &rec.origin(), &out, &Progress::hidden()).unwrap();
+    let rep = metafab::design::run(
+        &rec.recipe.system,
+        &rec.recipe.design,
+        &rec.origin(),
+        &out,
+        &Progress::hidden(),
+    )
+    .unwrap();
     assert_eq!(rep.air_gap_um, 450.0);
     assert!((rep.sensor_distance_um - 570.0).abs() < 1e-12);
     assert!(!rep.air_gap_optimised);

@@ -3,9 +3,9 @@
 //! a golden small lens, determinism, and bad input leaving no file behind.
 
 use crate::util::*;
-use metafab::mask::Lattice;
-use metafab::mask::post_polygon::{area2, PostPolygon};
 use metafab::design::file::{DesignFile, LocalIncidence};
+use metafab::mask::post_polygon::{area2, PostPolygon};
+use metafab::mask::Lattice;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -520,7 +520,7 @@ fn bad_inputs_are_one_line_and_write_nothing() {
             let pdk = test_pdk(d);
             std::fs::remove_file(pdk.join("library_si_lowloss.json")).unwrap();
             design_json(&d.join("out"), 30.0, false);
-            small_recipe(d, &[("pdk_dir = \"../pdk\"", "pdk_dir = \"pdk\"")])
+            small_recipe(d, &[("[layout]\n", "[layout]\npdk_dir = \"pdk\"\n")])
         },
         "has no library `si_lowloss`",
     );
@@ -536,7 +536,7 @@ fn bad_inputs_are_one_line_and_write_nothing() {
             );
             std::fs::write(&p, t).unwrap();
             design_json(&d.join("out"), 30.0, false);
-            small_recipe(d, &[("pdk_dir = \"../pdk\"", "pdk_dir = \"pdk\"")])
+            small_recipe(d, &[("[layout]\n", "[layout]\npdk_dir = \"pdk\"\n")])
         },
         "does not match the library",
     );
@@ -551,7 +551,7 @@ fn bad_inputs_are_one_line_and_write_nothing() {
                 .replace("\"diameter_um\": 0.18,", "\"diameter_um\": 0.2195,");
             std::fs::write(&p, t).unwrap();
             design_json(&d.join("out"), 30.0, false);
-            small_recipe(d, &[("pdk_dir = \"../pdk\"", "pdk_dir = \"pdk\"")])
+            small_recipe(d, &[("[layout]\n", "[layout]\npdk_dir = \"pdk\"\n")])
         },
         "not narrower than the pitch",
     );
@@ -570,7 +570,7 @@ fn bad_inputs_are_one_line_and_write_nothing() {
         &[],
         |d| {
             test_pdk(d);
-            small_recipe(d, &[("pdk_dir = \"../pdk\"", "pdk_dir = \"pdk\"")])
+            small_recipe(d, &[("[layout]\n", "[layout]\npdk_dir = \"pdk\"\n")])
         },
         "design.json",
     );
@@ -766,4 +766,56 @@ fn klayout_reads_full_lens() {
     let w = [539.99, -5.17, 545.05, 545.05];
     let k = klayout_check(&out, w);
     check_klayout_report(&k, &rep, &expected_window(d, &r, &out, w));
+}
+
+#[test]
+fn the_masks_read_back_hold_the_post_layout_chose_at_every_site() {
+    // One model of posts on the lattice: layout's lookup (`SiteChooser`) and the masks read
+    // back (`MaskPosts`) are both a `PostSource`; they agree at every site and in `fill`, in
+    // the octant hierarchy and flat.
+    use metafab::mask::{MaskPosts, PostSource, NO_POST};
+    let dir = tempdir();
+    let d = dir.path();
+    test_pdk(d);
+    design_json(&d.join("o"), 30.0, true);
+    for (sym, extra) in [
+        ("auto", vec![]),
+        ("flat", vec![("symmetry = \"auto\"", "symmetry = \"flat\"")]),
+    ] {
+        let recipe = small_recipe(d, &extra);
+        let rep = run_layout(d, &recipe, &d.join("o"), &[]);
+        let loaded = metafab::recipe::load(&recipe).unwrap();
+        let pdk = loaded.resolve_pdk(Some(d.join("pdk")), None).unwrap();
+        let r = &loaded.recipe;
+        let inputs = metafab::layout::LayoutInputs {
+            out_dir: d.join("o"),
+            design: None,
+            timestamp: None,
+        };
+        let prep = metafab::layout::prepare(&r.system, &r.layout, &loaded.origin(), &pdk, &inputs)
+            .unwrap();
+        let chooser = prep.chooser(&r.layout);
+        let mask = MaskPosts::read(
+            &d.join("o/metasurface.gds"),
+            &pdk,
+            r.system.metasurface.diameter_um,
+        )
+        .unwrap();
+        let h = prep.lattice.imax() + 2;
+        let mut posts = 0u64;
+        for j in -h..=h {
+            for i in -h..=h {
+                let want = chooser.post_at(i, j);
+                assert_eq!(mask.post_at(i, j), want, "{sym}: site ({i}, {j})");
+                posts += u64::from(want != NO_POST);
+            }
+        }
+        assert_eq!(posts, prep.lattice.count(), "{sym}");
+        assert_eq!(rep["posts"].as_u64(), Some(posts), "{sym}");
+        let n = (2 * h + 1) as usize;
+        let (mut a, mut b) = (vec![0u8; n * n], vec![1u8; n * n]);
+        chooser.fill(-h, -h, n, &mut a).unwrap();
+        mask.fill(-h, -h, n, &mut b).unwrap();
+        assert!(a == b, "{sym}: fill differs");
+    }
 }

@@ -103,8 +103,12 @@ fn committed_libraries_load_for_layout() {
     let pdk = Pdk::load(crate::util::repo().join("pdk"), None).unwrap();
     assert_eq!(pdk.library.material, pdk.rules.default_library);
     for name in ["si_lowloss", "si_green2008"] {
-        let lib = Library::load(crate::util::repo().join("pdk").join(format!("library_{name}.json")))
-            .unwrap();
+        let lib = Library::load(
+            crate::util::repo()
+                .join("pdk")
+                .join(format!("library_{name}.json")),
+        )
+        .unwrap();
         assert_eq!(lib.posts.len(), 7);
         assert_eq!(lib.harmonics, build::LIBRARY_HARMONICS);
         // The smallest post must meet min_feature as drawn (polygon width), not only as a circle.
@@ -208,4 +212,38 @@ fn check_flag_accepts_a_fresh_build_and_rejects_an_edited_one() {
     // A rebuild gives the same bytes.
     assert!(run(args(false)).status.success());
     assert_eq!(first, std::fs::read(&path).unwrap());
+}
+
+#[test]
+fn the_built_in_pdk_is_the_repository_s_byte_for_byte() {
+    // The binary carries pdk/ (rules and every library) so it runs from any folder; a library
+    // added to pdk/ without being added to the built-in list fails here.
+    use metafab::pdk::builtin;
+    let dir = crate::util::repo().join("pdk");
+    assert_eq!(
+        builtin::RULES,
+        std::fs::read_to_string(dir.join("rules.toml")).unwrap()
+    );
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| {
+            let n = e.unwrap().file_name().to_string_lossy().into_owned();
+            n.strip_prefix("library_")
+                .and_then(|n| n.strip_suffix(".json"))
+                .map(str::to_string)
+        })
+        .collect();
+    files.sort();
+    let names: Vec<String> = builtin::LIBRARIES
+        .iter()
+        .map(|(n, _)| n.to_string())
+        .collect();
+    assert_eq!(names, files);
+    for n in &names {
+        assert_eq!(
+            builtin::library(n).unwrap(),
+            std::fs::read_to_string(dir.join(format!("library_{n}.json"))).unwrap(),
+            "{n}"
+        );
+    }
 }

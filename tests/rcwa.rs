@@ -426,8 +426,11 @@ fn normal_vector_beats_laurent_at_low_harmonic_counts_on_the_pdk_post() {
             .as_f64()
             .unwrap()
     };
-    let (_, si) =
-        materials::load("si_lowloss", &crate::util::repo().join("pdk").join("materials")).unwrap();
+    let (_, si) = materials::load(
+        "si_lowloss",
+        &crate::util::repo().join("pdk").join("materials"),
+    )
+    .unwrap();
     let model = CellModel::reference("si_lowloss", si);
     let diameters = [0.08, 0.13, 0.18];
     let study = convergence::run(

@@ -27,5 +27,9 @@ mod verify;
 // Back-simulation: propagation against exact answers, ideal lens, the stage end to end.
 mod backsim;
 
+// One PDK for every command: resolution order, the recipe's library in every report, a copied
+// binary with the built-in PDK.
+mod resolve;
+
 // MTF regression: exact differences per curve, interpolation, missing cases.
 mod regress;

@@ -140,8 +140,13 @@ impl DesignFile {
 
     /// The design wavelength (um), or an error naming the file and key when it is absent.
     pub fn wavelength(&self, path: &Path) -> Result<f64> {
-        self.wavelength_um
-            .ok_or_else(|| Error::input(path, "wavelength_um", "missing (the design stage writes it)"))
+        self.wavelength_um.ok_or_else(|| {
+            Error::input(
+                path,
+                "wavelength_um",
+                "missing (the design stage writes it)",
+            )
+        })
     }
 
     /// The air gap (um), or an error naming the file and key when it is absent.

@@ -18,8 +18,8 @@ pub mod report;
 pub mod system;
 pub mod trace;
 
-pub use options::DesignOptions;
 pub use file::DesignFile;
+pub use options::DesignOptions;
 pub use phase::EvenPhase;
 
 use crate::error::{Error, Result};

@@ -9,9 +9,9 @@
 //! below a quarter database unit; snapping adds at most half a unit per coordinate, and the
 //! largest radial error of the snapped polygon is measured and reported.
 
-use crate::gds::write::elements::MAX_XY_POINTS;
 use super::marks::Poly;
 use crate::error::{Error, Result};
+use crate::gds::write::elements::MAX_XY_POINTS;
 use serde::Serialize;
 
 /// The film polygons and the disc's accuracy.

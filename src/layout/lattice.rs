@@ -4,10 +4,10 @@
 //! (i = j > 0, 4 times) and the open octant (0 < j < i, 8 times); together they cover every
 //! site exactly once.
 
-use crate::design::DesignFile;
-use crate::gds::Orient;
 use super::lookup::LookupPlan;
+use crate::design::DesignFile;
 use crate::design::EvenPhase;
+use crate::gds::Orient;
 use crate::mask::{Lattice, PostSource, NO_POST};
 
 /// The eight placements of the octant cell (images of 0 < y < x).

@@ -5,8 +5,8 @@
 //! is tabulated once per angle over the wrapped phase; a bin that contains a decision boundary
 //! (found exactly, as zeros of the difference sinusoid) is marked and resolved exactly per site.
 
-use crate::design::DesignFile;
 use super::options::{LayoutOptions, LookupRule};
+use crate::design::DesignFile;
 use crate::error::{Error, Result};
 use crate::pdk::{Library, Polarisation};
 use std::f64::consts::TAU;

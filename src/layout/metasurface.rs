@@ -6,13 +6,13 @@
 //! become AREFs. Flat: one SREF per post. Post cells come last, only those used, so the file
 //! has a single top cell.
 
+use super::lattice::{SiteChooser, OCTANT_ORIENTS, QUARTER_ORIENTS};
+use super::marks::Poly;
+use crate::error::Result;
 use crate::gds::write::elements::{self as records, to_i32};
 use crate::gds::{GdsStream, GdsTime, Orient};
-use super::lattice::{SiteChooser, OCTANT_ORIENTS, QUARTER_ORIENTS};
-use crate::mask::Lattice;
-use super::marks::Poly;
 use crate::mask::post_polygon::PostPolygon;
-use crate::error::Result;
+use crate::mask::Lattice;
 use crate::progress::Progress;
 use rayon::prelude::*;
 use serde::Serialize;

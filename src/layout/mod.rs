@@ -17,27 +17,26 @@ mod options;
 mod prepare;
 pub mod report;
 
-
 pub use options::{LayoutOptions, LookupRule, Symmetry};
 pub use prepare::{prepare, Prepared};
 
 use crate::error::Result;
-use crate::pdk::LayerSpec;
-use crate::progress::Progress;
-use crate::pdk::Pdk;
-use crate::system::{Origin, System};
 use crate::gds::write::elements as records;
 use crate::gds::GdsStream;
+use crate::mask::post_polygon::PostPolygon;
+use crate::pdk::LayerSpec;
+use crate::pdk::Pdk;
+use crate::progress::Progress;
+use crate::system::{Origin, System};
 use marks::{mirror_x, rect, Poly};
 use metasurface::{LayerPoly, MetasurfaceJob};
-use crate::mask::post_polygon::PostPolygon;
 use prepare::layer;
 use report::*;
 use std::path::PathBuf;
 use std::time::Instant;
 
 /// File names read and written ([`crate::io::names`]).
-pub use crate::io::names::{METASURFACE_GDS, APERTURE_GDS, LYP, LAYOUT_JSON as REPORT_JSON};
+pub use crate::io::names::{APERTURE_GDS, LAYOUT_JSON as REPORT_JSON, LYP, METASURFACE_GDS};
 
 /// Where the inputs come from and where outputs go (CLI overrides of the recipe).
 #[derive(Debug, Clone, Default)]

@@ -3,16 +3,16 @@
 //! the mark plan and the lookup plan, and reject bad input with one-line errors before any file
 //! is opened.
 
-use crate::gds::write::elements as records;
-use crate::gds::GdsTime;
 use super::lattice::SiteChooser;
-use crate::mask::Lattice;
 use super::lookup::LookupPlan;
 use super::marks::MarkPlan;
-use crate::mask::post_polygon::PostPolygon;
 use super::{um_to_dbu, LayoutInputs, LayoutOptions};
 use crate::design::DesignFile;
 use crate::error::{Error, Result};
+use crate::gds::write::elements as records;
+use crate::gds::GdsTime;
+use crate::mask::post_polygon::PostPolygon;
+use crate::mask::Lattice;
 use crate::pdk::{LayerSpec, Pdk};
 use crate::system::{Origin, System};
 /// Everything checked and derived before any file is opened.
@@ -64,9 +64,7 @@ pub fn prepare(
         ));
     }
     let design = DesignFile::load(&design_path)?;
-    let wavelength_um = design
-        .wavelength_um
-        .unwrap_or(system.optics.wavelength_um);
+    let wavelength_um = design.wavelength_um.unwrap_or(system.optics.wavelength_um);
     if (pdk.library.design_wavelength_um - wavelength_um).abs() > 1e-6 {
         return Err(Error::input(
             &design_path,

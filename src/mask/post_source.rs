@@ -22,11 +22,13 @@ pub trait PostSource: Sync {
     /// Fill `out[j * n + i]` with the post index at site (i0 + i, j0 + j), [`NO_POST`] where
     /// there is none (rows in parallel; a source may do it faster).
     fn fill(&self, i0: i64, j0: i64, n: usize, out: &mut [u8]) -> Result<()> {
-        out.par_chunks_mut(n.max(1)).enumerate().for_each(|(j, row)| {
-            for (i, v) in row.iter_mut().enumerate() {
-                *v = self.post_at(i0 + i as i64, j0 + j as i64);
-            }
-        });
+        out.par_chunks_mut(n.max(1))
+            .enumerate()
+            .for_each(|(j, row)| {
+                for (i, v) in row.iter_mut().enumerate() {
+                    *v = self.post_at(i0 + i as i64, j0 + j as i64);
+                }
+            });
         Ok(())
     }
 }

@@ -2,9 +2,9 @@
 //! diameter, projection-metric width, convexity, centroid, circumradius) and matched to the
 //! PDK library by diameter. Instances then only carry a shape id and a transform.
 
-use crate::pdk::Library;
 use crate::gds::read::GdsLibrary;
 use crate::mask::geometry::{self as geo, P};
+use crate::pdk::Library;
 
 /// Why a shape matches no library post.
 #[derive(Debug, Clone, PartialEq)]

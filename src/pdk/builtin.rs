@@ -14,7 +14,10 @@ pub const LIBRARIES: &[(&str, &str)] = &[
         "si_green2008",
         include_str!("../../pdk/library_si_green2008.json"),
     ),
-    ("si_lowloss", include_str!("../../pdk/library_si_lowloss.json")),
+    (
+        "si_lowloss",
+        include_str!("../../pdk/library_si_lowloss.json"),
+    ),
 ];
 
 /// The built-in library `name`.

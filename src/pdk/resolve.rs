@@ -51,7 +51,13 @@ pub fn locate(req: &PdkRequest) -> Result<(PdkSource, &'static str)> {
         .recipe_file
         .as_deref()
         .map(|f| f.parent().unwrap_or(Path::new(".")))
-        .map(|p| if p.as_os_str().is_empty() { Path::new(".") } else { p });
+        .map(|p| {
+            if p.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                p
+            }
+        });
     let named = |d: PathBuf, how: &'static str, key: &str, file: &Path| {
         if has_rules(&d) {
             Ok((PdkSource::Folder(d), how))

@@ -158,10 +158,7 @@ pub fn run(
         let t = Instant::now();
         let (summary, pass) = match name {
             "design" => {
-                let p = progress(
-                    "design",
-                    r.design.optimiser.max_iterations as u64,
-                );
+                let p = progress("design", r.design.optimiser.max_iterations as u64);
                 let r = crate::design::run(sys, &r.design, &origin, dir, &p)?;
                 p.finish();
                 let worst = r.fields.iter().map(|f| f.rms_spot_um).fold(0.0, f64::max);
@@ -224,8 +221,7 @@ pub fn run(
             }
             _ => {
                 let p = progress("backsim", 1);
-                let r =
-                    crate::backsim::stage(sys, &r.backsim, &origin, dir, Some(&pdk), &p)?;
+                let r = crate::backsim::stage(sys, &r.backsim, &origin, dir, Some(&pdk), &p)?;
                 p.finish();
                 let first = r.fields.first().map_or(0.0, |f| f.wavelength_nm);
                 let effs: Vec<f64> = r

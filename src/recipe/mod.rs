@@ -5,7 +5,6 @@
 //! unknown keys, missing keys and values out of range are one-line errors naming the file and
 //! the key, and nothing is written.
 
-
 use crate::backsim::BacksimOptions;
 use crate::design::DesignOptions;
 use crate::error::{Error, Result};

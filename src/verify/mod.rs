@@ -18,19 +18,21 @@ pub use options::{NeighbourSearch, VerifyOptions};
 
 use crate::design::DesignFile;
 use crate::error::Result;
-use crate::pdk::Pdk;
-use crate::progress::Progress;
+use crate::gds::read::{self as gds_read, GdsLibrary, Hierarchy};
 use crate::mask::geometry;
 use crate::mask::sites::{self, OtherPoly, PlaceLimits, Posts, SiteGrid};
+use crate::pdk::Pdk;
+use crate::progress::Progress;
 use drc::spacing::Units;
 use drc::Findings;
-use crate::gds::read::{self as gds_read, GdsLibrary, Hierarchy};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// File names read and written ([`crate::io::names`]).
-pub use crate::io::names::{METASURFACE_GDS, APERTURE_GDS, DESIGN_JSON, DRC_JSON, PHASE_JSON, VERIFY_MD};
+pub use crate::io::names::{
+    APERTURE_GDS, DESIGN_JSON, DRC_JSON, METASURFACE_GDS, PHASE_JSON, VERIFY_MD,
+};
 
 /// What the stage needs besides the files in `dir`.
 pub struct VerifyInputs<'a> {
@@ -149,12 +151,8 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     let radius = inputs.metasurface_diameter_um / 2.0 / dbu_um;
     let ms_path = inputs.dir.join(METASURFACE_GDS);
     progress.set_message("read and place posts");
-    let read = crate::mask::read::read_posts(
-        &ms_path,
-        pdk,
-        inputs.metasurface_diameter_um,
-        &opts.mask,
-    )?;
+    let read =
+        crate::mask::read::read_posts(&ms_path, pdk, inputs.metasurface_diameter_um, &opts.mask)?;
     tm.read_s = read.read_s;
     let (lib, shapes, grid, placed) = (read.lib, read.shapes, read.grid, read.placed);
     let lattice_tol = opts.mask.lattice_tol_nm / dbu_nm;
@@ -215,8 +213,8 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     progress.set_message("aperture");
     let ap_path = inputs.dir.join(APERTURE_GDS);
     let ap_lib = read_gds(&ap_path, opts, dbu_nm)?;
-    let ap_h =
-        Hierarchy::new(&ap_lib, None, &opts.mask.walk).map_err(|e| gds_read::gds_error(&ap_path, e))?;
+    let ap_h = Hierarchy::new(&ap_lib, None, &opts.mask.walk)
+        .map_err(|e| gds_read::gds_error(&ap_path, e))?;
     let (ap_polys, _) = all_polygons(&ap_h, opts);
     let mirror_x = match pdk.rules.mask.get("aperture_face_mirror").map(|s| s.trim()) {
         Some("x") => -1.0,

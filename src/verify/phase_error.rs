@@ -10,9 +10,9 @@
 //! map, the Marechal Strehl estimate exp(-sigma^2), and the local sampling 2 pi / (p |dphi/dr|)
 //! with the aliased area (< 2 posts per 2 pi).
 
+use crate::design::EvenPhase;
 use crate::mask::shapes::{Match, ShapeTable};
 use crate::mask::sites::{decode, PostId, Posts};
-use crate::design::EvenPhase;
 use crate::pdk::Library;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -249,29 +249,38 @@ pub fn run(posts: &Posts, inp: &PhaseInputs, g: &PhaseGrid) -> PhaseErrorReport 
     let pass = |c: f64, bins: bool| -> Acc {
         let h = grid.half;
         let step = if bins { 1 } else { 8 };
-        let mut acc = (-h..=h)
+        // Deterministic sums whatever the thread count: rows are dealt to a fixed number of
+        // accumulators (row j to lane j mod LANES), each summed in row order, and the lanes
+        // merged in lane order (a rayon fold/reduce would split at run-time-dependent points
+        // and change the last bits of every sum).
+        const LANES: i64 = 16;
+        let lanes: Vec<Acc> = (0..LANES)
             .into_par_iter()
-            .filter(|j| j.rem_euclid(step) == 0)
-            .fold(
-                || Acc::new(g, bins),
-                |mut acc, j| {
-                    for i in -h..=h {
-                        let code = grid.get(i, j);
-                        if code != 0 {
-                            visit(
-                                &mut acc,
-                                i as f64 * q_um,
-                                j as f64 * q_um,
-                                realised(decode(code).0, i as f64 * q_um, j as f64 * q_um),
-                                c,
-                                bins,
-                            );
+            .map(|lane| {
+                let mut acc = Acc::new(g, bins);
+                let mut j = -h + (lane - (-h)).rem_euclid(LANES);
+                while j <= h {
+                    if j.rem_euclid(step) == 0 {
+                        for i in -h..=h {
+                            let code = grid.get(i, j);
+                            if code != 0 {
+                                visit(
+                                    &mut acc,
+                                    i as f64 * q_um,
+                                    j as f64 * q_um,
+                                    realised(decode(code).0, i as f64 * q_um, j as f64 * q_um),
+                                    c,
+                                    bins,
+                                );
+                            }
                         }
                     }
-                    acc
-                },
-            )
-            .reduce(|| Acc::new(g, bins), Acc::merge);
+                    j += LANES;
+                }
+                acc
+            })
+            .collect();
+        let mut acc = lanes.into_iter().fold(Acc::new(g, bins), Acc::merge);
         for k in 0..posts.irregular.len() {
             let p = posts.centroid(PostId::Irr(k));
             let (i, j) = grid.nearest(p);

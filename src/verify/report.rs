@@ -2,11 +2,11 @@
 //! rule with examples, figures with their definitions), all written atomically; and the
 //! per-cell table of drawn polygon against library circle.
 
-use crate::mask::shapes::{Match, ShapeTable};
-use crate::mask::sites::{decode, Posts};
 use super::drc::{RuleEntry, ShapeEntry};
 use super::Checked;
 use crate::error::Result;
+use crate::mask::shapes::{Match, ShapeTable};
+use crate::mask::sites::{decode, Posts};
 use crate::pdk::Library;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -4,8 +4,8 @@
 //! Malformed input is a one-line error naming the record and byte offset, never a panic;
 //! nothing is allocated from an untrusted count beyond [`ReadLimits`].
 
-pub mod parse;
 pub mod framing;
+pub mod parse;
 pub mod transform;
 pub mod walk;
 

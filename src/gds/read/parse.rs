@@ -5,8 +5,8 @@
 //! bounded by [`ReadLimits`] before anything is allocated from them.
 
 use super::framing::{GdsError, RecordReader};
-use crate::gds::record_types::rt;
 use super::{Array, Cell, GdsLibrary, Polygon, ReadLimits, Reference, Strans};
+use crate::gds::record_types::rt;
 use std::collections::HashMap;
 use std::io::Read;
 

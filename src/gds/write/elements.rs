@@ -2,9 +2,9 @@
 //! (or one library/structure record) in big-endian stream format. No I/O, no allocation beyond
 //! the buffer's growth, so rows of references can be encoded in parallel and written in order.
 
+use crate::error::{Error, Result};
 use crate::gds::real8 as real;
 use crate::gds::time::GdsTime;
-use crate::error::{Error, Result};
 
 /// The tags (record type, data type) this encoder writes, from the one record table.
 mod rt {

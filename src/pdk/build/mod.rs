@@ -5,6 +5,7 @@
 pub mod cell;
 pub mod convergence;
 pub mod materials;
+pub mod outputs;
 pub mod plots;
 pub mod select;
 pub mod sweep;

@@ -5,8 +5,8 @@
 //! mirrored back to the metasurface frame and compared with the lens axis.
 
 use super::findings::{Findings, Violation};
-use crate::mask::sites::OtherPoly;
 use crate::mask::geometry::{self as geo, P};
+use crate::mask::sites::OtherPoly;
 use serde::Serialize;
 
 /// The measured clear disc.

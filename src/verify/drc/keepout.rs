@@ -3,9 +3,9 @@
 //! the keep-outs whose bounding box its own meets.
 
 use super::findings::{Findings, Violation};
-use crate::mask::sites::{OtherPoly, PostId, Posts};
 use super::spacing::Units;
 use crate::mask::geometry as geo;
+use crate::mask::sites::{OtherPoly, PostId, Posts};
 
 /// Check every keep-out polygon.
 pub fn run(posts: &Posts, keepouts: &[&OtherPoly], u: Units, f: &mut Findings) {

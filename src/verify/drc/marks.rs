@@ -5,8 +5,8 @@
 //! must have a partner on the other face within the tolerance.
 
 use super::findings::{Findings, Violation};
-use crate::mask::sites::OtherPoly;
 use crate::mask::geometry as geo;
+use crate::mask::sites::OtherPoly;
 use serde::Serialize;
 
 /// Marks found on the two faces (um, metasurface frame).

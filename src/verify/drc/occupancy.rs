@@ -4,8 +4,8 @@
 //! site it left), and posts whose centroid lies outside the disc.
 
 use super::findings::{Findings, Violation};
-use crate::mask::sites::{PostId, Posts};
 use super::spacing::Units;
+use crate::mask::sites::{PostId, Posts};
 use rayon::prelude::*;
 use std::collections::HashMap;
 

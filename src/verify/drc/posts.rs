@@ -5,9 +5,9 @@
 //! are measured after their own transform.
 
 use super::findings::{Findings, Violation};
+use super::spacing::Units;
 use crate::mask::shapes::{match_library, measure, Match, ShapeTable};
 use crate::mask::sites::{decode, PostId, Posts};
-use super::spacing::Units;
 use crate::pdk::Library;
 use rayon::prelude::*;
 

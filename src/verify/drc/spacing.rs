@@ -8,8 +8,8 @@
 //! Both report the same pairs (tested).
 
 use super::findings::{Findings, Violation};
-use crate::mask::sites::{decode, PostId, Posts};
 use crate::mask::geometry::{self as geo, P};
+use crate::mask::sites::{decode, PostId, Posts};
 use rayon::prelude::*;
 use std::collections::HashMap;
 

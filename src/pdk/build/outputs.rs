@@ -1,0 +1,146 @@
+//! What `metafab pdk build` and `metafab pdk convergence` write: the library file, its figures
+//! and `summary.json`; the comparison of a rebuild with a committed library (`--check`); the
+//! convergence study's JSON, markdown and charts. The CLI only parses arguments and prints.
+
+use super::convergence::Study;
+use super::{compare, plots, Built};
+use crate::error::{Error, Result};
+use crate::plot::{line_chart, Series};
+use crate::rcwa::Factorisation;
+use std::path::Path;
+
+/// Tolerance of `--check` on every number of the library (absolute).
+pub const CHECK_TOLERANCE: f64 = 1e-6;
+
+/// Compare a rebuild with the library at `library_path`: the differences beyond
+/// [`CHECK_TOLERANCE`] (empty: they match).
+pub fn check(built: &Built, library_path: &Path) -> Result<Vec<String>> {
+    let old = crate::pdk::Library::load(library_path)?;
+    Ok(compare(&built.library, &old, CHECK_TOLERANCE))
+}
+
+/// Write the library to `library_path`, its figures and `summary.json` to `dir`; return the
+/// summary (also what `--json` prints).
+pub fn write_outputs(
+    built: &Built,
+    library_path: &Path,
+    dir: &Path,
+    seconds: f64,
+) -> Result<serde_json::Value> {
+    if let Some(parent) = library_path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+    }
+    crate::io::write_json(library_path, &built.library)?;
+    let figures = plots::write_all(built, dir)?;
+    let lib = &built.library;
+    let summary = serde_json::json!({
+        "material": lib.material,
+        "material_source": lib.material_source,
+        "harmonics": lib.harmonics,
+        "library": library_path,
+        "phi0_rad": built.phi0_rad,
+        "selection_cost": "mean over delta in {-2,0,+2} nm of |a(d+delta) - exp(i target)|^2, a = zero-order amplitude with |a|^2 = T",
+        "posts": built.chosen.iter().zip(&lib.posts).map(|(c, p)| serde_json::json!({
+            "diameter_nm": (p.diameter_um * 1000.0).round(),
+            "phase_rad": p.phase_rad,
+            "transmission": p.transmission,
+            "phase_error_rad": c.phase_error_rad,
+            "dphase_dd_rad_per_nm": p.dphase_dd_rad_per_nm,
+            "phase_change_for_2nm_rad": 2.0 * p.dphase_dd_rad_per_nm,
+            "cost": c.cost,
+        })).collect::<Vec<_>>(),
+        "mean_transmission": built.mean_transmission,
+        "rms_phase_error_rad": (built.chosen.iter().map(|c| c.phase_error_rad.powi(2)).sum::<f64>() / built.chosen.len() as f64).sqrt(),
+        "solves": built.solves,
+        "build_seconds": seconds,
+        "figures": figures,
+    });
+    crate::io::write_json(dir.join("summary.json"), &summary)?;
+    Ok(summary)
+}
+
+/// Write the convergence study to `out` (`rcwa_convergence.json`, `.md` and two charts) and
+/// return the markdown.
+pub fn write_convergence(
+    study: &Study,
+    out: &Path,
+    material: &str,
+    wavelength_um: f64,
+    angle_deg: f64,
+    diameters: &[f64],
+    ns: &[usize],
+) -> Result<String> {
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    crate::io::write_json(out.join("rcwa_convergence.json"), &study)?;
+    let mut md = study.markdown();
+    md += "\n## Worst phase error over the three posts\n\n| N | Laurent (rad) | normal vector (rad) |\n| --- | --- | --- |\n";
+    for &n in ns {
+        md += &format!(
+            "| {n} | {:.2e} | {:.2e} |\n",
+            study.worst_phase_error(Factorisation::Laurent, n),
+            study.worst_phase_error(Factorisation::NormalVector, n)
+        );
+    }
+    crate::io::write_atomic(out.join("rcwa_convergence.md"), md.as_bytes())?;
+    let mut by_n = Vec::new();
+    let mut by_t = Vec::new();
+    for f in [Factorisation::Laurent, Factorisation::NormalVector] {
+        for &d in diameters {
+            let rows: Vec<_> = study
+                .rows
+                .iter()
+                .filter(|r| {
+                    r.factorisation == f
+                        && r.diameter_um == d
+                        && r.harmonics < study.reference_harmonics
+                })
+                .collect();
+            let name = format!("{f:?} d={:.0} nm", d * 1000.0);
+            by_n.push(Series::line(
+                name.clone(),
+                rows.iter()
+                    .map(|r| (r.harmonics as f64, r.phase_error_rad.max(1e-6).log10()))
+                    .collect(),
+            ));
+            by_t.push(Series::line(
+                name,
+                rows.iter()
+                    .map(|r| {
+                        (
+                            r.seconds_per_solve.log10(),
+                            r.phase_error_rad.max(1e-6).log10(),
+                        )
+                    })
+                    .collect(),
+            ));
+        }
+    }
+    by_n.push(Series::dashed(
+        "0.02 rad",
+        vec![
+            (1.0, 0.02f64.log10()),
+            (study.reference_harmonics as f64, 0.02f64.log10()),
+        ],
+    ));
+    line_chart(
+        out.join("rcwa_convergence"),
+        &format!(
+            "Phase error vs harmonics N, {} post, {:.0} nm, {} deg (ref: normal vector N={})",
+            material,
+            wavelength_um * 1000.0,
+            angle_deg,
+            study.reference_harmonics
+        ),
+        "harmonics N ((2N+1)^2 orders)",
+        "log10 phase error (rad)",
+        &by_n,
+    )?;
+    line_chart(
+        out.join("rcwa_convergence_time"),
+        "Phase error vs wall time per solve (one thread)",
+        "log10 wall seconds per solve",
+        "log10 phase error (rad)",
+        &by_t,
+    )?;
+    Ok(md)
+}

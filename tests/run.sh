@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# The test command (README, and what .ci/run calls): make what the tests need, then
+# `cargo test --release`. Needs Rust (cargo) and python3 with venv; installs, inside this
+# clone only:
+#   target/test-venv/   a Python venv with the `klayout` package (the tests cross-check our GDS
+#                       with KLayout); METAFAB_TEST_VENV names another folder
+#   a TrueType font     DejaVu Sans for plot labels: the system's if present, else apt-get
+#                       fonts-dejavu-core when allowed, else matplotlib's copy in the venv
+# Arguments are passed to `cargo test` (for example a test-name filter).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+VENV="${METAFAB_TEST_VENV:-$PWD/target/test-venv}"
+if ! "$VENV/bin/python" -c 'import klayout.db' >/dev/null 2>&1; then
+  echo "tests/run.sh: installing klayout into $VENV" >&2
+  python3 -m venv "$VENV"
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check klayout
+fi
+export METAFAB_PYTHON="$VENV/bin/python"
+
+DEJAVU=/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf
+if [ -z "${METAFAB_FONT:-}" ] && [ ! -f "$DEJAVU" ]; then
+  if command -v apt-get >/dev/null 2>&1; then
+    (sudo -n apt-get install -y -q fonts-dejavu-core || apt-get install -y -q fonts-dejavu-core) >/dev/null 2>&1 || true
+  fi
+  if [ ! -f "$DEJAVU" ]; then
+    echo "tests/run.sh: installing matplotlib into $VENV for its DejaVu Sans" >&2
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check matplotlib
+    METAFAB_FONT="$("$VENV/bin/python" -c 'import matplotlib, os; print(os.path.join(matplotlib.get_data_path(), "fonts/ttf/DejaVuSans.ttf"))')"
+    export METAFAB_FONT
+  fi
+fi
+
+exec cargo test --release "$@"
