@@ -115,6 +115,8 @@ pub fn read_posts(
         pdk.rules.post_vertices as usize,
         opts.library_match_tol_nm,
         dbu_nm,
+        pitch,
+        opts.lattice_tol_nm / dbu_nm,
     );
     let radius = metasurface_diameter_um / 2.0 * 1000.0 / dbu_nm;
     let half = (radius / pitch as f64).floor() as i64 + 2;
@@ -154,14 +156,14 @@ pub fn read_posts(
 
 /// The posts of a mask as written, as a [`PostSource`]: each site's shape matched to its
 /// library post. A shape that matches no library post is a one-line error ("masks do not match
-/// the PDK"); off-lattice posts are counted and left out.
+/// the PDK"), and so are posts off the lattice (with their count): a source that silently left
+/// them out would simulate another lens.
 pub struct MaskPosts {
     grid: SiteGrid,
     /// Library post of each shape id.
     shape_post: Vec<u8>,
     pitch_um: f64,
     posts: u64,
-    irregular: u64,
     file: String,
     library_posts: usize,
 }
@@ -187,12 +189,21 @@ impl MaskPosts {
             }
         }
         let irregular = r.placed.irregular.len() as u64 + r.placed.irregular_overflow;
+        if irregular > 0 {
+            return Err(Error::input(
+                path,
+                "posts",
+                format!(
+                    "{irregular} of {} posts are off the lattice (not at a site under a lattice symmetry); the back-simulation samples lattice sites only (`metafab verify` lists where they are)",
+                    r.placed.posts
+                ),
+            ));
+        }
         Ok(MaskPosts {
             grid: r.grid,
             shape_post,
             pitch_um: pdk.library.cell.pitch_um,
             posts: r.placed.posts,
-            irregular,
             file: path.display().to_string(),
             library_posts: pdk.library.posts.len(),
         })
@@ -207,12 +218,7 @@ impl PostSource for MaskPosts {
         self.library_posts
     }
     fn describe(&self) -> String {
-        format!(
-            "GDS {} ({} posts on lattice sites, {} off-lattice posts left out)",
-            self.file,
-            self.posts - self.irregular.min(self.posts),
-            self.irregular
-        )
+        format!("GDS {} ({} posts on lattice sites)", self.file, self.posts)
     }
     fn post_at(&self, i: i64, j: i64) -> u8 {
         match self.grid.get(i, j) {

@@ -25,8 +25,16 @@ pub struct Shape {
     /// Area (dbu^2, positive).
     pub area: f64,
     pub centroid: P,
-    /// Largest vertex distance from the cell origin.
+    /// The lattice point of the cell's frame nearest the centroid (dbu, a multiple of the
+    /// pitch): a post drawn off its cell origin (a flattened file, a post pasted into the top
+    /// cell) sits at `placement(anchor)`.
+    pub anchor: (i64, i64),
+    /// Largest vertex distance from the anchor.
     pub reach: f64,
+    /// Whether the shape can sit on a lattice site: its centroid within the lattice tolerance
+    /// of its anchor and its reach at most one pitch (larger shapes are irregular, so one
+    /// stray polygon cannot widen every site's neighbourhood).
+    pub site_post: bool,
     /// Projection-metric width.
     pub width: f64,
     pub convex: bool,
@@ -80,12 +88,14 @@ pub struct ShapeTable {
     pub shapes: Vec<Shape>,
     /// `shape_of[cell][poly]`: shape id or `u32::MAX` for polygons on other layers.
     pub shape_of: Vec<Vec<u32>>,
-    /// Largest `reach` over shapes.
+    /// Largest `reach` over shapes that can sit on a site (at most one pitch).
     pub max_reach: f64,
 }
 
 impl ShapeTable {
-    /// Measure every posts-layer polygon of `gds`.
+    /// Measure every posts-layer polygon of `gds` on a lattice of `pitch` dbu, sites within
+    /// `lattice_tol` dbu.
+    #[allow(clippy::too_many_arguments)]
     pub fn build(
         gds: &GdsLibrary,
         posts_layer: (i16, i16),
@@ -93,7 +103,10 @@ impl ShapeTable {
         post_vertices: usize,
         tol_nm: f64,
         dbu_nm: f64,
+        pitch: i64,
+        lattice_tol: f64,
     ) -> Self {
+        let q = pitch.max(1);
         let mut shapes = Vec::new();
         let mut shape_of = Vec::with_capacity(gds.cells.len());
         for (ci, cell) in gds.cells.iter().enumerate() {
@@ -109,7 +122,19 @@ impl ShapeTable {
                     .map(|&(x, y)| (x as f64, y as f64))
                     .collect();
                 let (area, centroid, width, convex, d) = measure(&verts, dbu_nm);
-                let reach = geo::circumradius(&verts, (0.0, 0.0));
+                let snap = |c: f64| {
+                    let k = (c / q as f64).round();
+                    if k.abs() < 1e15 {
+                        k as i64 * q
+                    } else {
+                        0
+                    }
+                };
+                let anchor = (snap(centroid.0), snap(centroid.1));
+                let a = (anchor.0 as f64, anchor.1 as f64);
+                let reach = geo::circumradius(&verts, a);
+                let off = (centroid.0 - a.0).hypot(centroid.1 - a.1);
+                let site_post = off <= lattice_tol && reach <= q as f64;
                 let matched = match_library(lib, d, verts.len(), convex, post_vertices, tol_nm);
                 ids.push(shapes.len() as u32);
                 shapes.push(Shape {
@@ -118,7 +143,9 @@ impl ShapeTable {
                     verts,
                     area,
                     centroid,
+                    anchor,
                     reach,
+                    site_post,
                     width,
                     convex,
                     diameter_nm: d,
@@ -127,7 +154,11 @@ impl ShapeTable {
             }
             shape_of.push(ids);
         }
-        let max_reach = shapes.iter().map(|s| s.reach).fold(0.0, f64::max);
+        let max_reach = shapes
+            .iter()
+            .filter(|s| s.site_post)
+            .map(|s| s.reach)
+            .fold(0.0, f64::max);
         ShapeTable {
             shapes,
             shape_of,

@@ -137,9 +137,8 @@ pub fn place(
     let centred: Vec<bool> = shapes
         .shapes
         .iter()
-        .map(|s| s.centroid.0.hypot(s.centroid.1) <= limits.lattice_tol_dbu)
         .enumerate()
-        .map(|(k, ok)| ok && k < (1 << 28))
+        .map(|(k, s)| s.site_post && k < (1 << 28))
         .collect();
     // Per-thread caps are approximate (each thread keeps up to the limit; trimmed after).
     let visit = |st: &mut Placed, p: &Placement| {
@@ -165,6 +164,11 @@ pub fn place(
         let why = match (p.xf.orient(), p.xf.offset_i()) {
             (Some(o), Some((tx, ty))) if centred[sid as usize] => {
                 let q = grid.pitch;
+                // The site is where the placement puts the shape's anchor.
+                let (ax, ay) = shapes.shapes[sid as usize].anchor;
+                let m = crate::gds::read::transform::D4[o as usize];
+                let tx = (m[0] * ax + m[1] * ay).saturating_add(tx);
+                let ty = (m[2] * ax + m[3] * ay).saturating_add(ty);
                 if tx % q == 0 && ty % q == 0 {
                     match grid.index(tx / q, ty / q) {
                         Some(k) => {
@@ -245,11 +249,17 @@ impl<'a> Posts<'a> {
             PostId::Site(i, j, code) => {
                 let (s, o) = decode(code);
                 let q = self.grid.pitch;
+                let m = crate::gds::read::transform::D4[o as usize];
+                // v -> m (v - anchor) + site: exact, the drawn vertices.
+                let (ax, ay) = self.shapes.shapes[s as usize].anchor;
                 (
                     s,
                     Transform::Exact {
-                        m: crate::gds::read::transform::D4[o as usize],
-                        t: [i * q, j * q],
+                        m,
+                        t: [
+                            i * q - (m[0] * ax + m[1] * ay),
+                            j * q - (m[2] * ax + m[3] * ay),
+                        ],
                     },
                 )
             }

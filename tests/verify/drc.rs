@@ -718,3 +718,106 @@ fn off_lattice_posts_beyond_the_limit_are_counted_not_checked() {
     assert_eq!(count(&c, "irregular_overflow"), 20);
     assert_eq!(count(&c, "off_lattice"), 10);
 }
+
+#[test]
+fn a_flattened_mask_and_a_stray_polygon_stay_on_the_lattice_path() {
+    // The miniature's masks flattened (every polygon at its absolute place in one top cell,
+    // as gdstk or KLayout's flatten write them) verify exactly like the hierarchy: every post
+    // on its site, the same findings. One stray 300 nm square 300 um from its cell origin is
+    // one no_library_match and does not widen the gap rule's neighbourhood (it used to set
+    // every site's reach to 300 um: quadratic time and a huge offset list in drc.json).
+    use crate::gds::encoder::Gds;
+    use metafab::gds::read::{GdsLibrary, Hierarchy, ReadLimits, WalkLimits};
+    let (dir, clean) = check_with(&Mini::default(), &VerifyOptions::default());
+    let path = dir.path().join("out/metasurface.gds");
+    let lib = GdsLibrary::read(&path, &ReadLimits::default()).unwrap();
+    let h = Hierarchy::new(&lib, None, &WalkLimits::default()).unwrap();
+    let mut polys: Vec<(i16, Vec<(i32, i32)>)> = h.walk(
+        &WalkLimits::default(),
+        Vec::new,
+        |v, p| {
+            let poly = &lib.cells[p.cell].polygons[p.poly];
+            assert_eq!(poly.datatype, 0);
+            let pts = poly
+                .points
+                .iter()
+                .map(|&(x, y)| {
+                    let (x, y) = p.xf.apply((x as f64, y as f64));
+                    (x.round() as i32, y.round() as i32)
+                })
+                .collect();
+            v.push((poly.layer, pts));
+        },
+        |mut a, b| {
+            a.extend(b);
+            a
+        },
+    );
+    polys.sort();
+    let write_flat = |extra: &[Vec<(i32, i32)>]| {
+        let mut g = Gds::new();
+        g.begin_cell("FLAT");
+        for (l, pts) in &polys {
+            g.polygon(*l, pts);
+        }
+        for e in extra {
+            g.polygon(1, e);
+        }
+        g.end_cell();
+        std::fs::write(&path, g.finish()).unwrap();
+    };
+    write_flat(&[]);
+    let flat = check_dir(dir.path(), &VerifyOptions::default(), false);
+    assert!(clean.drc.pass && flat.drc.pass);
+    assert_eq!(flat.drc.posts_checked, clean.drc.posts_checked);
+    assert_eq!(count(&flat, "off_lattice"), 0);
+    assert_eq!(flat.drc.neighbour_offsets, clean.drc.neighbour_offsets);
+    let (pc, pf) = (clean.phase.unwrap(), flat.phase.unwrap());
+    assert_eq!(pf.rms_rad, pc.rms_rad);
+    assert_eq!(pf.posts_unmatched, 0);
+    // One stray square far out, and one 64-gon of radius 100 um over the lens: two
+    // no_library_match errors; the big one is left out of the gap rule and says so.
+    let x = 300_000;
+    let big: Vec<(i32, i32)> = (0..64)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / 64.0;
+            (
+                (1e5 * a.cos()).round() as i32,
+                (1e5 * a.sin()).round() as i32,
+            )
+        })
+        .collect();
+    write_flat(&[vec![(x, 0), (x + 300, 0), (x + 300, 300), (x, 300)], big]);
+    let stray = check_dir(dir.path(), &VerifyOptions::default(), false);
+    assert_eq!(count(&stray, "no_library_match"), 2);
+    assert_eq!(count(&stray, "gap_not_checked"), 1);
+    assert_eq!(stray.drc.neighbour_offsets, clean.drc.neighbour_offsets);
+    assert_eq!(stray.drc.posts_checked, clean.drc.posts_checked + 2);
+}
+
+#[test]
+fn backsim_refuses_masks_with_posts_off_the_lattice_and_counts_them() {
+    // Three posts shifted 20 nm off their sites: verify reports them as off_lattice; the
+    // back-simulation's post source refuses the masks with the count instead of leaving the
+    // posts out silently. The clean miniature reads.
+    let shifted: Vec<((i64, i64), (i32, i32))> = (0..3).map(|k| ((k - 1, 2), (20, 0))).collect();
+    let (dir, c) = check_with(
+        &flat(Defects {
+            shifted,
+            ..Defects::default()
+        }),
+        &VerifyOptions::default(),
+    );
+    assert_eq!(count(&c, "off_lattice"), 3);
+    let pdk = metafab::pdk::Pdk::load(dir.path().join("pdk"), None).unwrap();
+    let gds = dir.path().join("out/metasurface.gds");
+    let e = metafab::mask::MaskPosts::read(&gds, &pdk, mini::MS_DIAMETER_UM)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(e.contains("3 of ") && e.contains("off the lattice"), "{e}");
+    assert_eq!(e.lines().count(), 1);
+    let (clean_dir, _) = check_with(&flat(Defects::default()), &VerifyOptions::default());
+    let gds = clean_dir.path().join("out/metasurface.gds");
+    assert!(metafab::mask::MaskPosts::read(&gds, &pdk, mini::MS_DIAMETER_UM).is_ok());
+}

@@ -134,6 +134,11 @@ pub fn lattice(posts: &Posts, min_gap: f64, u: Units, f: &mut Findings) -> u64 {
     exact + irregular(posts, min_gap, u, f)
 }
 
+/// Irregular polygons reaching farther than this many pitches are left out of the gap rule
+/// (`gap_not_checked`): they are no posts, and measuring one against every site it covers
+/// would cost its area in sites times its vertex count.
+pub const MAX_IRREGULAR_REACH_PITCHES: f64 = 64.0;
+
 /// Irregular posts against the sites around them and against each other.
 fn irregular(posts: &Posts, min_gap: f64, u: Units, f: &mut Findings) -> u64 {
     let g = &posts.grid;
@@ -145,6 +150,10 @@ fn irregular(posts: &Posts, min_gap: f64, u: Units, f: &mut Findings) -> u64 {
         posts.vertices(a, &mut va);
         let c = geo::centroid(&va);
         let ra = geo::circumradius(&va, c);
+        if ra > MAX_IRREGULAR_REACH_PITCHES * q {
+            f.add_count("gap_not_checked", 1);
+            continue;
+        }
         let w = ((ra + posts.shapes.max_reach + min_gap) / q).ceil() as i64 + 1;
         let (si, sj) = g.nearest(c);
         for j in sj - w..=sj + w {
