@@ -255,6 +255,12 @@ pub fn stage(
 ) -> Result<BacksimReport> {
     let design_path = dir.join(crate::io::names::DESIGN_JSON);
     let design = DesignFile::load(&design_path)?;
+    design.check_phase(
+        &design_path,
+        system.metasurface.diameter_um / 2.0,
+        design.wavelength_um.unwrap_or(system.optics.wavelength_um),
+        DesignFile::MAX_DEFLECTION,
+    )?;
     let air_gap_um = design.air_gap(&design_path)?;
     let diameter = system.metasurface.diameter_um;
     let synthetic;

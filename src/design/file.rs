@@ -138,6 +138,49 @@ impl DesignFile {
         Ok(d)
     }
 
+    /// Largest local deflection (lambda / 2 pi) |dphi/dr| any later stage accepts without a
+    /// substrate index: the generalised Snell's law bounds it by n_in + n_out, under 4 for
+    /// every substrate into air a recipe can name.
+    pub const MAX_DEFLECTION: f64 = 4.0;
+
+    /// Check the phase over `0..=radius_um` (the metasurface) at `wavelength_um`: finite, and
+    /// its local deflection (lambda / 2 pi) |dphi/dr| at most `max_deflection` (a larger
+    /// gradient sends no light anywhere: the generalised Snell's law has no propagating
+    /// solution). Catches coefficients or a normalisation radius that overflow or are absurd,
+    /// which would otherwise wrap into a plausible-looking mask and a "passing" report.
+    pub fn check_phase(
+        &self,
+        path: &Path,
+        radius_um: f64,
+        wavelength_um: f64,
+        max_deflection: f64,
+    ) -> Result<()> {
+        const SAMPLES: usize = 4096;
+        let k = wavelength_um / std::f64::consts::TAU;
+        for i in 0..=SAMPLES {
+            let r = radius_um * i as f64 / SAMPLES as f64;
+            let (phi, d) = (self.phase.phase(r), self.phase.dphase_dr(r));
+            if !phi.is_finite() || !d.is_finite() {
+                return Err(Error::input(
+                    path,
+                    "phase",
+                    format!("the phase is not finite at r = {r} um (coefficients or norm_radius_um overflow)"),
+                ));
+            }
+            if k * d.abs() > max_deflection {
+                return Err(Error::input(
+                    path,
+                    "phase",
+                    format!(
+                        "local deflection (lambda / 2 pi) |dphi/dr| = {:.3e} at r = {r} um exceeds {max_deflection} (no propagating light: not a lens this metasurface can make)",
+                        k * d.abs()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The design wavelength (um), or an error naming the file and key when it is absent.
     pub fn wavelength(&self, path: &Path) -> Result<f64> {
         self.wavelength_um.ok_or_else(|| {
@@ -222,6 +265,41 @@ mod tests {
         // Thousands of radians across the lens; the 5-term fit is within a few radians.
         assert!(d.phase.phase(770.0) < -3000.0);
         assert!(worst < 20.0, "{worst}");
+    }
+
+    #[test]
+    fn absurd_or_overflowing_phases_are_refused() {
+        // The reference lens (f = 570 um over R = 770 um: deflection sin = 0.80 at the rim)
+        // passes; the same phase x 50, coefficients of 1e308, and a normalisation radius of
+        // 1e-300 or 1e-3 um are refused, each naming the key.
+        let p = Path::new("design.json");
+        let ok = DesignFile::reference_lens(770.0, 570.0, 0.532, 5);
+        ok.check_phase(p, 770.0, 0.532, DesignFile::MAX_DEFLECTION)
+            .unwrap();
+        let mut x50 = ok.clone();
+        x50.phase
+            .coefficients_rad
+            .iter_mut()
+            .for_each(|c| *c *= 50.0);
+        let e = x50
+            .check_phase(p, 770.0, 0.532, DesignFile::MAX_DEFLECTION)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("local deflection") && e.contains("phase"), "{e}");
+        for (coeffs, norm) in [
+            (vec![1e308, 1e308], 770.0),
+            (vec![-3000.0], 1e-300),
+            (vec![-3000.0], 1e-3),
+        ] {
+            let mut d = ok.clone();
+            d.phase.coefficients_rad = coeffs;
+            d.phase.norm_radius_um = norm;
+            let e = d
+                .check_phase(p, 770.0, 0.532, DesignFile::MAX_DEFLECTION)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("design.json") && e.lines().count() == 1, "{e}");
+        }
     }
 
     /// Regression: layout must read the design stage's own `local_incidence` table, whose rows

@@ -64,6 +64,12 @@ pub fn prepare(
         ));
     }
     let design = DesignFile::load(&design_path)?;
+    design.check_phase(
+        &design_path,
+        system.metasurface.diameter_um / 2.0,
+        design.wavelength_um.unwrap_or(system.optics.wavelength_um),
+        DesignFile::MAX_DEFLECTION,
+    )?;
     let wavelength_um = design.wavelength_um.unwrap_or(system.optics.wavelength_um);
     if (pdk.library.design_wavelength_um - wavelength_um).abs() > 1e-6 {
         return Err(Error::input(

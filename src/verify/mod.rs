@@ -259,6 +259,12 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     let phase = if design_path.exists() {
         let d = DesignFile::load(&design_path)?;
         let wavelength_um = d.wavelength(&design_path)?;
+        d.check_phase(
+            &design_path,
+            inputs.metasurface_diameter_um / 2.0,
+            wavelength_um,
+            DesignFile::MAX_DEFLECTION,
+        )?;
         let incidence = (inputs.use_local_angle && !d.local_incidence.is_empty()).then_some(&d);
         let mut report = phase_error::run(
             &posts,

@@ -369,7 +369,9 @@ fn cli_writes_reports_and_exits_3_on_failure() {
 #[test]
 fn aliased_area_matches_the_quadratic_phase() {
     // phi = a1 (r/R)^2: |dphi/dr| = 2 |a1| r / R^2 exceeds pi / p beyond r = pi R^2 / (2 p |a1|).
-    let a1 = -200.0;
+    // a1 = -130 aliases 89 % of the disc while the rim deflection (lambda / 2 pi) 2 |a1| / R =
+    // 3.67 stays under DesignFile::MAX_DEFLECTION (a steeper phase is refused as unphysical).
+    let a1 = -130.0;
     let c = check(&Mini {
         a1,
         ..Mini::default()
@@ -820,4 +822,38 @@ fn backsim_refuses_masks_with_posts_off_the_lattice_and_counts_them() {
     let (clean_dir, _) = check_with(&flat(Defects::default()), &VerifyOptions::default());
     let gds = clean_dir.path().join("out/metasurface.gds");
     assert!(metafab::mask::MaskPosts::read(&gds, &pdk, mini::MS_DIAMETER_UM).is_ok());
+}
+
+#[test]
+fn verify_refuses_a_design_phase_no_metasurface_can_make() {
+    // The miniature's phase x 50 (rim deflection far above the generalised Snell's law's
+    // bound): verify fails with the reason instead of reporting a wrapped phase error and PASS.
+    let dir = crate::util::tempdir();
+    mini::write(
+        dir.path(),
+        &Mini {
+            a1: -10.6 * 50.0,
+            ..Mini::default()
+        },
+    );
+    let pdk = metafab::pdk::Pdk::load(dir.path().join("pdk"), None).unwrap();
+    let inputs = VerifyInputs {
+        pdk: &pdk,
+        metasurface_diameter_um: mini::MS_DIAMETER_UM,
+        aperture_diameter_um: mini::AP_DIAMETER_UM,
+        dir: dir.path().join("out"),
+        use_local_angle: false,
+    };
+    let e = verify::check(
+        &inputs,
+        &VerifyOptions::default(),
+        &metafab::progress::Progress::hidden(),
+    )
+    .err()
+    .expect("refused")
+    .to_string();
+    assert!(
+        e.contains("design.json") && e.contains("local deflection"),
+        "{e}"
+    );
 }
