@@ -656,24 +656,7 @@ fn metafab_run_runs_every_stage_then_skips_unchanged_ones() {
         pdk.join("library_si_lowloss.json"),
     )
     .unwrap();
-    let text = std::fs::read_to_string(crate::util::default_recipe()).unwrap();
-    let i = text.find("[backsim]").unwrap();
-    let text = format!(
-        "{}[backsim]\nfields_deg = [0.0]\nwavelengths_um = [0.532]\npolarisations = \"te\"\n",
-        &text[..i]
-    )
-    .replace("half_fov_deg = 70.0", "half_fov_deg = 10.0")
-    .replace("diameter_um = 1540.0", "diameter_um = 500.0")
-    .replace(
-        "fields_deg = [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 65.0, 70.0]\n\n[layout]",
-        "fields_deg = [0.0, 5.0, 10.0]\n\n[layout]",
-    )
-    .replacen("[layout]\n", "[layout]\npdk_dir = \"pdk\"\n", 1)
-    .replace(
-        "mark_offset_um = [1000.0, 1000.0]",
-        "mark_offset_um = [450.0, 450.0]",
-    );
-    let recipe = crate::util::write(d, "small.toml", &text);
+    let recipe = crate::resolve::chain_recipe(d, "pdk_dir = \"pdk\"\n");
     let r = recipe.to_str().unwrap();
     let args = ["run", r, "--out", "o", "--baseline", "none.json", "--quiet"];
     let first = crate::util::metafab(d, &args);

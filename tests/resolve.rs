@@ -19,7 +19,7 @@ fn json(p: &Path) -> serde_json::Value {
 /// A copy of the default recipe small enough for the whole chain in a test: a 500 um
 /// metasurface, 10 deg half-FOV, one back-simulated field at 532 nm (TE); `layout_extra` is
 /// added to `[layout]`.
-fn chain_recipe(dir: &Path, layout_extra: &str) -> PathBuf {
+pub fn chain_recipe(dir: &Path, layout_extra: &str) -> PathBuf {
     let text = std::fs::read_to_string(default_recipe()).unwrap();
     let i = text.find("[backsim]").unwrap();
     let text = format!(
