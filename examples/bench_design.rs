@@ -29,30 +29,18 @@ fn main() -> metafab::Result<()> {
     let mut compute = Vec::with_capacity(reps);
     let mut report = None;
     // One warm-up run (page cache, font loading), not timed.
-    metafab::design::run(
+    let (sys, opts, origin) = (
         &recipe.recipe.system,
         &recipe.recipe.design,
-        &recipe.origin(),
-        &out,
-        &hidden,
-    )?;
+        recipe.origin(),
+    );
+    metafab::design::run(sys, opts, &origin, &out, &hidden)?;
     for _ in 0..reps {
         let t = Instant::now();
-        let (r, _) = metafab::design::design(
-            &recipe.recipe.system,
-            &recipe.recipe.design,
-            &recipe.origin(),
-            &hidden,
-        )?;
+        let (r, _) = metafab::design::design(sys, opts, &origin, &hidden)?;
         compute.push(t.elapsed().as_secs_f64());
         let t = Instant::now();
-        let r2 = metafab::design::run(
-            &recipe.recipe.system,
-            &recipe.recipe.design,
-            &recipe.origin(),
-            &out,
-            &hidden,
-        )?;
+        let r2 = metafab::design::run(sys, opts, &origin, &out, &hidden)?;
         full.push(t.elapsed().as_secs_f64());
         assert_eq!(r.fields, r2.fields, "design is not deterministic");
         report = Some(r2);

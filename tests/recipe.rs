@@ -97,7 +97,6 @@ fn a_closed_stdout_is_not_a_panic() {
     // `metafab check --json | head -c 0`: the reader is gone before the first write, so every
     // write gets EPIPE. The command must finish without a panic or backtrace and keep its own
     // exit code (0 here, 2 for a bad recipe).
-    use std::process::{Command, Stdio};
     let dir = crate::util::tempdir();
     let recipe = crate::util::default_recipe().display().to_string();
     let bad = crate::util::write(dir.path(), "bad.toml", "name = 1\n")
@@ -109,15 +108,7 @@ fn a_closed_stdout_is_not_a_panic() {
         (vec!["design", recipe.as_str(), "--out", "d", "--quiet"], 0),
         (vec!["check", bad.as_str()], 2),
     ] {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_metafab"))
-            .args(&args)
-            .current_dir(dir.path())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        drop(child.stdout.take());
-        let out = child.wait_with_output().unwrap();
+        let out = crate::util::metafab_stdout_closed(dir.path(), &args);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(
             !err.contains("panicked") && !err.contains("Broken pipe"),

@@ -145,7 +145,6 @@ fn a_recipe_s_library_is_the_one_every_command_uses_and_records() {
     assert!((other - reported).abs() > 1e-4, "{other} vs {reported}");
 
     // A second run skips every stage; with its stdout closed it still exits quietly.
-    use std::process::{Command, Stdio};
     for args in [
         vec![
             "run",
@@ -158,15 +157,7 @@ fn a_recipe_s_library_is_the_one_every_command_uses_and_records() {
         ],
         vec!["layout", r, "--out", "one", "--quiet", "--json"],
     ] {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_metafab"))
-            .args(&args)
-            .current_dir(d)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        drop(child.stdout.take());
-        let out = child.wait_with_output().unwrap();
+        let out = crate::util::metafab_stdout_closed(d, &args);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(
             !err.contains("panicked") && !err.contains("Broken pipe"),

@@ -30,6 +30,21 @@ pub fn metafab(cwd: &Path, args: &[&str]) -> Output {
         .expect("run metafab")
 }
 
+/// Run the `metafab` binary with `args` in `cwd` with its stdout closed before the first
+/// write (the reader of `metafab ... | head -c 0` gone): every write gets EPIPE.
+pub fn metafab_stdout_closed(cwd: &Path, args: &[&str]) -> Output {
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_metafab"))
+        .args(args)
+        .current_dir(cwd)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run metafab");
+    drop(child.stdout.take());
+    child.wait_with_output().expect("wait for metafab")
+}
+
 /// Write `text` to `dir/name` and return the path.
 pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);

@@ -76,23 +76,6 @@ impl PostSource for DesignPosts {
             NO_POST
         }
     }
-    fn fill(&self, i0: i64, j0: i64, n: usize, out: &mut [u8]) -> Result<()> {
-        let p = self.pitch_um;
-        let r2max = self.radius_um * self.radius_um * (1.0 + 1e-12);
-        out.par_chunks_mut(n).enumerate().for_each(|(j, row)| {
-            let y = (j0 + j as i64) as f64 * p;
-            for (i, v) in row.iter_mut().enumerate() {
-                let x = (i0 + i as i64) as f64 * p;
-                let r2 = x * x + y * y;
-                *v = if r2 <= r2max {
-                    self.nearest(self.phase.phase_r2(r2))
-                } else {
-                    NO_POST
-                };
-            }
-        });
-        Ok(())
-    }
 }
 
 /// The per-post transmissions at one wavelength, angle and polarisation; the last entry is

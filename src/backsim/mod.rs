@@ -254,12 +254,10 @@ pub fn stage(
     progress: &Progress,
 ) -> Result<BacksimReport> {
     let design_path = dir.join(crate::io::names::DESIGN_JSON);
-    let design = DesignFile::load(&design_path)?;
-    design.check_phase(
+    let (design, _) = DesignFile::load_checked(
         &design_path,
         system.metasurface.diameter_um / 2.0,
-        design.wavelength_um.unwrap_or(system.optics.wavelength_um),
-        DesignFile::MAX_DEFLECTION,
+        Some(system.optics.wavelength_um),
     )?;
     let air_gap_um = design.air_gap(&design_path)?;
     let diameter = system.metasurface.diameter_um;

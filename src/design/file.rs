@@ -138,6 +138,24 @@ impl DesignFile {
         Ok(d)
     }
 
+    /// Load and check `design.json` for a metasurface of radius `radius_um`: the file's own
+    /// checks, then [`DesignFile::check_phase`] at the design wavelength (`default_wavelength_um`
+    /// when the file has none; `None`: the file must have one). Returns the file and that
+    /// wavelength. What layout, verify and backsim each do first.
+    pub fn load_checked(
+        path: &Path,
+        radius_um: f64,
+        default_wavelength_um: Option<f64>,
+    ) -> Result<(Self, f64)> {
+        let d = Self::load(path)?;
+        let wavelength_um = match (d.wavelength_um, default_wavelength_um) {
+            (Some(w), _) | (None, Some(w)) => w,
+            (None, None) => d.wavelength(path)?,
+        };
+        d.check_phase(path, radius_um, wavelength_um, Self::MAX_DEFLECTION)?;
+        Ok((d, wavelength_um))
+    }
+
     /// Largest local deflection (lambda / 2 pi) |dphi/dr| any later stage accepts without a
     /// substrate index: the generalised Snell's law bounds it by n_in + n_out, under 4 for
     /// every substrate into air a recipe can name.

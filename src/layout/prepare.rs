@@ -63,14 +63,11 @@ pub fn prepare(
             "not found (run `metafab design` first or pass --design PATH)",
         ));
     }
-    let design = DesignFile::load(&design_path)?;
-    design.check_phase(
+    let (design, wavelength_um) = DesignFile::load_checked(
         &design_path,
         system.metasurface.diameter_um / 2.0,
-        design.wavelength_um.unwrap_or(system.optics.wavelength_um),
-        DesignFile::MAX_DEFLECTION,
+        Some(system.optics.wavelength_um),
     )?;
-    let wavelength_um = design.wavelength_um.unwrap_or(system.optics.wavelength_um);
     if (pdk.library.design_wavelength_um - wavelength_um).abs() > 1e-6 {
         return Err(Error::input(
             &design_path,

@@ -10,7 +10,6 @@ use super::sites::{decode, place, PlaceLimits, Placed, SiteGrid};
 use crate::error::{Error, Result};
 use crate::gds::read::{gds_error, GdsLibrary, Hierarchy, ReadLimits, WalkLimits};
 use crate::pdk::Pdk;
-use rayon::prelude::*;
 use std::path::Path;
 use std::time::Instant;
 
@@ -225,13 +224,5 @@ impl PostSource for MaskPosts {
             0 => NO_POST,
             code => self.shape_post[decode(code).0 as usize],
         }
-    }
-    fn fill(&self, i0: i64, j0: i64, n: usize, out: &mut [u8]) -> Result<()> {
-        out.par_chunks_mut(n).enumerate().for_each(|(j, row)| {
-            for (i, v) in row.iter_mut().enumerate() {
-                *v = self.post_at(i0 + i as i64, j0 + j as i64);
-            }
-        });
-        Ok(())
     }
 }

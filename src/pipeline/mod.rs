@@ -5,6 +5,7 @@
 //! run and `run.json` is written).
 
 use crate::error::{Error, Result};
+use crate::io::names;
 use crate::progress::Progress;
 use crate::recipe::LoadedRecipe;
 use serde::{Deserialize, Serialize};
@@ -65,7 +66,7 @@ pub fn hash_inputs(files: &[PathBuf], extra: &str) -> String {
 }
 
 fn previous(dir: &Path) -> RunRecord {
-    crate::io::read_text(dir.join("run.json"))
+    crate::io::read_text(dir.join(names::RUN_JSON))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok())
         .unwrap_or_default()
@@ -80,14 +81,11 @@ pub fn run(
 ) -> Result<RunRecord> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let prev = previous(dir);
-    // One PDK for every stage, resolved once; its identity (library and rules sha256) is part
-    // of every stage's input hash, so a different PDK re-runs them even when it is built in.
+    // One PDK for every stage, resolved once; its identity (the library's and the rules'
+    // sha256, taken when they were read) stands for both files in every stage's input hash, so
+    // a different PDK re-runs the stages, built in or not, and neither file is read again.
     let pdk = recipe.resolve_pdk(opts.pdk_dir.clone(), opts.library.clone())?;
     let pdk_id = format!("pdk {} {}", pdk.library_sha256, pdk.rules_sha256);
-    let (rules, library) = match &pdk.source {
-        crate::pdk::PdkSource::Folder(d) => (d.join("rules.toml"), pdk.library_file.clone()),
-        crate::pdk::PdkSource::BuiltIn => (PathBuf::new(), PathBuf::new()),
-    };
     let recipe_file = recipe.path.clone();
     let f = |n: &str| dir.join(n);
     let (sys, r) = (&recipe.recipe.system, &recipe.recipe);
@@ -96,41 +94,36 @@ pub fn run(
         (
             "design",
             vec![recipe_file.clone()],
-            vec![f("design.json")],
+            vec![f(names::DESIGN_JSON)],
             String::new(),
         ),
         (
             "layout",
+            vec![recipe_file.clone(), f(names::DESIGN_JSON)],
             vec![
-                recipe_file.clone(),
-                f("design.json"),
-                rules.clone(),
-                library.clone(),
+                f(names::METASURFACE_GDS),
+                f(names::APERTURE_GDS),
+                f(names::LAYOUT_JSON),
             ],
-            vec![f("metasurface.gds"), f("aperture.gds"), f("layout.json")],
             pdk_id.clone(),
         ),
         (
             "verify",
             vec![
                 recipe_file.clone(),
-                f("design.json"),
-                f("metasurface.gds"),
-                f("aperture.gds"),
-                rules.clone(),
-                library.clone(),
+                f(names::DESIGN_JSON),
+                f(names::METASURFACE_GDS),
+                f(names::APERTURE_GDS),
             ],
-            vec![f("drc.json")],
+            vec![f(names::DRC_JSON)],
             pdk_id.clone(),
         ),
         (
             "backsim",
             vec![
                 recipe_file.clone(),
-                f("design.json"),
-                f("metasurface.gds"),
-                rules,
-                library,
+                f(names::DESIGN_JSON),
+                f(names::METASURFACE_GDS),
             ],
             vec![f("backsim/mtf.json")],
             pdk_id.clone(),
@@ -255,7 +248,7 @@ pub fn run(
             summary,
             pass,
         });
-        crate::io::write_json(dir.join("run.json"), &record)?;
+        crate::io::write_json(dir.join(names::RUN_JSON), &record)?;
     }
     // The regression (always: cheap).
     let t = Instant::now();
@@ -284,6 +277,6 @@ pub fn run(
         summary,
         pass,
     });
-    crate::io::write_json(dir.join("run.json"), &record)?;
+    crate::io::write_json(dir.join(names::RUN_JSON), &record)?;
     Ok(record)
 }

@@ -257,14 +257,8 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     progress.set_message("phase error");
     let design_path = inputs.dir.join(DESIGN_JSON);
     let phase = if design_path.exists() {
-        let d = DesignFile::load(&design_path)?;
-        let wavelength_um = d.wavelength(&design_path)?;
-        d.check_phase(
-            &design_path,
-            inputs.metasurface_diameter_um / 2.0,
-            wavelength_um,
-            DesignFile::MAX_DEFLECTION,
-        )?;
+        let (d, wavelength_um) =
+            DesignFile::load_checked(&design_path, inputs.metasurface_diameter_um / 2.0, None)?;
         let incidence = (inputs.use_local_angle && !d.local_incidence.is_empty()).then_some(&d);
         let mut report = phase_error::run(
             &posts,
