@@ -576,11 +576,6 @@ fn bad_inputs_are_one_line_and_write_nothing() {
     );
 }
 
-/// The python for KLayout checks: `METAFAB_PYTHON`, default `python3`.
-fn klayout_python() -> String {
-    std::env::var("METAFAB_PYTHON").unwrap_or_else(|_| "python3".into())
-}
-
 fn klayout_check(out: &Path, window: [f64; 4]) -> serde_json::Value {
     let py = klayout_python();
     let probe = std::process::Command::new(&py)

@@ -31,5 +31,9 @@ mod backsim;
 // binary with the built-in PDK.
 mod resolve;
 
+// Hostile masks: a corpus of small files and KLayout edits of a real layout, each bounded in
+// time, memory and report size.
+mod hostile;
+
 // MTF regression: exact differences per curve, interpolation, missing cases.
 mod regress;

@@ -91,6 +91,12 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
                 .unwrap_or_default();
             outln!("  {:<28} {:>9} {:?}{ex}", e.rule, e.count, e.severity);
         }
+        if out.phase.is_none() {
+            outln!(
+                "  phase error                  not measured: {}",
+                out.phase_note
+            );
+        }
         if let Some(p) = &out.phase {
             outln!(
                 "  phase error RMS / max        {:.4} / {:.4} rad",

@@ -26,6 +26,11 @@ pub struct MaskOptions {
     pub max_sites: u64,
     /// Most non-post polygons (marks, keep-outs, outline, labels) kept.
     pub max_other_polygons: usize,
+    /// Most vertices of the kept non-post polygons, all together (16 bytes each).
+    pub max_other_vertices: u64,
+    /// Most non-post polygons a file may place (counted before the walk; a mask's marks and
+    /// outline are a few hundred, so a file beyond this is refused rather than walked).
+    pub max_other_placed: u64,
     /// Reader limits.
     pub read: ReadLimits,
     /// Walk limits.
@@ -40,10 +45,39 @@ impl Default for MaskOptions {
             max_irregular: 1_000_000,
             max_sites: 400_000_000,
             max_other_polygons: 100_000,
+            max_other_vertices: 4_000_000,
+            max_other_placed: 10_000_000,
             read: ReadLimits::default(),
             walk: WalkLimits::default(),
         }
     }
+}
+
+impl MaskOptions {
+    /// The placement's caps.
+    pub fn place_limits(&self, dbu_nm: f64) -> PlaceLimits {
+        PlaceLimits {
+            lattice_tol_dbu: self.lattice_tol_nm / dbu_nm,
+            max_irregular: self.max_irregular,
+            max_other: self.max_other_polygons,
+            max_other_vertices: self.max_other_vertices,
+        }
+    }
+}
+
+/// Refuse a file that places more non-post polygons than [`MaskOptions::max_other_placed`].
+pub fn check_other_count(path: &Path, placed: u64, opts: &MaskOptions) -> Result<()> {
+    if placed > opts.max_other_placed {
+        return Err(Error::input(
+            path,
+            "polygons",
+            format!(
+                "the file places {placed} polygons that are not posts, more than the limit of {} (MaskOptions::max_other_placed; marks, outline and labels are a few hundred)",
+                opts.max_other_placed
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Read a mask file and check its database unit against the PDK's.
@@ -130,18 +164,30 @@ pub fn read_posts(
             ),
         ));
     }
+    // Counted over the cells before anything is placed: the walk's time is bounded by what
+    // the lattice can hold, not by what a file asks for.
+    let post_count = |c: usize| {
+        shapes.shape_of[c]
+            .iter()
+            .filter(|&&s| s != u32::MAX)
+            .count()
+    };
+    let flat_posts = h.flat_count(|c| post_count(c) as u64);
+    let flat_other = h.flat_count(|c| (lib.cells[c].polygons.len() - post_count(c)) as u64);
+    let most_posts = sites.saturating_add(opts.max_irregular as u64);
+    if flat_posts > most_posts {
+        return Err(Error::input(
+            path,
+            "posts",
+            format!(
+                "the file places {flat_posts} posts, more than its {sites} lattice sites (one post each) plus {} off-lattice posts (MaskOptions::max_irregular): posts are stacked or the mask is not this recipe's",
+                opts.max_irregular
+            ),
+        ));
+    }
+    check_other_count(path, flat_other, opts)?;
     let grid = SiteGrid::new(pitch, half);
-    let placed = place(
-        &h,
-        &shapes,
-        &grid,
-        &PlaceLimits {
-            lattice_tol_dbu: opts.lattice_tol_nm / dbu_nm,
-            max_irregular: opts.max_irregular,
-            max_other: opts.max_other_polygons,
-        },
-        &opts.walk,
-    );
+    let placed = place(&h, &shapes, &grid, &opts.place_limits(dbu_nm), &opts.walk);
     drop(h);
     Ok(ReadPosts {
         lib,

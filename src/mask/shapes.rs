@@ -1,10 +1,13 @@
-//! Post shapes: every polygon on the posts layer of any cell, measured once (area-equivalent
-//! diameter, projection-metric width, convexity, centroid, circumradius) and matched to the
-//! PDK library by diameter. Instances then only carry a shape id and a transform.
+//! Post shapes: every polygon on the posts layer of any cell, taken relative to its anchor (the
+//! lattice point nearest its centroid), identical shapes merged, each distinct shape measured
+//! once (area-equivalent diameter, projection-metric width, convexity, centroid, reach) and
+//! matched to the PDK library by diameter. Instances then only carry a shape id, the anchor and
+//! a transform, so a flattened file of a million posts holds a few dozen shapes.
 
 use crate::gds::read::GdsLibrary;
 use crate::mask::geometry::{self as geo, P};
 use crate::pdk::Library;
+use std::collections::HashMap;
 
 /// Why a shape matches no library post.
 #[derive(Debug, Clone, PartialEq)]
@@ -15,20 +18,18 @@ pub enum Match {
     None(String),
 }
 
-/// Measures of one shape (database units unless named).
+/// Measures of one distinct shape (database units unless named), in the frame of its anchor.
 #[derive(Debug, Clone)]
 pub struct Shape {
+    /// The first polygon with this shape (for messages).
     pub cell: usize,
     pub poly: usize,
-    /// Vertices in the cell's coordinates.
+    /// Vertices relative to the anchor.
     pub verts: Vec<P>,
     /// Area (dbu^2, positive).
     pub area: f64,
+    /// Centroid relative to the anchor.
     pub centroid: P,
-    /// The lattice point of the cell's frame nearest the centroid (dbu, a multiple of the
-    /// pitch): a post drawn off its cell origin (a flattened file, a post pasted into the top
-    /// cell) sits at `placement(anchor)`.
-    pub anchor: (i64, i64),
     /// Largest vertex distance from the anchor.
     pub reach: f64,
     /// Whether the shape can sit on a lattice site: its centroid within the lattice tolerance
@@ -83,11 +84,16 @@ pub fn match_library(
     }
 }
 
-/// All post shapes of a file, with a per-cell index from polygon to shape id.
+/// All post shapes of a file, with a per-cell index from polygon to shape id and anchor.
 pub struct ShapeTable {
     pub shapes: Vec<Shape>,
     /// `shape_of[cell][poly]`: shape id or `u32::MAX` for polygons on other layers.
     pub shape_of: Vec<Vec<u32>>,
+    /// `anchor_of[cell][poly]`: the lattice point of the cell's frame nearest the polygon's
+    /// centroid (dbu, a multiple of the pitch; (0, 0) for other layers). A post drawn off its
+    /// cell origin (a flattened file, a post pasted into the top cell) sits at
+    /// `placement(anchor)`.
+    pub anchor_of: Vec<Vec<(i64, i64)>>,
     /// Largest `reach` over shapes that can sit on a site (at most one pitch).
     pub max_reach: f64,
 }
@@ -107,13 +113,18 @@ impl ShapeTable {
         lattice_tol: f64,
     ) -> Self {
         let q = pitch.max(1);
-        let mut shapes = Vec::new();
+        let mut shapes: Vec<Shape> = Vec::new();
+        let mut known: HashMap<Vec<(i64, i64)>, u32> = HashMap::new();
         let mut shape_of = Vec::with_capacity(gds.cells.len());
+        let mut anchor_of = Vec::with_capacity(gds.cells.len());
+        let mut key = Vec::new();
         for (ci, cell) in gds.cells.iter().enumerate() {
             let mut ids = Vec::with_capacity(cell.polygons.len());
+            let mut anchors = Vec::with_capacity(cell.polygons.len());
             for (pi, p) in cell.polygons.iter().enumerate() {
                 if (p.layer, p.datatype) != posts_layer {
                     ids.push(u32::MAX);
+                    anchors.push((0, 0));
                     continue;
                 }
                 let verts: Vec<P> = p
@@ -121,29 +132,42 @@ impl ShapeTable {
                     .iter()
                     .map(|&(x, y)| (x as f64, y as f64))
                     .collect();
-                let (area, centroid, width, convex, d) = measure(&verts, dbu_nm);
+                let c = geo::centroid(&verts);
                 let snap = |c: f64| {
                     let k = (c / q as f64).round();
-                    if k.abs() < 1e15 {
+                    if k.abs() < 1e9 {
                         k as i64 * q
                     } else {
                         0
                     }
                 };
-                let anchor = (snap(centroid.0), snap(centroid.1));
-                let a = (anchor.0 as f64, anchor.1 as f64);
-                let reach = geo::circumradius(&verts, a);
-                let off = (centroid.0 - a.0).hypot(centroid.1 - a.1);
+                let anchor = (snap(c.0), snap(c.1));
+                anchors.push(anchor);
+                key.clear();
+                key.extend(
+                    p.points
+                        .iter()
+                        .map(|&(x, y)| (x as i64 - anchor.0, y as i64 - anchor.1)),
+                );
+                if let Some(&id) = known.get(&key) {
+                    ids.push(id);
+                    continue;
+                }
+                let verts: Vec<P> = key.iter().map(|&(x, y)| (x as f64, y as f64)).collect();
+                let (area, centroid, width, convex, d) = measure(&verts, dbu_nm);
+                let reach = geo::circumradius(&verts, (0.0, 0.0));
+                let off = centroid.0.hypot(centroid.1);
                 let site_post = off <= lattice_tol && reach <= q as f64;
                 let matched = match_library(lib, d, verts.len(), convex, post_vertices, tol_nm);
-                ids.push(shapes.len() as u32);
+                let id = shapes.len() as u32;
+                known.insert(key.clone(), id);
+                ids.push(id);
                 shapes.push(Shape {
                     cell: ci,
                     poly: pi,
                     verts,
                     area,
                     centroid,
-                    anchor,
                     reach,
                     site_post,
                     width,
@@ -153,6 +177,7 @@ impl ShapeTable {
                 });
             }
             shape_of.push(ids);
+            anchor_of.push(anchors);
         }
         let max_reach = shapes
             .iter()
@@ -162,6 +187,7 @@ impl ShapeTable {
         ShapeTable {
             shapes,
             shape_of,
+            anchor_of,
             max_reach,
         }
     }

@@ -9,7 +9,7 @@ use super::shapes::ShapeTable;
 use crate::gds::read::{GdsLibrary, Hierarchy, Placement, Transform, WalkLimits};
 use crate::mask::geometry::P;
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 
 /// Dense grid of sites (i, j), |i|, |j| <= half, stored in 8 x 8 tiles so that runs along
 /// either axis (the hierarchy places columns and rows) stay within cache lines.
@@ -118,11 +118,23 @@ impl Placed {
     }
 }
 
-/// Limits of what the pass keeps.
+/// Limits of what the pass keeps. The caps are global (shared by every thread of the walk), so
+/// what is kept never exceeds them, whatever the number of threads or of per-thread states.
 pub struct PlaceLimits {
     pub lattice_tol_dbu: f64,
     pub max_irregular: usize,
     pub max_other: usize,
+    /// Most vertices of the other layers' polygons kept, all together.
+    pub max_other_vertices: u64,
+}
+
+/// Claim one of `cap` slots (`n` units of it) from a shared counter; false once it is spent.
+fn claim(counter: &AtomicU64, n: u64, cap: u64) -> bool {
+    counter
+        .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |k| {
+            (k + n <= cap).then_some(k + n)
+        })
+        .is_ok()
 }
 
 /// Place every post of the hierarchy into `grid` (irregular ones into the list).
@@ -140,12 +152,18 @@ pub fn place(
         .enumerate()
         .map(|(k, s)| s.site_post && k < (1 << 28))
         .collect();
-    // Per-thread caps are approximate (each thread keeps up to the limit; trimmed after).
+    let (kept_irregular, kept_other, kept_vertices) =
+        (AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0));
     let visit = |st: &mut Placed, p: &Placement| {
         let sid = shapes.shape_of[p.cell][p.poly];
         if sid == u32::MAX {
-            if st.others.len() < limits.max_other {
-                let poly = &lib.cells[p.cell].polygons[p.poly];
+            let poly = &lib.cells[p.cell].polygons[p.poly];
+            if claim(
+                &kept_vertices,
+                poly.points.len() as u64,
+                limits.max_other_vertices,
+            ) && claim(&kept_other, 1, limits.max_other as u64)
+            {
                 let verts = poly
                     .points
                     .iter()
@@ -164,8 +182,8 @@ pub fn place(
         let why = match (p.xf.orient(), p.xf.offset_i()) {
             (Some(o), Some((tx, ty))) if centred[sid as usize] => {
                 let q = grid.pitch;
-                // The site is where the placement puts the shape's anchor.
-                let (ax, ay) = shapes.shapes[sid as usize].anchor;
+                // The site is where the placement puts the polygon's anchor.
+                let (ax, ay) = shapes.anchor_of[p.cell][p.poly];
                 let m = crate::gds::read::transform::D4[o as usize];
                 let tx = (m[0] * ax + m[1] * ay).saturating_add(tx);
                 let ty = (m[2] * ax + m[3] * ay).saturating_add(ty);
@@ -190,26 +208,19 @@ pub fn place(
             (Some(_), Some(_)) => Irregularity::OffSite,
             _ => Irregularity::Transform,
         };
-        if st.irregular.len() < limits.max_irregular {
+        if claim(&kept_irregular, 1, limits.max_irregular as u64) {
+            // The shape is stored relative to its anchor: the post is xf(anchor + v).
+            let (ax, ay) = shapes.anchor_of[p.cell][p.poly];
             st.irregular.push(Irregular {
                 shape: sid,
-                xf: p.xf,
+                xf: p.xf.then_inner(&Transform::IDENTITY.translated(ax, ay)),
                 why,
             });
         } else {
             st.irregular_overflow += 1;
         }
     };
-    let mut placed = h.walk(walk, Placed::new, visit, Placed::merge);
-    if placed.irregular.len() > limits.max_irregular {
-        placed.irregular_overflow += (placed.irregular.len() - limits.max_irregular) as u64;
-        placed.irregular.truncate(limits.max_irregular);
-    }
-    if placed.others.len() > limits.max_other {
-        placed.others_overflow += (placed.others.len() - limits.max_other) as u64;
-        placed.others.truncate(limits.max_other);
-    }
-    placed
+    h.walk(walk, Placed::new, visit, Placed::merge)
 }
 
 /// All placed posts: the grid plus the irregular ones; gives any post's absolute vertices.
@@ -250,16 +261,12 @@ impl<'a> Posts<'a> {
                 let (s, o) = decode(code);
                 let q = self.grid.pitch;
                 let m = crate::gds::read::transform::D4[o as usize];
-                // v -> m (v - anchor) + site: exact, the drawn vertices.
-                let (ax, ay) = self.shapes.shapes[s as usize].anchor;
+                // v (relative to the anchor) -> m v + site: exact, the drawn vertices.
                 (
                     s,
                     Transform::Exact {
                         m,
-                        t: [
-                            i * q - (m[0] * ax + m[1] * ay),
-                            j * q - (m[2] * ax + m[3] * ay),
-                        ],
+                        t: [i * q, j * q],
                     },
                 )
             }

@@ -17,7 +17,7 @@ pub mod report;
 pub use options::{NeighbourSearch, VerifyOptions};
 
 use crate::design::DesignFile;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::gds::read::{self as gds_read, GdsLibrary, Hierarchy};
 use crate::mask::geometry;
 use crate::mask::sites::{self, OtherPoly, PlaceLimits, Posts, SiteGrid};
@@ -66,6 +66,8 @@ pub struct Timings {
 pub struct VerifyOutcome {
     pub drc: drc::DrcReport,
     pub phase: Option<phase_error::PhaseErrorReport>,
+    /// Why there is no phase report (when `phase` is `None`).
+    pub phase_note: String,
     pub timings: Timings,
     pub files: Vec<PathBuf>,
 }
@@ -74,6 +76,8 @@ pub struct VerifyOutcome {
 pub struct Checked {
     pub drc: drc::DrcReport,
     pub phase: Option<phase_error::PhaseErrorReport>,
+    /// Why there is no phase report (when `phase` is `None`).
+    pub phase_note: String,
     pub timings: Timings,
 }
 
@@ -121,6 +125,12 @@ fn all_polygons(h: &Hierarchy, opts: &VerifyOptions) -> (Vec<OtherPoly>, u64) {
             .iter()
             .map(|c| vec![u32::MAX; c.polygons.len()])
             .collect(),
+        anchor_of: h
+            .lib
+            .cells
+            .iter()
+            .map(|c| vec![(0, 0); c.polygons.len()])
+            .collect(),
         max_reach: 0.0,
     };
     let grid = SiteGrid::new(1, 0);
@@ -129,9 +139,8 @@ fn all_polygons(h: &Hierarchy, opts: &VerifyOptions) -> (Vec<OtherPoly>, u64) {
         &shapes,
         &grid,
         &PlaceLimits {
-            lattice_tol_dbu: 0.0,
             max_irregular: 0,
-            max_other: opts.mask.max_other_polygons,
+            ..opts.mask.place_limits(1.0)
         },
         &opts.mask.walk,
     );
@@ -195,6 +204,9 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     if placed.irregular_overflow > 0 {
         f.add_count("irregular_overflow", placed.irregular_overflow);
     }
+    if placed.others_overflow > 0 {
+        f.add_count("others_overflow", placed.others_overflow);
+    }
     tm.rules_s = t.elapsed().as_secs_f64();
     progress.inc(1);
 
@@ -203,8 +215,12 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     let min_gap = r.min_gap_um * 1000.0 / dbu_nm;
     let offsets = drc::spacing::neighbour_offsets(pitch as f64, shapes.max_reach, min_gap);
     let exact = match opts.neighbour {
-        NeighbourSearch::Lattice => drc::spacing::lattice(&posts, min_gap, u, &mut f),
-        NeighbourSearch::RTree => drc::spacing::rtree(&posts, min_gap, u, &mut f),
+        NeighbourSearch::Lattice => {
+            drc::spacing::lattice(&posts, min_gap, opts.max_irregular_pairs, u, &mut f)
+        }
+        NeighbourSearch::RTree => {
+            drc::spacing::rtree(&posts, min_gap, opts.max_irregular_pairs, u, &mut f)
+        }
     };
     tm.gaps_s = t.elapsed().as_secs_f64();
     progress.inc(1);
@@ -215,7 +231,19 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     let ap_lib = read_gds(&ap_path, opts, dbu_nm)?;
     let ap_h = Hierarchy::new(&ap_lib, None, &opts.mask.walk)
         .map_err(|e| gds_read::gds_error(&ap_path, e))?;
-    let (ap_polys, _) = all_polygons(&ap_h, opts);
+    crate::mask::read::check_other_count(&ap_path, ap_h.flat_polygons(), &opts.mask)?;
+    let (ap_polys, ap_overflow) = all_polygons(&ap_h, opts);
+    if ap_overflow > 0 {
+        return Err(Error::input(
+            &ap_path,
+            "polygons",
+            format!(
+                "{} polygons, of which only {} (MaskOptions::max_other_polygons, max_other_vertices) can be checked; a film cut into this many pieces is not checked rather than half-checked",
+                ap_h.flat_polygons(),
+                ap_polys.len()
+            ),
+        ));
+    }
     let mirror_x = match pdk.rules.mask.get("aperture_face_mirror").map(|s| s.trim()) {
         Some("x") => -1.0,
         _ => 1.0,
@@ -277,9 +305,17 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
             },
         );
         report.pdk = Some(pdk.record());
-        Some(report)
+        // No post with a library phase: nothing to measure, and no NaN statistics either.
+        (report.posts > 0).then_some(report)
     } else {
         None
+    };
+    let phase_note = match &phase {
+        Some(_) => String::new(),
+        None if design_path.exists() => {
+            "no post on the lattice matches a library post: no phase error to measure".into()
+        }
+        None => "no `design.json` beside the masks: no phase report".into(),
     };
     tm.phase_s = t.elapsed().as_secs_f64();
     progress.inc(1);
@@ -320,6 +356,7 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     Ok(Checked {
         drc,
         phase,
+        phase_note,
         timings: tm,
     })
 }
@@ -341,6 +378,7 @@ pub fn run(
     Ok(VerifyOutcome {
         drc: c.drc,
         phase: c.phase,
+        phase_note: c.phase_note,
         timings,
         files,
     })

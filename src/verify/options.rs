@@ -31,6 +31,11 @@ pub struct VerifyOptions {
     pub mark_cluster_um: f64,
     /// Neighbour search for the gap rule.
     pub neighbour: NeighbourSearch,
+    /// Most exact polygon distances the gap rule measures for off-lattice posts (each costs
+    /// the product of the two vertex counts): past it the remaining off-lattice posts are
+    /// counted in `gap_not_checked`, and their `min_gap`/`overlap` counts are lower bounds. A
+    /// carpet of stacked posts would otherwise cost the square of its density.
+    pub max_irregular_pairs: u64,
     /// Examples kept per rule.
     pub max_examples: usize,
     /// Rays cast to find the aperture's clear disc.
@@ -53,6 +58,7 @@ impl Default for VerifyOptions {
             mark_tol_um: 0.5,
             mark_cluster_um: 25.0,
             neighbour: NeighbourSearch::Lattice,
+            max_irregular_pairs: 200_000,
             max_examples: 10,
             aperture_rays: 720,
             map_pixels: 400,

@@ -91,7 +91,7 @@ pub fn shape_entries(
                 snapping_area_error_rel: se,
                 diameter_error_nm: de,
                 phase_error_rad: ph,
-                width_nm: s.width * dbu_nm,
+                width_nm: s.width.is_finite().then_some(s.width * dbu_nm),
                 no_match: nm,
             }
         })
@@ -168,7 +168,7 @@ pub fn write(dir: &Path, c: &Checked) -> Result<Vec<PathBuf>> {
     for s in &d.shapes {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {:.2} | {} | {} | {} | {} | {} | {} | {:.2} |",
+            "| {} | {} | {} | {:.2} | {} | {} | {} | {} | {} | {} | {} |",
             s.cell,
             s.vertices,
             s.instances,
@@ -179,7 +179,7 @@ pub fn write(dir: &Path, c: &Checked) -> Result<Vec<PathBuf>> {
             o(s.snapping_area_error_rel, 5),
             o(s.diameter_error_nm, 2),
             o(s.phase_error_rad, 4),
-            s.width_nm
+            o(s.width_nm, 2)
         );
     }
     if let Some(p) = &c.phase {
@@ -201,10 +201,7 @@ pub fn write(dir: &Path, c: &Checked) -> Result<Vec<PathBuf>> {
             files.extend(fig.files);
         }
     } else {
-        let _ = writeln!(
-            md,
-            "\n## Phase error\n\nNo `design.json` beside the masks: no phase report."
-        );
+        let _ = writeln!(md, "\n## Phase error\n\nNot measured: {}.", c.phase_note);
     }
     let _ = writeln!(
         md,

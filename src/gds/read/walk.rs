@@ -44,6 +44,8 @@ pub struct Hierarchy<'a> {
     pub top: usize,
     /// Flat polygon count of each cell.
     pub flat: Vec<u64>,
+    /// Cells in post-order (every cell after the cells it references).
+    pub order: Vec<usize>,
 }
 
 impl<'a> Hierarchy<'a> {
@@ -178,12 +180,32 @@ impl<'a> Hierarchy<'a> {
                 ),
             ));
         }
-        Ok(Hierarchy { lib, top, flat })
+        Ok(Hierarchy {
+            lib,
+            top,
+            flat,
+            order,
+        })
     }
 
     /// Number of polygons placed by the top cell.
     pub fn flat_polygons(&self) -> u64 {
         self.flat[self.top]
+    }
+
+    /// How many times the top cell places the polygons `local(cell)` counts in each cell
+    /// (saturating): the exact flat count of a class of polygons, computed over the cells, not
+    /// the placements, so a caller can refuse a hierarchy before walking it.
+    pub fn flat_count(&self, local: impl Fn(usize) -> u64) -> u64 {
+        let mut f = vec![0u64; self.flat.len()];
+        for &c in &self.order {
+            let mut n = local(c);
+            for r in &self.lib.cells[c].refs {
+                n = n.saturating_add(r.instances().saturating_mul(f[r.cell]));
+            }
+            f[c] = n;
+        }
+        f[self.top]
     }
 
     /// Visit every placed polygon of the top cell. `make` creates a per-thread state,
@@ -257,6 +279,11 @@ where
     }
 
     fn reference(&self, r: &super::Reference, xf: &Transform, mut s: S) -> S {
+        // A cell that places no polygon is not walked: time stays bounded by the polygons
+        // placed, whatever the number of empty instances.
+        if self.h.flat[r.cell] == 0 {
+            return s;
+        }
         let base = Transform::from_strans(&r.strans, (0.0, 0.0));
         let (ox, oy) = (r.origin.0 as i64, r.origin.1 as i64);
         match r.array {

@@ -121,14 +121,20 @@ pub fn run(
         for p in set.iter() {
             let d = nearest(p, other);
             if d > tol_um {
+                // With no mark at all on the other face there is no distance to report.
+                let (measured, none) = if d.is_finite() {
+                    (d, "")
+                } else {
+                    (0.0, " (the other face has no marks)")
+                };
                 f.push(Violation {
                     rule: "mark_unmatched",
                     position_um: *p,
                     lattice_index: None,
-                    measured: d,
+                    measured,
                     limit: tol_um,
                     unit: "um",
-                    note: format!("mark on the {face} face has no partner on the other face"),
+                    note: format!("mark on the {face} face has no partner on the other face{none}"),
                 });
             } else {
                 max_off = max_off.max(d);

@@ -46,8 +46,9 @@ pub struct ShapeEntry {
     /// Diameter error (nm) and its phase consequence through dphase/dd (rad).
     pub diameter_error_nm: Option<f64>,
     pub phase_error_rad: Option<f64>,
-    /// Projection-metric width (nm).
-    pub width_nm: f64,
+    /// Projection-metric width (nm); `None` for polygons of more than
+    /// `geometry::MAX_WIDTH_VERTICES` vertices (not measured: no post has that many).
+    pub width_nm: Option<f64>,
     /// Why it matches no library post.
     pub no_match: Option<String>,
 }

@@ -29,7 +29,8 @@ pub const RULES: &[RuleDef] = &[
     RuleDef { name: "mark_unmatched", severity: Severity::Error, definition: "an alignment mark on one face has no mark on the other face within mark_tol_um after mirroring (x -> -x)" },
     RuleDef { name: "unknown_layer", severity: Severity::Warning, definition: "polygon on a layer/datatype not in the PDK layer map" },
     RuleDef { name: "unsupported_element", severity: Severity::Warning, definition: "TEXT, PATH, BOX or NODE element (read but not checked)" },
-    RuleDef { name: "gap_not_checked", severity: Severity::Warning, definition: "a posts-layer polygon reaching farther than 64 lattice pitches from its centroid (no post; it is also a no_library_match error) is left out of the gap rule, which would otherwise measure it against every site it covers" },
+    RuleDef { name: "gap_not_checked", severity: Severity::Warning, definition: "an off-lattice posts-layer polygon left out of the gap rule: one reaching farther than 64 lattice pitches from its centroid (no post; it is also a no_library_match error), or any past max_irregular_pairs exact distances among off-lattice posts (their min_gap and overlap counts are then lower bounds)" },
+    RuleDef { name: "others_overflow", severity: Severity::Error, definition: "more non-post polygons (marks, keep-outs, other layers) than max_other_polygons / max_other_vertices: the excess was counted, not checked, so the mask cannot pass" },
     RuleDef { name: "irregular_overflow", severity: Severity::Warning, definition: "more off-lattice posts than max_irregular: the excess was counted, not checked for gaps" },
 ];
 

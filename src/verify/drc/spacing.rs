@@ -63,9 +63,9 @@ pub fn neighbour_offsets(pitch: f64, max_reach: f64, min_gap: f64) -> Vec<(i64, 
     v
 }
 
-/// Gap rule by the lattice (plus irregular posts). Returns the number of post pairs measured
-/// exactly (not cleared by the bound).
-pub fn lattice(posts: &Posts, min_gap: f64, u: Units, f: &mut Findings) -> u64 {
+/// Gap rule by the lattice (plus irregular posts, at most `budget` exact distances for them).
+/// Returns the number of post pairs measured exactly (not cleared by the bound).
+pub fn lattice(posts: &Posts, min_gap: f64, budget: u64, u: Units, f: &mut Findings) -> u64 {
     let g = &posts.grid;
     let q = g.pitch as f64;
     let offs = neighbour_offsets(q, posts.shapes.max_reach, min_gap);
@@ -131,7 +131,7 @@ pub fn lattice(posts: &Posts, min_gap: f64, u: Units, f: &mut Findings) -> u64 {
             },
         );
     f.merge(found);
-    exact + irregular(posts, min_gap, u, f)
+    exact + irregular(posts, min_gap, budget, u, f)
 }
 
 /// Irregular polygons reaching farther than this many pitches are left out of the gap rule
@@ -139,13 +139,18 @@ pub fn lattice(posts: &Posts, min_gap: f64, u: Units, f: &mut Findings) -> u64 {
 /// would cost its area in sites times its vertex count.
 pub const MAX_IRREGULAR_REACH_PITCHES: f64 = 64.0;
 
-/// Irregular posts against the sites around them and against each other.
-fn irregular(posts: &Posts, min_gap: f64, u: Units, f: &mut Findings) -> u64 {
+/// Irregular posts against the sites around them and against each other, until `budget` exact
+/// distances are spent (the rest are counted in `gap_not_checked`).
+fn irregular(posts: &Posts, min_gap: f64, budget: u64, u: Units, f: &mut Findings) -> u64 {
     let g = &posts.grid;
     let q = g.pitch as f64;
     let mut exact = 0;
     let (mut va, mut vb) = (Vec::new(), Vec::new());
     for k in 0..posts.irregular.len() {
+        if exact >= budget {
+            f.add_count("gap_not_checked", (posts.irregular.len() - k) as u64);
+            break;
+        }
         let a = PostId::Irr(k);
         posts.vertices(a, &mut va);
         let c = geo::centroid(&va);
@@ -183,8 +188,10 @@ fn irregular(posts: &Posts, min_gap: f64, u: Units, f: &mut Findings) -> u64 {
     exact
 }
 
-/// Gap rule by an R-tree over every post (reference method).
-pub fn rtree(posts: &Posts, min_gap: f64, u: Units, f: &mut Findings) -> u64 {
+/// Gap rule by an R-tree over every post (reference method). Pairs with an off-lattice post
+/// share the lattice path's `budget`; past it the remaining posts with an off-lattice
+/// neighbour are counted in `gap_not_checked`.
+pub fn rtree(posts: &Posts, min_gap: f64, budget: u64, u: Units, f: &mut Findings) -> u64 {
     use rstar::primitives::{GeomWithData, Rectangle};
     use rstar::{RTree, AABB};
     let g = &posts.grid;
@@ -214,6 +221,7 @@ pub fn rtree(posts: &Posts, min_gap: f64, u: Units, f: &mut Findings) -> u64 {
             .collect(),
     );
     let mut exact = 0;
+    let (mut irregular_pairs, mut unchecked) = (0u64, 0u64);
     let (mut va, mut vb) = (Vec::new(), Vec::new());
     for (k, b) in boxes.iter().enumerate() {
         let env = AABB::from_corners(
@@ -221,16 +229,28 @@ pub fn rtree(posts: &Posts, min_gap: f64, u: Units, f: &mut Findings) -> u64 {
             [b[2] + min_gap, b[3] + min_gap],
         );
         posts.vertices(ids[k], &mut va);
+        let mut skipped = false;
         for hit in tree.locate_in_envelope_intersecting(env) {
             let o = hit.data;
             if o <= k {
                 continue;
+            }
+            if matches!(ids[k], PostId::Irr(_)) || matches!(ids[o], PostId::Irr(_)) {
+                if irregular_pairs >= budget {
+                    skipped = true;
+                    continue;
+                }
+                irregular_pairs += 1;
             }
             exact += 1;
             posts.vertices(ids[o], &mut vb);
             let gap = geo::distance(&va, &vb);
             report(posts, ids[k], ids[o], gap, min_gap, u, f);
         }
+        unchecked += skipped as u64;
+    }
+    if unchecked > 0 {
+        f.add_count("gap_not_checked", unchecked);
     }
     exact
 }
