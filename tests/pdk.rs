@@ -247,3 +247,185 @@ fn the_built_in_pdk_is_the_repository_s_byte_for_byte() {
         );
     }
 }
+
+#[test]
+fn every_shipped_library_passes_the_value_checks() {
+    // The built-in copies (named as resolve names them), the synthetic fixture and the test
+    // libraries built in code: none trips the checks that refuse tampered files below.
+    use metafab::pdk::builtin;
+    for (name, text) in builtin::LIBRARIES {
+        let path = std::path::Path::new(builtin::LABEL).join(format!("library_{name}.json"));
+        Library::parse(text, &path).unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+    Library::load(util::repo().join("tests/data/library_synthetic7.json")).unwrap();
+    let synthetic = serde_json::to_string(&metafab::backsim::synthetic::synthetic_library());
+    Library::parse(&synthetic.unwrap(), std::path::Path::new("synthetic")).unwrap();
+    for fat in [false, true] {
+        let text = crate::verify::mini::library_json(fat);
+        Library::parse(&text, std::path::Path::new("mini")).unwrap();
+    }
+}
+
+/// The shipped low-loss library with `edit` applied, written to a temporary folder, and what
+/// `Library::load` makes of it.
+fn load_tampered(
+    edit: impl FnOnce(&mut serde_json::Value),
+) -> (
+    tempfile::TempDir,
+    std::path::PathBuf,
+    metafab::Result<Library>,
+) {
+    let text = std::fs::read_to_string(util::repo().join("pdk/library_si_lowloss.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    edit(&mut v);
+    let dir = util::tempdir();
+    let path = dir.path().join("library_si_lowloss.json");
+    std::fs::write(&path, serde_json::to_string(&v).unwrap()).unwrap();
+    let lib = Library::load(&path);
+    (dir, path, lib)
+}
+
+/// `edit` makes the library refused with one input-error line (exit code 2) naming the file,
+/// `key` and, in `allowed`, what is allowed.
+fn assert_refused(edit: impl FnOnce(&mut serde_json::Value), key: &str, allowed: &str) {
+    let (_dir, path, lib) = load_tampered(edit);
+    let e = lib.expect_err("a tampered library must be refused");
+    let m = e.to_string();
+    assert_eq!(e.exit_code(), 2, "{m}");
+    assert!(
+        m.starts_with(&format!("{}: {key}: ", path.display())),
+        "names file and key {key}: {m}"
+    );
+    assert!(m.contains(allowed), "says what is allowed ({allowed}): {m}");
+    assert_eq!(m.lines().count(), 1, "{m}");
+}
+
+fn assert_accepted(edit: impl FnOnce(&mut serde_json::Value)) {
+    let (_dir, _path, lib) = load_tampered(edit);
+    lib.unwrap();
+}
+
+#[test]
+fn library_with_a_repeated_diameter_is_refused() {
+    assert_refused(
+        |v| v["posts"][3]["diameter_um"] = v["posts"][1]["diameter_um"].clone(),
+        "posts[3].diameter_um",
+        "repeats posts[1].diameter_um (diameters must be distinct",
+    );
+}
+
+#[test]
+fn library_with_a_phase_beyond_four_pi_is_refused() {
+    assert_refused(
+        |v| v["posts"][2]["phase_rad"] = 100.0.into(),
+        "posts[2].phase_rad",
+        "|phase| <= 4 pi = 12.5664 rad",
+    );
+    assert_refused(
+        |v| v["posts"][2]["phase_rad"] = (-4.0 * std::f64::consts::PI - 1e-9).into(),
+        "posts[2].phase_rad",
+        "|phase| <= 4 pi",
+    );
+    // An unwrapped or offset phase within the bound is read as written.
+    assert_accepted(|v| v["posts"][6]["phase_rad"] = (std::f64::consts::TAU + 1.0).into());
+    assert_accepted(|v| v["posts"][1]["phase_rad"] = (-1.0).into());
+}
+
+#[test]
+fn library_with_a_power_transmission_outside_zero_to_one_is_refused() {
+    assert_refused(
+        |v| v["posts"][4]["transmission"] = (-5.0).into(),
+        "posts[4].transmission",
+        "power transmission 0 to (1 + 1e-6)^2",
+    );
+    assert_refused(
+        |v| v["posts"][4]["transmission"] = 1.00001.into(),
+        "posts[4].transmission",
+        "power transmission 0 to (1 + 1e-6)^2",
+    );
+    // Round-off above 1 within the stated tolerance passes.
+    assert_accepted(|v| v["posts"][4]["transmission"] = 1.000001.into());
+}
+
+#[test]
+fn library_with_a_table_entry_above_unit_amplitude_is_refused() {
+    assert_refused(
+        |v| v["table"]["te"][1][2][3] = serde_json::json!([1e300, 0.0]),
+        "table.te[1][2][3]",
+        "|t| <= 1 + 1e-6",
+    );
+    // Just past the tolerance (|t| = 1 + 2e-6) in TM; just inside it (1 + 5e-7) passes.
+    assert_refused(
+        |v| v["table"]["tm"][6][0][0] = serde_json::json!([0.0, 1.0 + 2e-6]),
+        "table.tm[6][0][0]",
+        "|t| <= 1 + 1e-6",
+    );
+    assert_accepted(|v| v["table"]["tm"][6][0][0] = serde_json::json!([0.0, 1.0 + 5e-7]));
+}
+
+#[test]
+fn library_with_wavelengths_out_of_order_is_refused() {
+    // 0.43 after 0.44: descending.
+    assert_refused(
+        |v| v["table"]["wavelengths_um"][5] = 0.43.into(),
+        "table.wavelengths_um[5]",
+        "strictly ascending",
+    );
+    // A repeated wavelength is not strictly ascending either.
+    assert_refused(
+        |v| v["table"]["wavelengths_um"][1] = 0.4.into(),
+        "table.wavelengths_um[1]",
+        "strictly ascending",
+    );
+}
+
+#[test]
+fn library_with_angles_out_of_order_or_not_from_zero_is_refused() {
+    assert_refused(
+        |v| v["table"]["angles_deg"][2] = 5.0.into(),
+        "table.angles_deg[2]",
+        "0 to below 90 deg, strictly ascending",
+    );
+    assert_refused(
+        |v| v["table"]["angles_deg"][0] = 1.0.into(),
+        "table.angles_deg[0]",
+        "must be 0",
+    );
+    assert_refused(
+        |v| v["table"]["angles_deg"][9] = 90.0.into(),
+        "table.angles_deg[9]",
+        "0 to below 90 deg",
+    );
+}
+
+#[test]
+fn library_with_a_cell_length_out_of_range_is_refused() {
+    assert_refused(
+        |v| v["cell"]["pitch_um"] = (-0.22).into(),
+        "cell.pitch_um",
+        "must be a finite number > 0",
+    );
+    assert_refused(
+        |v| v["design_wavelength_um"] = 0.0.into(),
+        "design_wavelength_um",
+        "must be a finite number > 0",
+    );
+}
+
+#[test]
+fn library_with_a_number_beyond_f64_or_a_null_is_refused_naming_the_file() {
+    // JSON has no NaN or infinity: 1e999 and null are refused by the parser, with the file and
+    // the line.
+    for bad in ["1e999", "null"] {
+        let text =
+            std::fs::read_to_string(util::repo().join("pdk/library_si_lowloss.json")).unwrap();
+        let from = "\"dphase_dd_rad_per_nm\": 0.018050439846897248";
+        assert!(text.contains(from));
+        let text = text.replacen(from, &format!("\"dphase_dd_rad_per_nm\": {bad}"), 1);
+        let path = std::path::Path::new("pdk/library_si_lowloss.json");
+        let e = Library::parse(&text, path).unwrap_err();
+        let m = e.to_string();
+        assert!(m.starts_with("pdk/library_si_lowloss.json: line "), "{m}");
+        assert_eq!((e.exit_code(), m.lines().count()), (2, 1), "{m}");
+    }
+}

@@ -2,10 +2,13 @@
 //! by exactly 0; a known change of either curve (tangential or sagittal alone), of Strehl or of
 //! efficiency is reported with its exact size and decides pass or fail at the tolerance; a
 //! new curve on other frequencies is interpolated linearly (exact for a linear curve); a case
-//! missing from the new report fails.
+//! missing from the new report, or only in it, fails; a negative or non-finite tolerance and a
+//! report with no cases, an empty or non-finite curve, a null Strehl or a repeated case are
+//! refused as input errors naming the file and the field.
 
 use metafab::backsim::report::BacksimReport;
 use metafab::regress::{compare, load};
+use std::path::{Path, PathBuf};
 
 fn baseline() -> BacksimReport {
     load(&crate::util::repo().join("reports/mtf_baseline.json")).expect("committed baseline")
@@ -129,4 +132,191 @@ fn a_case_missing_from_the_new_report_fails() {
         vec![format!("{} deg {} nm", gone.angle_deg, gone.wavelength_nm)]
     );
     assert_eq!(c.cases.len(), b.fields.len() - 1);
+}
+
+/// Write `r` as `dir/name` the way backsim writes `mtf.json` (serde: a NaN becomes null).
+fn write_report(dir: &Path, name: &str, r: &BacksimReport) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, serde_json::to_string_pretty(r).unwrap()).unwrap();
+    p
+}
+
+/// `compare-mtf BASE NEW ARGS` in `dir` (output into `dir/cmp`): exit code and stderr.
+fn compare_mtf(dir: &Path, base: &Path, new: &Path, args: &[&str]) -> (Option<i32>, String) {
+    let (b, n) = (base.to_str().unwrap(), new.to_str().unwrap());
+    let mut all = vec!["--quiet", "compare-mtf", b, n, "--out", "cmp"];
+    all.extend_from_slice(args);
+    let out = crate::util::metafab(dir, &all);
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).trim().to_string(),
+    )
+}
+
+/// `edit` of the baseline makes it refused, as the baseline and as the new file, with one
+/// input-error line (exit 2) naming the file and `key`; nothing is written.
+fn assert_report_refused(edit: impl FnOnce(&mut BacksimReport), key: &str, what: &str) {
+    let dir = crate::util::tempdir();
+    let good = crate::util::repo().join("reports/mtf_baseline.json");
+    let mut r = baseline();
+    edit(&mut r);
+    let bad = write_report(dir.path(), "bad.json", &r);
+    let m = load(&bad).expect_err("refused").to_string();
+    assert!(
+        m.starts_with(&format!("{}: {key}: ", bad.display())),
+        "names the file and {key}: {m}"
+    );
+    assert!(m.contains(what), "{what}: {m}");
+    for (b, n) in [(&bad, &good), (&good, &bad)] {
+        let (code, err) = compare_mtf(dir.path(), b, n, &[]);
+        assert_eq!(code, Some(2), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(
+            err.contains(&format!("{}: {key}: ", bad.display())),
+            "{err}"
+        );
+    }
+    assert!(!dir.path().join("cmp/compare_mtf.json").exists());
+}
+
+#[test]
+fn a_tolerance_that_is_infinite_nan_or_negative_is_refused() {
+    let dir = crate::util::tempdir();
+    let b = crate::util::repo().join("reports/mtf_baseline.json");
+    for t in ["--tolerance=inf", "--tolerance=NaN", "--tolerance=-0.01"] {
+        let (code, err) = compare_mtf(dir.path(), &b, &b, &[t]);
+        assert_eq!(code, Some(2), "{t}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(
+            err.contains("--tolerance") && err.contains("allowed: a finite number >= 0"),
+            "{t}: {err}"
+        );
+    }
+    assert!(!dir.path().join("cmp/compare_mtf.json").exists());
+    // The edges of the allowed range: 0 passes a report compared with itself.
+    let (code, err) = compare_mtf(dir.path(), &b, &b, &["--tolerance", "0"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(metafab::regress::check_tolerance(0.0).is_ok());
+    assert!(metafab::regress::check_tolerance(-0.0).is_ok());
+    for t in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -1e-300] {
+        assert!(metafab::regress::check_tolerance(t).is_err(), "{t}");
+    }
+}
+
+#[test]
+fn a_report_with_no_fields_is_refused() {
+    assert_report_refused(|r| r.fields.clear(), "fields", "no cases");
+}
+
+#[test]
+fn a_report_with_an_empty_curve_is_refused_naming_the_field() {
+    assert_report_refused(
+        |r| r.fields[3].mtf_sagittal.clear(),
+        "fields[3].mtf_sagittal",
+        "is empty at 30 deg 532 nm",
+    );
+    assert_report_refused(
+        |r| r.fields[0].mtf_tangential.clear(),
+        "fields[0].mtf_tangential",
+        "is empty at 0 deg 532 nm",
+    );
+}
+
+#[test]
+fn a_report_with_a_non_finite_curve_point_is_refused_naming_the_field() {
+    assert_report_refused(
+        |r| r.fields[1].mtf_tangential[5][1] = f64::NAN,
+        "fields[1].mtf_tangential",
+        "null or non-finite point [5] at 10 deg 532 nm",
+    );
+    assert_report_refused(
+        |r| r.fields[1].mtf_sagittal[0][0] = f64::INFINITY,
+        "fields[1].mtf_sagittal",
+        "point [0]",
+    );
+}
+
+#[test]
+fn a_report_with_a_nan_strehl_written_as_null_is_refused_naming_the_field() {
+    // serde writes a NaN Strehl as null; the typed report cannot hold it, and the error names
+    // the field rather than a line.
+    assert_report_refused(
+        |r| r.fields[2].strehl = f64::NAN,
+        "fields[2].strehl",
+        "null at 20 deg 532 nm (allowed: a finite number",
+    );
+    assert_report_refused(
+        |r| r.fields[4].efficiency = f64::INFINITY,
+        "fields[4].efficiency",
+        "null at 40 deg 532 nm",
+    );
+}
+
+#[test]
+fn a_report_with_a_repeated_case_is_refused() {
+    assert_report_refused(
+        |r| {
+            let again = r.fields[0].clone();
+            r.fields.push(again);
+        },
+        "fields[45]",
+        "0 deg 532 nm repeats fields[0]",
+    );
+}
+
+#[test]
+fn cases_only_in_the_new_report_fail_the_comparison_and_are_listed() {
+    let b = baseline();
+    // An extra field at the design wavelength and an extra wavelength on axis.
+    let mut n = b.clone();
+    let mut field = n.fields[8].clone();
+    field.angle_deg = 75.0;
+    n.fields.push(field);
+    let mut wl = n.fields[0].clone();
+    wl.wavelength_nm = 700.0;
+    n.fields.push(wl);
+    let c = compare(&b, &n, 1.0);
+    assert!(!c.pass);
+    assert!(c.missing.is_empty());
+    assert_eq!(c.extra, vec!["75 deg 532 nm", "0 deg 700 nm"]);
+    assert_eq!(c.cases.len(), b.fields.len());
+    assert!(c.cases.iter().all(|k| k.pass));
+    // The other way round they are missing, and both fail the command with exit 3, listing
+    // them, after the comparison is written.
+    let back = compare(&n, &b, 1.0);
+    assert_eq!(back.missing, c.extra);
+    assert!(back.extra.is_empty() && !back.pass);
+    let dir = crate::util::tempdir();
+    let base = crate::util::repo().join("reports/mtf_baseline.json");
+    let new = write_report(dir.path(), "new.json", &n);
+    let (code, err) = compare_mtf(dir.path(), &base, &new, &["--tolerance", "1"]);
+    assert_eq!(code, Some(3), "{err}");
+    assert!(
+        err.contains("the cases differ")
+            && err.contains("not in the baseline: 75 deg 532 nm, 0 deg 700 nm"),
+        "{err}"
+    );
+    let written: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("cmp/compare_mtf.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(written["extra"], serde_json::json!(c.extra));
+    assert_eq!(written["pass"], serde_json::json!(false));
+    let (code, err) = compare_mtf(dir.path(), &new, &base, &["--tolerance", "1"]);
+    assert_eq!(code, Some(3), "{err}");
+    assert!(
+        err.contains("missing from the new report: 75 deg 532 nm, 0 deg 700 nm"),
+        "{err}"
+    );
+    // A swapped case: one missing and one extra, both listed.
+    let mut swapped = b.clone();
+    swapped.fields[0].wavelength_nm = 700.0;
+    let c = compare(&b, &swapped, 1.0);
+    assert_eq!(
+        (c.missing, c.extra),
+        (
+            vec!["0 deg 532 nm".to_string()],
+            vec!["0 deg 700 nm".to_string()]
+        )
+    );
 }

@@ -1,5 +1,6 @@
 //! `metafab compare-mtf BASELINE NEW [--tolerance T] [--out DIR]`: MTF differences per field and
-//! wavelength, a plot, and exit 3 when any exceeds the tolerance.
+//! wavelength, a plot, and exit 3 when any exceeds the tolerance or the two files' cases differ
+//! (exit 2 for a tolerance that is not a finite number >= 0 or a file with no usable cases).
 
 use super::Global;
 use metafab::Result;
@@ -12,7 +13,7 @@ pub struct Args {
     baseline: PathBuf,
     /// New mtf.json.
     new: PathBuf,
-    /// Largest allowed absolute MTF difference.
+    /// Largest allowed absolute MTF difference (a finite number >= 0).
     #[arg(long, default_value_t = 0.02)]
     tolerance: f64,
     /// Where compare_mtf.json and the plot go (default: beside NEW).

@@ -10,6 +10,20 @@ use std::path::Path;
 /// Version of the library file format; readers reject other versions.
 pub const LIBRARY_SCHEMA_VERSION: u32 = 1;
 
+/// How far a table entry's `|t|` may exceed 1 (relative): a passive post sends at most the
+/// incident power into the zero order, so `|t| <= 1`, but RCWA round-off of a lossless structure
+/// (S-matrix products, normalisation by the media's admittances) can leave `|t|` a hair above 1.
+/// 1e-6 leaves room for that round-off and is far below any physical change (it is also the
+/// tolerance of `pdk build --check`). The posts' power transmission `T = |t|^2` is held to the
+/// same bound squared, `(1 + 1e-6)^2`. The shipped libraries peak at `|t|` = 0.999.
+pub const TRANSMISSION_TOLERANCE: f64 = 1e-6;
+
+/// Largest `|phase_rad|` of a post (rad): 4 pi. `metafab pdk build` writes phases in
+/// [0, 2 pi) (the shipped libraries span 0 to 5.39 rad) and every reader uses them modulo
+/// 2 pi, so the bound admits a library offset or unwrapped by hand up to one more turn either
+/// way, and refuses what can only be a mistake (degrees for radians, a corrupted number).
+pub const PHASE_LIMIT_RAD: f64 = 4.0 * std::f64::consts::PI;
+
 /// The modelled unit cell (all lengths um).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -37,7 +51,7 @@ pub struct PostEntry {
     /// Drawn diameter (um).
     pub diameter_um: f64,
     /// Phase of the zero-order transmission at the design wavelength, normal incidence,
-    /// relative to post 0 (rad, in [0, 2 pi)).
+    /// relative to post 0 (rad; written in [0, 2 pi), read within +-[`PHASE_LIMIT_RAD`]).
     pub phase_rad: f64,
     /// Zero-order power transmission at the design wavelength, normal incidence.
     pub transmission: f64,
@@ -57,9 +71,9 @@ pub struct PostEntry {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ResponseTable {
-    /// Wavelengths (um), ascending.
+    /// Wavelengths (um), strictly ascending.
     pub wavelengths_um: Vec<f64>,
-    /// Incidence angles in the substrate (deg), ascending from 0.
+    /// Incidence angles in the substrate (deg), strictly ascending from 0, below 90.
     pub angles_deg: Vec<f64>,
     /// TE (s) polarisation.
     pub te: Vec<Vec<Vec<[f64; 2]>>>,
@@ -81,10 +95,14 @@ pub struct Library {
     pub design_wavelength_um: f64,
     /// Fourier harmonics per direction used (the truncation is (2N+1)^2 orders).
     pub harmonics: usize,
-    /// The posts, ordered by phase.
+    /// The posts, ordered by phase (so not necessarily by diameter; diameters are distinct,
+    /// since a drawn post is matched to the library by its diameter).
     pub posts: Vec<PostEntry>,
     pub table: ResponseTable,
 }
+
+/// A table axis as checked: name, values, the range test and its wording.
+type Axis<'a> = (&'a str, &'a [f64], fn(f64) -> bool, &'a str);
 
 /// Polarisation of a table lookup.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -115,6 +133,7 @@ impl Library {
             ));
         }
         lib.check_shape(path)?;
+        lib.check_values(path)?;
         Ok(lib)
     }
 
@@ -141,16 +160,120 @@ impl Library {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// Every number finite and in its range: the cell's lengths, the posts (distinct
+    /// diameters below the pitch, phase within [`PHASE_LIMIT_RAD`], power transmission in
+    /// [0, (1 + [`TRANSMISSION_TOLERANCE`])^2]), strictly ascending table axes, and every table
+    /// entry with `|t| <= 1 +` [`TRANSMISSION_TOLERANCE`]. Call after [`Self::check_shape`].
+    fn check_values(&self, path: &Path) -> Result<()> {
+        let bad = |key: String, message: String| Err(Error::input(path, key, message));
+        let c = &self.cell;
+        for (key, v, zero_ok) in [
+            ("cell.pitch_um", c.pitch_um, false),
+            ("cell.post_height_um", c.post_height_um, false),
+            ("cell.cover_thickness_um", c.cover_thickness_um, true),
+            ("design_wavelength_um", self.design_wavelength_um, false),
+        ] {
+            if !(v.is_finite() && (v > 0.0 || zero_ok && v == 0.0)) {
+                let allowed = if zero_ok { ">= 0" } else { "> 0" };
+                return bad(key.into(), format!("{v} must be a finite number {allowed}"));
+            }
+        }
+        let t_max = (1.0 + TRANSMISSION_TOLERANCE).powi(2);
         for (i, p) in self.posts.iter().enumerate() {
-            if !(p.diameter_um > 0.0 && p.diameter_um < self.cell.pitch_um) {
-                return Err(Error::input(
-                    path,
-                    format!("posts[{i}].diameter_um"),
+            let key = |field: &str| format!("posts[{i}].{field}");
+            if !(p.diameter_um > 0.0 && p.diameter_um < c.pitch_um) {
+                return bad(
+                    key("diameter_um"),
+                    format!("{} must be > 0 and < pitch {}", p.diameter_um, c.pitch_um),
+                );
+            }
+            if let Some(j) = self.posts[..i]
+                .iter()
+                .position(|q| q.diameter_um == p.diameter_um)
+            {
+                return bad(
+                    key("diameter_um"),
                     format!(
-                        "{} must be > 0 and < pitch {}",
-                        p.diameter_um, self.cell.pitch_um
+                        "{} repeats posts[{j}].diameter_um (diameters must be distinct: a drawn post is matched to the library by its diameter)",
+                        p.diameter_um
                     ),
-                ));
+                );
+            }
+            if p.phase_rad.is_nan() || p.phase_rad.abs() > PHASE_LIMIT_RAD {
+                return bad(
+                    key("phase_rad"),
+                    format!(
+                        "{} is out of range (allowed: finite, |phase| <= 4 pi = {PHASE_LIMIT_RAD:.4} rad)",
+                        p.phase_rad
+                    ),
+                );
+            }
+            if !(p.transmission >= 0.0 && p.transmission <= t_max) {
+                return bad(
+                    key("transmission"),
+                    format!(
+                        "{} is out of range (allowed: power transmission 0 to (1 + {TRANSMISSION_TOLERANCE:e})^2)",
+                        p.transmission
+                    ),
+                );
+            }
+            if !p.dphase_dd_rad_per_nm.is_finite() {
+                return bad(
+                    key("dphase_dd_rad_per_nm"),
+                    format!("{} must be finite", p.dphase_dd_rad_per_nm),
+                );
+            }
+        }
+        let t = &self.table;
+        let axes: [Axis; 2] = [
+            ("wavelengths_um", &t.wavelengths_um, |x| x > 0.0, "> 0 um"),
+            (
+                "angles_deg",
+                &t.angles_deg,
+                |x| (0.0..90.0).contains(&x),
+                "0 to below 90 deg",
+            ),
+        ];
+        for (name, xs, in_range, allowed) in axes {
+            for (i, &x) in xs.iter().enumerate() {
+                if !(x.is_finite() && in_range(x) && (i == 0 || x > xs[i - 1])) {
+                    return bad(
+                        format!("table.{name}[{i}]"),
+                        format!("{x} is out of order or range (allowed: finite, {allowed}, strictly ascending)"),
+                    );
+                }
+            }
+        }
+        if t.angles_deg[0] != 0.0 {
+            return bad(
+                "table.angles_deg[0]".into(),
+                format!(
+                    "{} must be 0 (the table starts at normal incidence)",
+                    t.angles_deg[0]
+                ),
+            );
+        }
+        for (name, tab) in [("te", &t.te), ("tm", &t.tm)] {
+            for (p, post) in tab.iter().enumerate() {
+                for (w, row) in post.iter().enumerate() {
+                    for (a, &[re, im]) in row.iter().enumerate() {
+                        let norm = re.hypot(im);
+                        if !(re.is_finite()
+                            && im.is_finite()
+                            && norm <= 1.0 + TRANSMISSION_TOLERANCE)
+                        {
+                            return bad(
+                                format!("table.{name}[{p}][{w}][{a}]"),
+                                format!(
+                                    "[{re}, {im}] has |t| = {norm} (allowed: finite, |t| <= 1 + {TRANSMISSION_TOLERANCE:e}: a passive post transmits at most the incident power)"
+                                ),
+                            );
+                        }
+                    }
+                }
             }
         }
         Ok(())
