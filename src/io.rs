@@ -78,12 +78,18 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
     f.commit()
 }
 
-/// Serialise `value` as pretty JSON (with a trailing newline) and write it atomically.
-pub fn write_json<T: serde::Serialize>(path: impl AsRef<Path>, value: &T) -> Result<()> {
+/// `value` as pretty JSON with a trailing newline (`path` names the file in errors).
+pub fn json_bytes<T: serde::Serialize>(path: impl AsRef<Path>, value: &T) -> Result<Vec<u8>> {
     let mut text = serde_json::to_string_pretty(value)
         .map_err(|e| Error::io(path.as_ref(), std::io::Error::other(e)))?;
     text.push('\n');
-    write_atomic(path, text.as_bytes())
+    Ok(text.into_bytes())
+}
+
+/// Serialise `value` as pretty JSON (with a trailing newline) and write it atomically.
+pub fn write_json<T: serde::Serialize>(path: impl AsRef<Path>, value: &T) -> Result<()> {
+    let bytes = json_bytes(path.as_ref(), value)?;
+    write_atomic(path, &bytes)
 }
 
 /// Read a whole file as text, mapping the error to the path.
@@ -100,6 +106,87 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
         .collect()
 }
 
+/// An exclusive lock on an output folder (`DIR/.metafab.lock`, an OS file lock released when
+/// the process ends, however it ends), held by every command that writes into the folder, so
+/// two runs never interleave their files. Taking it also removes the `*.tmp` files a killed run
+/// left behind (no live writer can own them while the lock is held).
+pub struct DirLock {
+    _file: File,
+    /// Stale temporary files removed when the lock was taken.
+    pub removed_tmp: Vec<PathBuf>,
+}
+
+impl DirLock {
+    /// Create `dir` if needed and take its lock, or fail at once with a one-line error when
+    /// another process holds it.
+    pub fn acquire(dir: &Path) -> Result<Self> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        let path = dir.join(names::LOCK);
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(|e| Error::io(&path, e))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                return Err(Error::input(
+                    dir,
+                    "--out",
+                    format!(
+                        "the folder is in use by another metafab process (it holds {}); wait for it to finish or choose another --out",
+                        names::LOCK
+                    ),
+                ))
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(Error::io(&path, e)),
+        }
+        let mut removed_tmp = Vec::new();
+        remove_tmp(dir, 2, &mut removed_tmp);
+        Ok(DirLock {
+            _file: file,
+            removed_tmp,
+        })
+    }
+}
+
+/// Remove `*.tmp` files in `dir` and its subfolders down to `depth` (best effort).
+fn remove_tmp(dir: &Path, depth: usize, removed: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        let Ok(t) = e.file_type() else { continue };
+        if t.is_dir() && depth > 0 {
+            remove_tmp(&p, depth - 1, removed);
+        } else if t.is_file()
+            && p.extension().is_some_and(|x| x == "tmp")
+            && std::fs::remove_file(&p).is_ok()
+        {
+            removed.push(p);
+        }
+    }
+}
+
+/// sha256 of a file's contents (`None` when it cannot be read).
+pub fn sha256_file(path: &Path) -> Option<String> {
+    use sha2::{Digest, Sha256};
+    use std::io::Read;
+    let mut f = File::open(path).ok()?;
+    let mut h = Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f.read(&mut buf).ok()?;
+        if n == 0 {
+            break;
+        }
+        h.update(&buf[..n]);
+    }
+    Some(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
 /// The file names of a run's output folder, shared by every stage that writes or reads them.
 pub mod names {
     pub const DESIGN_JSON: &str = "design.json";
@@ -111,4 +198,5 @@ pub mod names {
     pub const PHASE_JSON: &str = "phase_error.json";
     pub const VERIFY_MD: &str = "verify.md";
     pub const RUN_JSON: &str = "run.json";
+    pub const LOCK: &str = ".metafab.lock";
 }

@@ -18,7 +18,7 @@ const MAX_REPORT: u64 = 10 << 20;
 
 /// A 220 um metasurface (785,349 posts) behind a 150 um stop, 3 deg half field: small enough
 /// for a test, the size of the lens the issue measured.
-fn recipe_text() -> String {
+pub fn recipe_text() -> String {
     let text = std::fs::read_to_string(default_recipe()).unwrap();
     let i = text.find("[backsim]").unwrap();
     format!(

@@ -35,5 +35,8 @@ mod resolve;
 // time, memory and report size.
 mod hostile;
 
+// `metafab run` against tampered outputs, killed runs and a second process on the folder.
+mod run_trust;
+
 // MTF regression: exact differences per curve, interpolation, missing cases.
 mod regress;

@@ -28,6 +28,11 @@ pub struct Args {
 pub fn run(global: &Global, args: Args) -> Result<()> {
     let loaded = metafab::recipe::load(&args.recipe)?;
     let out = args.out.unwrap_or_else(|| super::default_out_dir(&loaded));
+    // A folder that does not exist holds no design: the read names the missing file.
+    let _lock = out
+        .is_dir()
+        .then(|| metafab::io::DirLock::acquire(&out))
+        .transpose()?;
     let rep = run_in(global, &loaded, &out, &args.pdk, args.synthetic_library)?;
     print_summary(global, &rep, &out.join("backsim"));
 

@@ -20,6 +20,7 @@ pub struct Args {
 pub fn run(global: &Global, args: Args) -> Result<()> {
     let loaded = metafab::recipe::load(&args.recipe)?;
     let out = args.out.unwrap_or_else(|| super::default_out_dir(&loaded));
+    let _lock = metafab::io::DirLock::acquire(&out)?;
     let progress = Progress::bar(
         loaded.recipe.design.optimiser.max_iterations as u64,
         "design",

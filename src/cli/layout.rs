@@ -28,6 +28,7 @@ pub struct Args {
 pub fn run(global: &Global, args: Args) -> Result<()> {
     let loaded = metafab::recipe::load(&args.recipe)?;
     let out_dir = args.out.unwrap_or_else(|| super::default_out_dir(&loaded));
+    let _lock = metafab::io::DirLock::acquire(&out_dir)?;
     let inputs = LayoutInputs {
         out_dir,
         design: args.design,

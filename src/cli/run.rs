@@ -33,6 +33,7 @@ pub struct Args {
 pub fn run(global: &Global, args: Args) -> Result<()> {
     let loaded = metafab::recipe::load(&args.recipe)?;
     let out = args.out.unwrap_or_else(|| super::default_out_dir(&loaded));
+    let _lock = metafab::io::DirLock::acquire(&out)?;
     let quiet = global.quiet || global.json;
     let bar = move |name: &str, len: u64| Progress::bar(len, name, quiet);
     let rec = metafab::pipeline::run(

@@ -27,6 +27,11 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| super::default_out_dir(&loaded));
+    // A folder that does not exist holds no masks: the read names the missing file.
+    let _lock = dir
+        .is_dir()
+        .then(|| metafab::io::DirLock::acquire(&dir))
+        .transpose()?;
     let pdk = args.pdk.resolve(&loaded)?;
     let s = &loaded.recipe.system;
     let inputs = VerifyInputs {

@@ -208,16 +208,16 @@ pub fn run(
     lyp_stream.write(&mut lyp::lyp(rules).into_bytes())?;
     let lyp_pending = lyp_stream.finish();
 
-    // All complete: rename into place.
-    let mut files = Vec::new();
-    for p in [ms_pending, ap_pending, lyp_pending] {
-        let w = p.commit()?;
-        files.push(FileEntry {
-            path: w.path.display().to_string(),
-            bytes: w.bytes,
-            sha256: w.sha256,
-        });
-    }
+    // All complete; renamed into place together with layout.json below.
+    let pending = [ms_pending, ap_pending, lyp_pending];
+    let files: Vec<FileEntry> = pending
+        .iter()
+        .map(|p| FileEntry {
+            path: p.written.path.display().to_string(),
+            bytes: p.written.bytes,
+            sha256: p.written.sha256.clone(),
+        })
+        .collect();
     progress.finish();
 
     let nm = |dbu: f64| dbu * dbu_nm as f64;
@@ -312,6 +312,14 @@ pub fn run(
         seconds: start.elapsed().as_secs_f64(),
         stats: Some(stats),
     };
-    crate::io::write_json(out.join(REPORT_JSON), &report)?;
+    // The masks, the .lyp and layout.json are committed together, the report last: a run
+    // killed before this point leaves the previous set whole, and one killed during the four
+    // renames is caught by `metafab run`'s output hashes.
+    let mut report_file = crate::io::AtomicFile::create(out.join(REPORT_JSON))?;
+    report_file.write_all(&crate::io::json_bytes(out.join(REPORT_JSON), &report)?)?;
+    for p in pending {
+        p.commit()?;
+    }
+    report_file.commit()?;
     Ok(report)
 }

@@ -134,9 +134,25 @@ pub fn read_posts(
     opts: &MaskOptions,
 ) -> Result<ReadPosts> {
     let t0 = Instant::now();
+    let lib = read_mask(path, &opts.read, pdk.rules.dbu_nm as f64)?;
+    let read_s = t0.elapsed().as_secs_f64();
+    let mut r = place_posts(lib, path, pdk, metasurface_diameter_um, opts)?;
+    r.read_s += read_s;
+    Ok(r)
+}
+
+/// Place every post of a parsed mask (`path` names it in messages) on the lattice: the
+/// hierarchy checked, the post and other-layer counts bounded before the walk, one walk.
+pub fn place_posts(
+    lib: GdsLibrary,
+    path: &Path,
+    pdk: &Pdk,
+    metasurface_diameter_um: f64,
+    opts: &MaskOptions,
+) -> Result<ReadPosts> {
+    let t0 = Instant::now();
     let dbu_nm = pdk.rules.dbu_nm as f64;
     let pitch = pitch_dbu(pdk)?;
-    let lib = read_mask(path, &opts.read, dbu_nm)?;
     let h = Hierarchy::new(&lib, None, &opts.walk).map_err(|e| gds_error(path, e))?;
     let read_s = t0.elapsed().as_secs_f64();
     let t = Instant::now();

@@ -1,6 +1,9 @@
 //! `metafab run`: design, layout, verify and back-simulation in order, each skipped when the
 //! sha256 of its inputs (recipe text, upstream outputs, PDK files) matches the hash stored in
-//! `DIR/run.json` and its outputs exist; then the MTF regression against a baseline. A failed
+//! `DIR/run.json` *and* every output it wrote still has the sha256 recorded when it was written
+//! (an output edited, emptied, replaced by a standalone command or left half-written by a killed
+//! one re-runs its stage); then the MTF regression against a baseline. The caller holds the
+//! folder's lock ([`crate::io::DirLock`]). A failed
 //! design rule or an MTF regression past tolerance makes the run fail (after every stage has
 //! run and `run.json` is written).
 
@@ -26,6 +29,41 @@ pub struct StageRecord {
     pub summary: String,
     /// Whether its check passed (stages without a check pass).
     pub pass: bool,
+    /// sha256 of each output file (path relative to the run folder) as the stage left it.
+    #[serde(default)]
+    pub outputs: std::collections::BTreeMap<String, String>,
+}
+
+/// sha256 of each file in `outputs`, by its path relative to `dir`; for a folder, of every file
+/// in it (sorted). `None` when one is missing or unreadable.
+fn hash_outputs(
+    dir: &Path,
+    outputs: &[PathBuf],
+) -> Option<std::collections::BTreeMap<String, String>> {
+    let mut m = std::collections::BTreeMap::new();
+    for o in outputs {
+        let files: Vec<PathBuf> = if o.is_dir() {
+            let mut v: Vec<PathBuf> = std::fs::read_dir(o)
+                .ok()?
+                .flatten()
+                .map(|e| e.path())
+                .filter(|p| p.is_file())
+                .collect();
+            v.sort();
+            v
+        } else {
+            vec![o.clone()]
+        };
+        for f in files {
+            let rel = f
+                .strip_prefix(dir)
+                .unwrap_or(&f)
+                .to_string_lossy()
+                .to_string();
+            m.insert(rel, crate::io::sha256_file(&f)?);
+        }
+    }
+    Some(m)
 }
 
 /// `run.json`.
@@ -115,7 +153,11 @@ pub fn run(
                 f(names::METASURFACE_GDS),
                 f(names::APERTURE_GDS),
             ],
-            vec![f(names::DRC_JSON)],
+            vec![
+                f(names::DRC_JSON),
+                f(names::PHASE_JSON),
+                f(names::VERIFY_MD),
+            ],
             pdk_id.clone(),
         ),
         (
@@ -125,7 +167,8 @@ pub fn run(
                 f(names::DESIGN_JSON),
                 f(names::METASURFACE_GDS),
             ],
-            vec![f("backsim/mtf.json")],
+            // The report and the PSF data (not the folder: compare-mtf writes into it).
+            vec![f("backsim/mtf.json"), f("backsim/psf")],
             pdk_id.clone(),
         ),
     ];
@@ -138,8 +181,11 @@ pub fn run(
         let hash = hash_inputs(&inputs, extra.as_str());
         let old = prev.stages.iter().find(|s| s.stage == name);
         let unchanged = !opts.force
-            && old.is_some_and(|s| s.inputs_sha256 == hash)
-            && outputs.iter().all(|o| o.is_file());
+            && old.is_some_and(|s| {
+                s.inputs_sha256 == hash
+                    && !s.outputs.is_empty()
+                    && hash_outputs(dir, &outputs).is_some_and(|now| now == s.outputs)
+            });
         if unchanged {
             let mut s = old.expect("checked").clone();
             s.ran = false;
@@ -247,6 +293,7 @@ pub fn run(
             seconds: t.elapsed().as_secs_f64(),
             summary,
             pass,
+            outputs: hash_outputs(dir, &outputs).unwrap_or_default(),
         });
         crate::io::write_json(dir.join(names::RUN_JSON), &record)?;
     }
@@ -276,6 +323,7 @@ pub fn run(
         seconds: t.elapsed().as_secs_f64(),
         summary,
         pass,
+        outputs: Default::default(),
     });
     crate::io::write_json(dir.join(names::RUN_JSON), &record)?;
     Ok(record)
