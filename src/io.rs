@@ -92,9 +92,21 @@ pub fn write_json<T: serde::Serialize>(path: impl AsRef<Path>, value: &T) -> Res
     write_atomic(path, &bytes)
 }
 
-/// Read a whole file as text, mapping the error to the path.
+/// Read a whole file as text, mapping the error to the path. A missing file, a folder and
+/// bytes that are not UTF-8 are bad input (exit 2) with a one-line reason; other failures
+/// (permissions, the disk) are I/O errors.
 pub fn read_text(path: impl AsRef<Path>) -> Result<String> {
-    std::fs::read_to_string(path.as_ref()).map_err(|e| Error::io(path.as_ref(), e))
+    let path = path.as_ref();
+    if path.is_dir() {
+        return Err(Error::input(path, "file", "is a folder, not a file"));
+    }
+    std::fs::read_to_string(path).map_err(|e| match e.kind() {
+        std::io::ErrorKind::NotFound => Error::input(path, "file", "not found"),
+        std::io::ErrorKind::InvalidData => {
+            Error::input(path, "file", "is not UTF-8 text (a binary file?)")
+        }
+        _ => Error::io(path, e),
+    })
 }
 
 /// Lower-case hex SHA-256 of `bytes`.
@@ -106,12 +118,16 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
         .collect()
 }
 
-/// An exclusive lock on an output folder (`DIR/.metafab.lock`, an OS file lock released when
-/// the process ends, however it ends), held by every command that writes into the folder, so
-/// two runs never interleave their files. Taking it also removes the `*.tmp` files a killed run
-/// left behind (no live writer can own them while the lock is held).
+/// An exclusive lock on an output folder: an OS file lock (`flock`) on the folder itself, so
+/// nothing is written for it and it is released when the process ends, however it ends. Every
+/// command that writes into the folder holds it, so two runs never interleave their files.
+/// Taking it also removes the `*.tmp` files a killed run left behind (no live writer can own
+/// them while the lock is held). A folder created for the lock is removed again on drop if the
+/// command left it empty (a failed command leaves nothing behind).
 pub struct DirLock {
-    _file: File,
+    _dir: File,
+    path: PathBuf,
+    created: bool,
     /// Stale temporary files removed when the lock was taken.
     pub removed_tmp: Vec<PathBuf>,
 }
@@ -120,34 +136,39 @@ impl DirLock {
     /// Create `dir` if needed and take its lock, or fail at once with a one-line error when
     /// another process holds it.
     pub fn acquire(dir: &Path) -> Result<Self> {
+        let created = !dir.exists();
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        let path = dir.join(names::LOCK);
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&path)
-            .map_err(|e| Error::io(&path, e))?;
-        match file.try_lock() {
-            Ok(()) => {}
-            Err(std::fs::TryLockError::WouldBlock) => {
+        let handle = File::open(dir).map_err(|e| Error::io(dir, e))?;
+        use std::os::fd::AsRawFd;
+        // SAFETY: flock on a descriptor this function owns; no memory is passed.
+        if unsafe { libc::flock(handle.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+            let e = std::io::Error::last_os_error();
+            if e.kind() == std::io::ErrorKind::WouldBlock {
                 return Err(Error::input(
                     dir,
                     "--out",
-                    format!(
-                        "the folder is in use by another metafab process (it holds {}); wait for it to finish or choose another --out",
-                        names::LOCK
-                    ),
-                ))
+                    "the folder is in use by another metafab process (it holds the folder's lock); wait for it to finish or choose another --out",
+                ));
             }
-            Err(std::fs::TryLockError::Error(e)) => return Err(Error::io(&path, e)),
+            return Err(Error::io(dir, e));
         }
         let mut removed_tmp = Vec::new();
         remove_tmp(dir, 2, &mut removed_tmp);
         Ok(DirLock {
-            _file: file,
+            _dir: handle,
+            path: dir.to_path_buf(),
+            created,
             removed_tmp,
         })
+    }
+}
+
+impl Drop for DirLock {
+    fn drop(&mut self) {
+        if self.created {
+            // Fails (and is meant to) unless the folder is empty.
+            let _ = std::fs::remove_dir(&self.path);
+        }
     }
 }
 
@@ -198,5 +219,4 @@ pub mod names {
     pub const PHASE_JSON: &str = "phase_error.json";
     pub const VERIFY_MD: &str = "verify.md";
     pub const RUN_JSON: &str = "run.json";
-    pub const LOCK: &str = ".metafab.lock";
 }

@@ -117,3 +117,151 @@ fn a_closed_stdout_is_not_a_panic() {
         assert_eq!(out.status.code(), Some(code), "{args:?}: {err}");
     }
 }
+
+/// One-line error, exit 2, naming `fragment`, for `metafab ARGS` in `d`.
+fn expect_exit_2(d: &std::path::Path, args: &[&str], fragment: &str) {
+    let out = metafab(d, args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert_eq!(err.trim().lines().count(), 1, "not one line: {err}");
+    assert!(err.contains(fragment), "no `{fragment}` in: {err}");
+}
+
+#[test]
+fn a_binary_missing_or_folder_recipe_is_bad_input() {
+    let dir = tempdir();
+    let d = dir.path();
+    std::fs::write(d.join("bin.toml"), b"\xff\xfe\x00\x01 binary").unwrap();
+    std::fs::create_dir(d.join("folder.toml")).unwrap();
+    for cmd in ["check", "design", "run"] {
+        expect_exit_2(d, &[cmd, "bin.toml"], "bin.toml: file: is not UTF-8 text");
+        expect_exit_2(d, &[cmd, "none.toml"], "none.toml: file: not found");
+        expect_exit_2(d, &[cmd, "folder.toml"], "folder.toml: file: is a folder");
+    }
+}
+
+#[test]
+fn a_timestamp_that_is_no_calendar_day_is_refused() {
+    for t in [
+        "2026-02-30T00:00:00",
+        "2026-04-31T00:00:00",
+        "2100-02-29T00:00:00",
+    ] {
+        let e = metafab::gds::GdsTime::parse(t).unwrap_err().to_string();
+        assert!(e.contains("real calendar day"), "{t}: {e}");
+    }
+    for t in [
+        "2024-02-29T00:00:00",
+        "2000-02-29T23:59:59",
+        "2026-12-31T00:00:00",
+    ] {
+        metafab::gds::GdsTime::parse(t).unwrap();
+    }
+    let dir = tempdir();
+    let r = default_recipe();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "layout",
+            r.to_str().unwrap(),
+            "--out",
+            "o",
+            "--timestamp",
+            "2026-02-30T00:00:00",
+        ],
+        "--timestamp",
+    );
+    assert!(!dir.path().join("o").exists());
+}
+
+#[test]
+fn a_metasurface_too_large_to_write_is_refused_by_check_and_layout_before_anything_is_written() {
+    let dir = tempdir();
+    let d = dir.path();
+    let p = write(
+        d,
+        "huge.toml",
+        &recipe_with("diameter_um = 1540.0", "diameter_um = 90000.0")
+            .replace("die_um = [2500.0, 2500.0]", "die_um = [100000.0, 100000.0]")
+            .replace(
+                "mark_offset_um = [1000.0, 1000.0]",
+                "mark_offset_um = [40000.0, 40000.0]",
+            ),
+    );
+    let p = p.to_str().unwrap();
+    expect_exit_2(d, &["check", p], "layout.max_posts");
+    // Layout refuses before writing, with a design.json of this size in place.
+    std::fs::create_dir(d.join("o")).unwrap();
+    let mut design: serde_json::Value = serde_json::from_str(
+        &serde_json::to_string(&metafab::design::DesignFile::reference_lens(
+            45_000.0, 1500.0, 0.532, 4,
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    design["metasurface_diameter_um"] = 90000.0.into();
+    std::fs::write(d.join("o/design.json"), design.to_string()).unwrap();
+    let o = metafab(d, &["layout", p, "--out", "o", "--quiet"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("layout.max_posts"), "{err}");
+    let left: Vec<_> = std::fs::read_dir(d.join("o")).unwrap().collect();
+    assert_eq!(left.len(), 1, "something was written: {left:?}");
+}
+
+#[test]
+fn a_design_made_for_another_recipe_is_refused_by_every_later_stage() {
+    let dir = tempdir();
+    let d = dir.path();
+    let recipe = write(d, "h220.toml", &crate::hostile::recipe_text());
+    let r = recipe.to_str().unwrap();
+    for cmd in ["design", "layout"] {
+        let o = metafab(d, &[cmd, r, "--out", "o", "--quiet"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let good = std::fs::read_to_string(d.join("o/design.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&good).unwrap();
+    for (key, value, fragment) in [
+        (
+            "recipe",
+            serde_json::json!("other_lens"),
+            "made for recipe `other_lens`",
+        ),
+        (
+            "wavelength_um",
+            serde_json::json!(0.6),
+            "optics.wavelength_um",
+        ),
+        (
+            "metasurface_diameter_um",
+            serde_json::json!(1540.0),
+            "metasurface.diameter_um",
+        ),
+    ] {
+        let mut bad = v.clone();
+        bad[key] = value;
+        std::fs::write(d.join("o/design.json"), bad.to_string()).unwrap();
+        for cmd in ["layout", "verify", "backsim"] {
+            expect_exit_2(d, &[cmd, r, "--out", "o", "--quiet"], fragment);
+        }
+    }
+}
+
+#[test]
+fn run_refuses_a_tolerance_that_is_no_number_before_any_stage() {
+    let dir = tempdir();
+    for t in ["inf", "NaN", "-0.1"] {
+        expect_exit_2(
+            dir.path(),
+            &[
+                "run",
+                default_recipe().to_str().unwrap(),
+                "--out",
+                "o",
+                &format!("--tolerance={t}"),
+            ],
+            "--tolerance",
+        );
+    }
+    assert!(!dir.path().join("o").exists());
+}

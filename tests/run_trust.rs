@@ -208,11 +208,13 @@ fn a_second_process_on_the_folder_fails_at_once_and_cleanly() {
     let d = dir.path();
     // This test process holds the lock: run, layout and verify refuse, one line, exit 2,
     // nothing written.
-    let lock = std::fs::File::options()
-        .write(true)
-        .open(d.join("o/.metafab.lock"))
-        .unwrap();
-    lock.try_lock().unwrap();
+    let lock = std::fs::File::open(d.join("o")).unwrap();
+    use std::os::fd::AsRawFd;
+    // SAFETY: flock on a descriptor this test owns.
+    assert_eq!(
+        unsafe { libc::flock(lock.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) },
+        0
+    );
     let before = std::fs::read(d.join("o/run.json")).unwrap();
     for args in [
         vec!["run", &r, "--out", "o", "--force", "--quiet"],

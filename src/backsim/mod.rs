@@ -259,6 +259,10 @@ pub fn stage(
         system.metasurface.diameter_um / 2.0,
         Some(system.optics.wavelength_um),
     )?;
+    design.check_owner(
+        &design_path,
+        &crate::design::file::DesignOwner::of(origin.name, system),
+    )?;
     let air_gap_um = design.air_gap(&design_path)?;
     let diameter = system.metasurface.diameter_um;
     let synthetic;

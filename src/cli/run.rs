@@ -31,6 +31,8 @@ pub struct Args {
 }
 
 pub fn run(global: &Global, args: Args) -> Result<()> {
+    // Refused before any stage runs, not at the regression after all of them.
+    metafab::regress::check_tolerance(args.tolerance)?;
     let loaded = metafab::recipe::load(&args.recipe)?;
     let out = args.out.unwrap_or_else(|| super::default_out_dir(&loaded));
     let _lock = metafab::io::DirLock::acquire(&out)?;

@@ -40,6 +40,10 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
         aperture_diameter_um: s.aperture.diameter_um,
         dir: dir.clone(),
         use_local_angle: loaded.recipe.layout.use_local_angle,
+        owner: Some(metafab::design::file::DesignOwner::of(
+            &loaded.recipe.name,
+            s,
+        )),
     };
     let opts = VerifyOptions {
         neighbour: if args.neighbours == "rtree" {

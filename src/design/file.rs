@@ -34,6 +34,31 @@ pub struct DesignFile {
     /// crosses (angles null) are dropped, so lookups clamp to the outermost crossed radius.
     #[serde(default, with = "incidence_table")]
     pub local_incidence: Vec<LocalIncidence>,
+    /// The recipe the design stage made the file for (absent in hand-written files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recipe: Option<String>,
+    /// The metasurface diameter it was designed over (um; absent in hand-written files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub metasurface_diameter_um: Option<f64>,
+}
+
+/// What a design.json must have been made for: the recipe's name, wavelength and metasurface.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DesignOwner {
+    pub recipe: String,
+    pub wavelength_um: f64,
+    pub metasurface_diameter_um: f64,
+}
+
+impl DesignOwner {
+    /// The owner a recipe's stages expect.
+    pub fn of(name: &str, system: &crate::system::System) -> Self {
+        DesignOwner {
+            recipe: name.to_string(),
+            wavelength_um: system.optics.wavelength_um,
+            metasurface_diameter_um: system.metasurface.diameter_um,
+        }
+    }
 }
 
 /// (De)serialisation of `local_incidence` in the design stage's table shape.
@@ -86,6 +111,47 @@ mod incidence_table {
 }
 
 impl DesignFile {
+    /// Check that the file was made for `owner`: each of its recipe name, wavelength and
+    /// metasurface diameter that the file records must be the recipe's (a design made for
+    /// another lens would be laid out, verified or simulated as if it were this one's).
+    pub fn check_owner(&self, path: &Path, owner: &DesignOwner) -> Result<()> {
+        let again = "re-run `metafab design` for this recipe, or pass the design made for it";
+        if let Some(r) = self.recipe.as_deref().filter(|r| *r != owner.recipe) {
+            return Err(Error::input(
+                path,
+                "recipe",
+                format!("made for recipe `{r}`, not `{}`: {again}", owner.recipe),
+            ));
+        }
+        if let Some(w) = self
+            .wavelength_um
+            .filter(|w| (w - owner.wavelength_um).abs() > 1e-9)
+        {
+            return Err(Error::input(
+                path,
+                "wavelength_um",
+                format!(
+                    "{w} um, but the recipe's optics.wavelength_um is {}: {again}",
+                    owner.wavelength_um
+                ),
+            ));
+        }
+        if let Some(d) = self
+            .metasurface_diameter_um
+            .filter(|d| (d - owner.metasurface_diameter_um).abs() > 1e-6)
+        {
+            return Err(Error::input(
+                path,
+                "metasurface_diameter_um",
+                format!(
+                    "{d} um, but the recipe's metasurface.diameter_um is {}: {again}",
+                    owner.metasurface_diameter_um
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// Read and check `design.json`.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
@@ -262,6 +328,8 @@ impl DesignFile {
             wavelength_um: Some(wavelength_um),
             air_gap_um: None,
             local_incidence: Vec::new(),
+            recipe: None,
+            metasurface_diameter_um: None,
         }
     }
 }

@@ -212,6 +212,7 @@ pub fn evaluate(
         recipe: origin.name.to_string(),
         version: origin.version.to_string(),
         wavelength_um: sys.wavelength_um,
+        metasurface_diameter_um: s.metasurface.diameter_um,
         na_eff: s.optics.na_eff,
         airy_radius_um: airy,
         substrate_index: sys.n_substrate,

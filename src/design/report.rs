@@ -18,6 +18,10 @@ pub struct DesignReport {
     pub version: String,
     /// Design wavelength (um).
     pub wavelength_um: f64,
+    /// The metasurface diameter designed over (um): later stages refuse the file for a recipe
+    /// of another size.
+    #[serde(default)]
+    pub metasurface_diameter_um: f64,
     /// Effective NA of the recipe (sets the Airy radius).
     pub na_eff: f64,
     /// Airy radius 0.61 lambda / NA (um).

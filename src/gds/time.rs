@@ -21,7 +21,9 @@ impl GdsTime {
             Error::input(
                 "--timestamp",
                 "timestamp",
-                format!("`{text}` is not YYYY-MM-DDTHH:MM:SS"),
+                format!(
+                    "`{text}` is not a date and time YYYY-MM-DDTHH:MM:SS (a real calendar day)"
+                ),
             )
         };
         let t = text.trim();
@@ -47,8 +49,15 @@ impl GdsTime {
             minute: num(14..16)?,
             second: num(17..19)?,
         };
+        let leap = g.year % 4 == 0 && (g.year % 100 != 0 || g.year % 400 == 0);
+        let days = match g.month {
+            2 if leap => 29,
+            2 => 28,
+            4 | 6 | 9 | 11 => 30,
+            _ => 31,
+        };
         if !(1..=12).contains(&g.month)
-            || !(1..=31).contains(&g.day)
+            || !(1..=days).contains(&g.day)
             || !(0..=23).contains(&g.hour)
             || !(0..=59).contains(&g.minute)
             || !(0..=60).contains(&g.second)

@@ -51,6 +51,10 @@ pub struct LayoutOptions {
     pub angle_step_deg: f64,
     /// Bins of the wrapped-phase lookup table (a power of two).
     pub lookup_bins: usize,
+    /// Most posts a layout may write (estimated from the metasurface area before anything is
+    /// written): a mistyped diameter would otherwise stream a file of hundreds of gigabytes. The
+    /// reference lens has 38.5 million.
+    pub max_posts: u64,
     /// Hierarchy.
     pub symmetry: Symmetry,
     /// Arrays (AREF) for runs of identical posts along the tangential direction.
@@ -68,6 +72,30 @@ pub struct LayoutOptions {
     pub timestamp: String,
 }
 
+impl LayoutOptions {
+    /// The number of posts a metasurface of `sys` holds at `pitch_um` (its disc's area in
+    /// lattice cells), refused past [`LayoutOptions::max_posts`] before anything is written.
+    pub fn check_size(
+        &self,
+        sys: &crate::system::System,
+        pitch_um: f64,
+        file: &std::path::Path,
+    ) -> crate::Result<f64> {
+        let posts = std::f64::consts::PI * (sys.metasurface.diameter_um / 2.0 / pitch_um).powi(2);
+        if posts > self.max_posts as f64 {
+            return Err(crate::Error::input(
+                file,
+                "layout.max_posts",
+                format!(
+                    "a {} um metasurface at {pitch_um} um pitch holds about {posts:.3e} posts, more than layout.max_posts = {} (the reference lens has 3.85e7); raise it if you mean it",
+                    sys.metasurface.diameter_um, self.max_posts
+                ),
+            ));
+        }
+        Ok(posts)
+    }
+}
+
 impl Default for LayoutOptions {
     fn default() -> Self {
         LayoutOptions {
@@ -79,6 +107,7 @@ impl Default for LayoutOptions {
             use_local_angle: false,
             angle_step_deg: 0.5,
             lookup_bins: 4096,
+            max_posts: 1_000_000_000,
             symmetry: Symmetry::Auto,
             arrays: true,
             diagonal_arrays: true,

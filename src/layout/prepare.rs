@@ -7,6 +7,7 @@ use super::lattice::SiteChooser;
 use super::lookup::LookupPlan;
 use super::marks::MarkPlan;
 use super::{um_to_dbu, LayoutInputs, LayoutOptions};
+use crate::design::file::DesignOwner;
 use crate::design::DesignFile;
 use crate::error::{Error, Result};
 use crate::gds::write::elements as records;
@@ -68,6 +69,7 @@ pub fn prepare(
         system.metasurface.diameter_um / 2.0,
         Some(system.optics.wavelength_um),
     )?;
+    design.check_owner(&design_path, &DesignOwner::of(origin.name, system))?;
     if (pdk.library.design_wavelength_um - wavelength_um).abs() > 1e-6 {
         return Err(Error::input(
             &design_path,
@@ -109,7 +111,7 @@ pub fn prepare(
         let poly = PostPolygon::new(d_dbu, pdk.rules.post_vertices)?;
         if 2 * poly.half_extent_dbu >= pitch_dbu {
             return Err(Error::input(
-                pdk.dir.join("library"),
+                &pdk.library_file,
                 format!("posts[{k}].diameter_um"),
                 format!(
                     "post {k} ({} um) drawn as a {}-gon is {} dbu wide, not narrower than the pitch {pitch_dbu} dbu",
@@ -181,6 +183,7 @@ pub fn prepare(
             "the flag must fit between the frame and the keep-out edge (flag_um + frame_width_um <= keepout_um)",
         ));
     }
+    opts.check_size(sys, pdk.library.cell.pitch_um, rp)?;
     let plan = LookupPlan::new(&pdk.library, wavelength_um, &design, opts)?;
     Ok(Prepared {
         aperture_radius_dbu: um(sys.aperture.diameter_um / 2.0),

@@ -239,6 +239,7 @@ pub fn run(
                         aperture_diameter_um: s.aperture.diameter_um,
                         dir: dir.to_path_buf(),
                         use_local_angle: r.layout.use_local_angle,
+                        owner: Some(crate::design::file::DesignOwner::of(origin.name, s)),
                     },
                     &crate::verify::VerifyOptions::default(),
                     &p,

@@ -47,6 +47,8 @@ pub struct VerifyInputs<'a> {
     /// `local_incidence` table (the recipe's `layout.use_local_angle`: the incidence the posts
     /// were chosen for), instead of at normal incidence.
     pub use_local_angle: bool,
+    /// The recipe design.json must belong to (`None`: not checked, for hand-made files).
+    pub owner: Option<crate::design::file::DesignOwner>,
 }
 
 /// Seconds spent per step.
@@ -287,6 +289,9 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     let phase = if design_path.exists() {
         let (d, wavelength_um) =
             DesignFile::load_checked(&design_path, inputs.metasurface_diameter_um / 2.0, None)?;
+        if let Some(owner) = &inputs.owner {
+            d.check_owner(&design_path, owner)?;
+        }
         let incidence = (inputs.use_local_angle && !d.local_incidence.is_empty()).then_some(&d);
         let mut report = phase_error::run(
             &posts,

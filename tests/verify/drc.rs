@@ -25,6 +25,7 @@ fn check_dir(
         aperture_diameter_um: mini::AP_DIAMETER_UM,
         dir: dir.join("out"),
         use_local_angle,
+        owner: None,
     };
     verify::check(&inputs, opts, &metafab::progress::Progress::hidden()).unwrap()
 }
@@ -843,6 +844,7 @@ fn verify_refuses_a_design_phase_no_metasurface_can_make() {
         aperture_diameter_um: mini::AP_DIAMETER_UM,
         dir: dir.path().join("out"),
         use_local_angle: false,
+        owner: None,
     };
     let e = verify::check(
         &inputs,
