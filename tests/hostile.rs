@@ -140,6 +140,21 @@ fn hostile(cmd: &str, gds: &Path) -> Outcome {
     let mut examples = Vec::new();
     if let Ok(t) = std::fs::read_to_string(out.join("drc.json")) {
         let d: serde_json::Value = serde_json::from_str(&t).unwrap();
+        // Counts exact, examples capped and saying so.
+        let cap = d["max_examples_per_rule"].as_u64().unwrap();
+        for v in d["violations"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .chain(d["warnings"].as_array().unwrap())
+        {
+            let (n, kept) = (
+                v["count"].as_u64().unwrap(),
+                v["examples"].as_array().unwrap().len() as u64,
+            );
+            assert!(kept <= cap && kept <= n, "{what}: {}", v["rule"]);
+            assert_eq!(v["examples_capped"], n > kept, "{what}: {}", v["rule"]);
+        }
         for v in d["violations"].as_array().unwrap() {
             for e in v["examples"].as_array().unwrap() {
                 let p = &e["position_um"];

@@ -334,6 +334,7 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
         posts_checked: placed.posts,
         violations,
         warnings,
+        max_examples_per_rule: opts.max_examples,
         pass,
         neighbour_search: format!("{:?}", opts.neighbour),
         exact_pair_checks: exact,

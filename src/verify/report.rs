@@ -154,7 +154,7 @@ pub fn write(dir: &Path, c: &Checked) -> Result<Vec<PathBuf>> {
         let _ = writeln!(md, "- aperture clear disc: diameter {:.3} um, centre ({:.3}, {:.3}) um in the metasurface frame (file frame ({:.3}, {:.3})), edge deviation {:.3} um over {} rays", a.diameter_um, a.centre_um[0], a.centre_um[1], a.centre_file_um[0], a.centre_file_um[1], a.max_edge_deviation_um, a.rays);
     }
     let _ = writeln!(md, "- alignment marks: {} on the metasurface face, {} on the aperture face (mirrored x -> -x); largest matched offset {:.3} um", d.marks.front_um.len(), d.marks.back_mirrored_um.len(), d.marks.max_offset_um);
-    let _ = writeln!(md, "\n## Design-rule errors\n");
+    let _ = writeln!(md, "\n## Design-rule errors\n\nCounts are exact; `drc.json` keeps at most {} examples per rule (`examples_capped` says when there were more).\n", d.max_examples_per_rule);
     rule_table(&mut md, &d.violations);
     let _ = writeln!(md, "\n## Warnings\n");
     rule_table(&mut md, &d.warnings);

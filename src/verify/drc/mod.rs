@@ -20,8 +20,12 @@ pub struct RuleEntry {
     pub rule: &'static str,
     pub severity: Severity,
     pub definition: &'static str,
+    /// Exact count of violations.
     pub count: u64,
+    /// The first `max_examples` of them (deterministic order); `examples_capped` when there
+    /// were more.
     pub examples: Vec<Violation>,
+    pub examples_capped: bool,
 }
 
 /// Per post cell: drawn polygon against the library's circle.
@@ -63,6 +67,8 @@ pub struct DrcReport {
     pub violations: Vec<RuleEntry>,
     /// Warnings (reported only).
     pub warnings: Vec<RuleEntry>,
+    /// Examples kept per rule (counts are exact).
+    pub max_examples_per_rule: usize,
     pub pass: bool,
     pub neighbour_search: String,
     /// Post pairs measured exactly by the gap rule (not cleared by the bound).
@@ -81,12 +87,15 @@ pub fn entries(f: &Findings) -> (Vec<RuleEntry>, Vec<RuleEntry>) {
     let (mut e, mut w) = (Vec::new(), Vec::new());
     for r in rules::RULES {
         let t = f.by_rule.get(r.name);
+        let count = t.map_or(0, |t| t.count);
+        let examples: Vec<Violation> = t.map(|t| t.examples.clone()).unwrap_or_default();
         let entry = RuleEntry {
             rule: r.name,
             severity: r.severity,
             definition: r.definition,
-            count: t.map_or(0, |t| t.count),
-            examples: t.map(|t| t.examples.clone()).unwrap_or_default(),
+            count,
+            examples_capped: count > examples.len() as u64,
+            examples,
         };
         match r.severity {
             Severity::Error => e.push(entry),
