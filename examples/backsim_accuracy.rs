@@ -120,6 +120,7 @@ fn asm_case(name: &str, n: usize, shifted: bool, truth: &[Complex64], pts: &[(f6
                 layers: layers.clone(),
                 method,
                 alias_tolerance: 1.0,
+                cell_um: None,
             },
             &mut FftPlanner::new(),
         )

@@ -8,6 +8,7 @@ use metafab::backsim::propagate::rs_direct::rs_field;
 use metafab::backsim::propagate::{AsmPlan, AsmSpec, BandLimit, Grid, Layer, Method};
 use num_complex::Complex64;
 use rustfft::FftPlanner;
+use std::f64::consts::{PI, TAU};
 
 const WL: f64 = 0.5;
 
@@ -74,6 +75,7 @@ fn plan(grid: Grid, z: f64, method: Method) -> AsmPlan {
             }],
             method,
             alias_tolerance: 1e-6,
+            cell_um: None,
         },
         &mut FftPlanner::new(),
     )
@@ -348,7 +350,11 @@ fn quick_recipe(dir: &std::path::Path, fields: &str, wavelengths: &str) -> std::
 fn backsim_cli_end_to_end_and_bad_input() {
     let dir = crate::util::tempdir();
     let d = dir.path();
+    // The point-sample model: its 7-level quantisation physics is exact below; the cell
+    // model is checked against it at the end.
     let recipe = quick_recipe(d, "[0.0, 70.0]", "[0.532]");
+    let text = std::fs::read_to_string(&recipe).unwrap() + "cell_model = \"point\"\n";
+    std::fs::write(&recipe, text).unwrap();
     let r = recipe.to_str().unwrap();
     let out = crate::util::metafab(d, &["design", r, "--out", "o", "--quiet"]);
     assert!(
@@ -429,6 +435,54 @@ fn backsim_cli_end_to_end_and_bad_input() {
         );
     }
     assert!((fields[1]["incidence_deg"].as_f64().unwrap() - 40.0).abs() < 0.1);
+    // The same with each post as its cell (the default): at 0 deg the modulation frequencies
+    // are low and hardly anything is lost; at 70 deg (40 deg in the substrate) the posts
+    // modulate the tilted wave at about 1.9 cycles/um, sinc^2(0.22 x 1.9) = 0.55, and that
+    // share of the focused light is all the image keeps. The budget stays a partition.
+    let cell = quick_recipe(d, "[0.0, 70.0]", "[0.532]");
+    let c = crate::util::metafab(
+        d,
+        &[
+            "backsim",
+            cell.to_str().unwrap(),
+            "--out",
+            "o",
+            "--quiet",
+            "--synthetic-library",
+        ],
+    );
+    assert!(c.status.success(), "{}", String::from_utf8_lossy(&c.stderr));
+    let vc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("o/backsim/mtf.json")).unwrap())
+            .unwrap();
+    assert!(vc["cell_model"].as_str().unwrap().starts_with("cell"));
+    let (e_point, e_cell): (Vec<f64>, Vec<f64>) = fields
+        .iter()
+        .zip(vc["fields"].as_array().unwrap())
+        .map(|(p, c)| {
+            let b = &c["power"];
+            let sum: f64 = [
+                "substrate_cut",
+                "outside_region",
+                "post_loss",
+                "sensor_cut",
+                "evanescent",
+                "cell_orders",
+                "psf_window",
+            ]
+            .iter()
+            .map(|k| b[*k].as_f64().unwrap())
+            .sum();
+            assert!(sum <= 1.0 + 1e-6 && sum > 0.98, "budget sums to {sum}: {b}");
+            (
+                p["efficiency"].as_f64().unwrap(),
+                c["efficiency"].as_f64().unwrap(),
+            )
+        })
+        .unzip();
+    assert!(e_cell[0] > 0.97 * e_point[0], "{e_cell:?} vs {e_point:?}");
+    let r70 = e_cell[1] / e_point[1];
+    assert!((0.45..0.7).contains(&r70), "70 deg: cell/point {r70}");
     // The report's bookkeeping: units, cut-offs 2 NA / lambda, miss = 1 - efficiency, the
     // USAF 1951 group 8 element 3 target (322.5 lp/mm, 1.55 um lines, BRIEF).
     for f in fields {
@@ -1201,7 +1255,7 @@ fn power_budget_is_a_partition_and_the_landing_map_finds_the_image() {
         // brightest bin contains the image.
         let l = &c.landing;
         let total: f64 = l.power.iter().sum();
-        let after = b.aperture * (region - b.post_loss - b.evanescent);
+        let after = b.aperture * (region - b.post_loss - b.evanescent - b.cell_orders);
         assert!(
             (total - after).abs() < 1e-9 * after,
             "{angle}: map {total} vs {after}"
@@ -1342,5 +1396,167 @@ fn mtf50_of_the_diffraction_limit() {
         mtf50(&curve[..20]),
         None,
         "the curve above 0.5 everywhere has no MTF50"
+    );
+}
+
+/// The post as its cell: an N-level stair grating (one lattice cell per level, phases
+/// 2 pi k / N) is piecewise constant, and its first-order efficiency is the classical
+/// sinc^2(1 / N) (0.684, 0.811, 0.935 for N = 3, 4, 7); the rest of the power is in the
+/// lattice's higher orders. The cell model's accounting must give exactly that, and a brute-force
+/// direct sum over m x m sub-samples per cell must converge to it as 1 / m^2. The point-sample
+/// model puts all the power in the first order (efficiency 1).
+///
+/// Then the same stairs under an oblique incident wave, the way the lens works at wide field:
+/// the posts multiply whole cells of the tilted wave, so the share kept is sinc^2 of the
+/// modulation's frequency (output minus incident), which a brute-force direct sum confirms.
+#[test]
+fn a_stair_grating_keeps_exactly_the_cells_zero_order_share() {
+    use metafab::backsim::propagate::asm::cell_factor;
+    let p = 0.22;
+    for levels in [3usize, 4, 7] {
+        let n = levels * 32;
+        let g = Grid {
+            n,
+            pitch_um: p,
+            cx_um: 0.0,
+            cy_um: 0.0,
+        };
+        let field: Vec<Complex64> = (0..n * n)
+            .map(|k| Complex64::from_polar(1.0, TAU * ((k % n) % levels) as f64 / levels as f64))
+            .collect();
+        let exact = (PI / levels as f64).sin().powi(2) / (PI / levels as f64).powi(2);
+        assert!((cell_factor(p, 1.0 / (levels as f64 * p), 0.0).powi(2) - exact).abs() < 1e-15);
+        let cells = metafab::backsim::propagate::asm::Cells {
+            side_um: p,
+            carrier_per_um: [0.0, 0.0],
+        };
+        for (cell, want) in [(Some(cells), exact), (None, 1.0)] {
+            let plan = AsmPlan::new(
+                AsmSpec {
+                    grid: g,
+                    wavelength_um: WL,
+                    // Glass, so the first order of N = 3 (2.27 / 1.5 cycles/um) propagates.
+                    layers: vec![Layer {
+                        thickness_um: 1.0,
+                        index: 1.46,
+                    }],
+                    method: Method::BandLimited(BandLimit {
+                        offset_um: [0.0, 0.0],
+                        half_range_um: [g.width_um() / 2.0; 2],
+                    }),
+                    alias_tolerance: 0.0,
+                    cell_um: cell,
+                },
+                &mut FftPlanner::new(),
+            )
+            .unwrap();
+            let mut u = field.clone();
+            let mut tmp = vec![Complex64::new(0.0, 0.0); n * n];
+            let acc = plan.propagate(&mut u, &mut tmp).unwrap();
+            let kept = acc.power_kept / acc.power_in;
+            assert!(
+                (kept - want).abs() < 1e-9,
+                "N = {levels}, cell {cell:?}: kept {kept}"
+            );
+            assert!(
+                (acc.power_cell_orders / acc.power_in - (1.0 - want)).abs() < 1e-9,
+                "{acc:?}"
+            );
+            // Power is conserved by the transfer function: what arrives is what was kept.
+            let out = metafab::backsim::propagate::power(&u, p);
+            assert!(
+                (out / acc.power_in - want).abs() < 1e-9,
+                "N = {levels}: {out}"
+            );
+        }
+        // Brute force: the first order of the same stairs sampled m times per cell, by a
+        // direct sum over one period, converges to sinc^2(1 / N) as 1 / m^2.
+        let mut errs = Vec::new();
+        for m in [2usize, 4, 8, 16] {
+            let nm = levels * m;
+            let a: Complex64 = (0..nm)
+                .map(|s| {
+                    let level = (s / m) as f64;
+                    Complex64::from_polar(1.0, TAU * level / levels as f64)
+                        * Complex64::from_polar(1.0, -TAU * s as f64 / nm as f64)
+                })
+                .sum::<Complex64>()
+                / nm as f64;
+            errs.push((a.norm_sqr() - exact).abs());
+        }
+        for w in errs.windows(2) {
+            let ratio = w[0] / w[1];
+            assert!(
+                (ratio - 4.0).abs() < 0.2,
+                "N = {levels}: errors {errs:?} not 1/m^2"
+            );
+        }
+        assert!(errs[3] < 2e-3, "N = {levels}: {errs:?}");
+    }
+    // A wave incident at 1.5 cycles/um meets stairs that take it back to 1.5 - 1 / (3 p)
+    // = -0.015 cycles/um (nearly normal out): kept share sinc^2(1 / 3), not sinc^2 of the
+    // output frequency (which is ~1).
+    let (levels, n) = (3usize, 96usize);
+    let g = Grid {
+        n,
+        pitch_um: p,
+        cx_um: 0.0,
+        cy_um: 0.0,
+    };
+    let f_in = 7.0 / g.width_um() * 4.0; // a grid frequency: 28 / (96 * 0.22) = 1.326
+    let f_mod = -1.0 / (levels as f64 * p);
+    let sample = |x: f64, level: usize| {
+        Complex64::from_polar(1.0, TAU * f_in * x)
+            * Complex64::from_polar(1.0, -TAU * level as f64 / levels as f64)
+    };
+    let field: Vec<Complex64> = (0..n * n)
+        .map(|k| sample(g.x(k % n), (k % n) % levels))
+        .collect();
+    let cells = metafab::backsim::propagate::asm::Cells {
+        side_um: p,
+        carrier_per_um: [f_in, 0.0],
+    };
+    let plan = AsmPlan::new(
+        AsmSpec {
+            grid: g,
+            wavelength_um: WL,
+            layers: vec![Layer {
+                thickness_um: 1.0,
+                index: 1.46,
+            }],
+            method: Method::BandLimited(BandLimit {
+                offset_um: [0.0, 0.0],
+                half_range_um: [g.width_um() / 2.0; 2],
+            }),
+            alias_tolerance: 0.0,
+            cell_um: Some(cells),
+        },
+        &mut FftPlanner::new(),
+    )
+    .unwrap();
+    let mut u = field;
+    let mut tmp = vec![Complex64::new(0.0, 0.0); n * n];
+    let acc = plan.propagate(&mut u, &mut tmp).unwrap();
+    let kept = acc.power_kept / acc.power_in;
+    // Brute force: the cell field (tilted wave times the cell's constant modulation), sampled
+    // 64 times per cell over one period, projected on the output frequency f_in + f_mod.
+    let m = 64usize;
+    let nm = levels * m;
+    let a: Complex64 = (0..nm)
+        .map(|s| {
+            let x = (s as f64 + 0.5) * p / m as f64;
+            sample(x, s / m) * Complex64::from_polar(1.0, -TAU * (f_in + f_mod) * x)
+        })
+        .sum::<Complex64>()
+        / nm as f64;
+    let brute = a.norm_sqr();
+    let exact = (PI / 3.0).sin().powi(2) / (PI / 3.0).powi(2);
+    assert!(
+        (brute - exact).abs() < 1e-4,
+        "brute force {brute} vs {exact}"
+    );
+    assert!(
+        (kept - exact).abs() < 1e-9,
+        "cell model kept {kept} vs {exact}"
     );
 }

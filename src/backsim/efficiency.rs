@@ -104,6 +104,7 @@ pub fn accumulate_landing(
     layers: &[Layer],
     wavelength_um: f64,
     w: f64,
+    cells: Option<crate::backsim::propagate::asm::Cells>,
     map: &mut LandingMap,
 ) {
     let n = grid.n;
@@ -112,7 +113,10 @@ pub fn accumulate_landing(
         let fx = grid.freq(kx);
         for ky in 0..n {
             let fy = grid.freq(ky);
-            let p = spec_t[kx * n + ky].norm_sqr();
+            let mut p = spec_t[kx * n + ky].norm_sqr();
+            if let Some(c) = cells {
+                p *= c.factor(fx, fy).powi(2);
+            }
             if p == 0.0 {
                 continue;
             }

@@ -6,7 +6,8 @@
 use super::efficiency::{accumulate_landing, power_in_disc, spot_figures, LandingMap};
 use super::metasurface::{apply, post_table, PostSource};
 use super::mtf::{diffraction_mtf, effective_pupil, mtf50, mtf_curve, EffectivePupil};
-use super::options::{BacksimOptions, Polarisations};
+use super::options::{BacksimOptions, CellModel, Polarisations};
+use super::propagate::asm::Cells;
 use super::propagate::{fft_size, power, Layer};
 use super::psf::{Psf, SensorStep};
 use super::pupil::{aperture_field, SubstrateStep};
@@ -146,6 +147,9 @@ pub struct PowerBudget {
     pub sensor_cut: f64,
     /// Evanescent after the metasurface.
     pub evanescent: f64,
+    /// Sent by the cells into the lattice's higher orders (cell model; 0 for point samples).
+    #[serde(default)]
+    pub cell_orders: f64,
     /// In the PSF window.
     pub psf_window: f64,
     /// In the focal disc (3 x FWHM radius): the focusing efficiency.
@@ -296,6 +300,12 @@ pub fn simulate(
         layers.clone(),
         b_ms,
         opts.psf_half_width_um,
+        // Each post multiplies its whole cell of the incident wave (lateral frequency
+        // sin(theta) / lambda, conserved through the substrate) by one transmission.
+        (opts.cell_model == CellModel::Cell).then_some(Cells {
+            side_um: p,
+            carrier_per_um: [sin_t / wl, 0.0],
+        }),
         planner,
     )?;
     let pols: &[(Polarisation, f64)] = match opts.polarisations {
@@ -315,7 +325,7 @@ pub fn simulate(
         power: vec![0.0; nx * (nx / 2)],
     };
     let mut psf: Option<Psf> = None;
-    let (mut p_t, mut p_zero, mut p_scut, mut p_ev) = (0.0, 0.0, 0.0, 0.0);
+    let (mut p_t, mut p_zero, mut p_scut, mut p_ev, mut p_cell) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for &(pol, w) in pols {
         let table = post_table(library, wl, incidence_deg, pol);
         buf.field.copy_from_slice(&buf.aperture);
@@ -332,10 +342,19 @@ pub fn simulate(
         let pt = power(&buf.field, p);
         p_t += w * pt;
         sens.plan.spectrum(&mut buf.field, &mut buf.tmp);
-        accumulate_landing(&out, &buf.tmp, &layers, wl, w, &mut landing);
+        accumulate_landing(
+            &out,
+            &buf.tmp,
+            &layers,
+            wl,
+            w,
+            sens.plan.spec.cell_um,
+            &mut landing,
+        );
         let a = sens.plan.account(&buf.tmp);
         p_scut += w * a.power_aliased;
         p_ev += w * a.power_evanescent;
+        p_cell += w * a.power_cell_orders;
         sens.plan.apply(&mut buf.tmp);
         sens.plan.inverse(&mut buf.tmp, &mut buf.field);
         Psf::accumulate(
@@ -372,6 +391,7 @@ pub fn simulate(
         zero_order: p_zero / p_ap,
         sensor_cut: p_scut / p_ap,
         evanescent: p_ev / p_ap,
+        cell_orders: p_cell / p_ap,
         psf_window: psf.power() / p_ap,
         focal_disc: p_disc / p_ap,
     };

@@ -221,6 +221,11 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
             Polarisations::Tm => "TM only",
         }
         .into(),
+        cell_model: match opts.cell_model {
+            options::CellModel::Cell => "cell: each post multiplies its whole lattice cell of the incident wave by its transmission; the piecewise-constant field's higher lattice orders (sinc^2 of the modulation frequency, output minus incident) are lost to the image (power.cell_orders)",
+            options::CellModel::Point => "point: one complex sample per post, propagated as a band-limited field (no higher lattice orders)",
+        }
+        .into(),
         fields,
         usaf: UsafResult {
             group: 8,

@@ -18,6 +18,19 @@ pub enum Polarisations {
     Tm,
 }
 
+/// What one complex sample per post stands for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CellModel {
+    /// Each post is its whole lattice cell: the field is piecewise constant, and the power its
+    /// cells send into the lattice's higher orders is lost to the image (exact for the
+    /// piecewise-constant field; see `propagate::asm::cell_factor`).
+    Cell,
+    /// Each post is one point sample of a band-limited field (no higher orders: overestimates
+    /// the efficiency where the local phase gradient is steep, at the rim).
+    Point,
+}
+
 /// Options of the back-simulation stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -43,6 +56,8 @@ pub struct BacksimOptions {
     pub substrate_cut_tolerance: f64,
     /// Bin size (um) of the coarse map of where the light lands on the sensor.
     pub miss_map_bin_um: f64,
+    /// What a post's sample stands for (the post as its cell, or a point).
+    pub cell_model: CellModel,
 }
 
 impl Default for BacksimOptions {
@@ -56,6 +71,7 @@ impl Default for BacksimOptions {
             polarisations: Polarisations::Both,
             substrate_cut_tolerance: 5e-3,
             miss_map_bin_um: 50.0,
+            cell_model: CellModel::Cell,
         }
     }
 }

@@ -22,7 +22,9 @@ pub struct SensorStep {
 
 impl SensorStep {
     /// Plan: input window `input`, output centred on lattice column `image_site`, source
-    /// half-width `a`, clean region half-width `b`.
+    /// half-width `a`, clean region half-width `b`; `cell_um`: the samples are cells (the cell
+    /// factor is in the transfer function).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         input: Grid,
         image_site: i64,
@@ -30,6 +32,7 @@ impl SensorStep {
         layers: Vec<Layer>,
         a_um: f64,
         b_um: f64,
+        cell_um: Option<super::propagate::asm::Cells>,
         planner: &mut FftPlanner<f64>,
     ) -> Result<Self> {
         let output = Grid {
@@ -53,6 +56,7 @@ impl SensorStep {
                     half_range_um: [half, half],
                 }),
                 alias_tolerance: 0.0,
+                cell_um,
             },
             planner,
         )?;

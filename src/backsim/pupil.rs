@@ -110,6 +110,7 @@ impl SubstrateStep {
                     half_range_um: [half, half],
                 }),
                 alias_tolerance: 0.0,
+                cell_um: None,
             },
             planner,
         )?;

@@ -22,6 +22,10 @@ pub struct BacksimReport {
     pub sampling: Sampling,
     /// Polarisation rule.
     pub polarisation: String,
+    /// What each post's sample stands for (`cell` or `point`, with its definition; empty in
+    /// reports written before the cell model, which were point samples).
+    #[serde(default)]
+    pub cell_model: String,
     pub fields: Vec<FieldResult>,
     pub usaf: UsafResult,
     /// Warnings (also printed by the CLI).

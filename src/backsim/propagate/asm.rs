@@ -43,6 +43,46 @@ pub struct AsmSpec {
     pub method: Method,
     /// Largest fraction of the input power allowed in aliased bins for `Method::Plain`.
     pub alias_tolerance: f64,
+    /// The input samples are a lattice of cells, not points ([`Cells`]). `None`: point
+    /// samples.
+    pub cell_um: Option<Cells>,
+}
+
+/// A field made of square cells of side `side_um`, each a constant modulation of an incident
+/// plane wave of spatial frequency `carrier_per_um` (cycles/um): a metasurface whose every post
+/// multiplies its whole cell of the incident field by one transmission. Its spectrum is the
+/// samples' times `cell_factor(side, f - carrier)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cells {
+    pub side_um: f64,
+    pub carrier_per_um: [f64; 2],
+}
+
+impl Cells {
+    /// The zero-order amplitude factor at (fx, fy).
+    pub fn factor(&self, fx: f64, fy: f64) -> f64 {
+        cell_factor(
+            self.side_um,
+            fx - self.carrier_per_um[0],
+            fy - self.carrier_per_um[1],
+        )
+    }
+}
+
+/// The zero-order share of a piecewise-constant lattice field: a field constant on square cells
+/// of side `p` has, in the grid's band (|f| <= 1 / (2 p)), the samples' spectrum times
+/// sinc(p fx) sinc(p fy) (normalised sinc, sin(pi x) / (pi x)); the rest of its power,
+/// `1 - sinc^2(p fx) sinc^2(p fy)` of each bin, is in the replicas at f + (m, n) / p, the
+/// lattice's higher orders. Exact by Parseval: the replicas' sinc^2 sum to one.
+pub fn cell_factor(p_um: f64, fx: f64, fy: f64) -> f64 {
+    let sinc = |x: f64| {
+        if x.abs() < 1e-12 {
+            1.0
+        } else {
+            (std::f64::consts::PI * x).sin() / (std::f64::consts::PI * x)
+        }
+    };
+    sinc(p_um * fx) * sinc(p_um * fy)
 }
 
 /// Bin classes.
@@ -61,6 +101,10 @@ pub struct Propagated {
     pub power_aliased: f64,
     /// Power in evanescent components (dropped).
     pub power_evanescent: f64,
+    /// Power in the lattice's higher orders (cell model only): beyond the grid's band, so
+    /// evanescent in air wherever lambda > 2 p, and otherwise travelling at angles that miss
+    /// the image; dropped.
+    pub power_cell_orders: f64,
 }
 
 /// A planned propagation.
@@ -71,6 +115,8 @@ pub struct AsmPlan {
     /// Transfer function, transposed natural order (`[kx * n + ky]`).
     h: Vec<Complex64>,
     class: Vec<u8>,
+    /// Zero-order power share of each bin (the cell factor squared; empty for point samples).
+    cell_share: Vec<f64>,
 }
 
 impl AsmPlan {
@@ -124,13 +170,23 @@ impl AsmPlan {
                         }
                     }
                     hrow[ky] = transfer(&spec.layers, spec.wavelength_um, fx, fy, offset);
+                    if let Some(c) = spec.cell_um {
+                        hrow[ky] *= c.factor(fx, fy);
+                    }
                 }
             });
+        let cell_share = match spec.cell_um {
+            None => Vec::new(),
+            Some(c) => (0..n * n)
+                .map(|k| c.factor(g.freq(k / n), g.freq(k % n)).powi(2))
+                .collect(),
+        };
         Ok(AsmPlan {
             spec,
             fft,
             h,
             class,
+            cell_share,
         })
     }
 
@@ -148,22 +204,33 @@ impl AsmPlan {
     pub fn account(&self, spec_t: &[Complex64]) -> Propagated {
         let p2 = self.spec.grid.pitch_um.powi(2);
         let norm = p2 / (self.n() * self.n()) as f64;
+        let n = self.n();
+        // Each bin's power splits into its zero-order share (classified) and the cell's
+        // higher orders (index 3).
         let sums = spec_t
-            .par_chunks(self.n())
-            .zip(self.class.par_chunks(self.n()))
-            .map(|(s, c)| {
-                let mut acc = [0.0f64; 3];
-                for (v, &k) in s.iter().zip(c) {
-                    acc[k as usize] += v.norm_sqr();
+            .par_chunks(n)
+            .zip(self.class.par_chunks(n))
+            .enumerate()
+            .map(|(kx, (s, c))| {
+                let mut acc = [0.0f64; 4];
+                for (ky, (v, &k)) in s.iter().zip(c).enumerate() {
+                    let p = v.norm_sqr();
+                    let share = self.cell_share.get(kx * n + ky).copied().unwrap_or(1.0);
+                    acc[k as usize] += p * share;
+                    acc[3] += p * (1.0 - share);
                 }
                 acc
             })
-            .reduce(|| [0.0; 3], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2]]);
+            .reduce(
+                || [0.0; 4],
+                |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]],
+            );
         Propagated {
-            power_in: (sums[0] + sums[1] + sums[2]) * norm,
+            power_in: (sums[0] + sums[1] + sums[2] + sums[3]) * norm,
             power_kept: sums[0] * norm,
             power_aliased: sums[1] * norm,
             power_evanescent: sums[2] * norm,
+            power_cell_orders: sums[3] * norm,
         }
     }
 
