@@ -1560,3 +1560,74 @@ fn a_stair_grating_keeps_exactly_the_cells_zero_order_share() {
         "cell model kept {kept} vs {exact}"
     );
 }
+
+/// `--ideal N`: the design on N unit-amplitude levels, written beside (not over) the masks'
+/// back-simulation: nothing lost at the posts, more light in focus than real meta-atoms give,
+/// and the report says what it is. N outside 2..=256 is refused.
+#[test]
+fn an_ideal_metasurface_is_simulated_beside_the_masks_and_loses_nothing_at_the_posts() {
+    let dir = crate::util::tempdir();
+    let d = dir.path();
+    let recipe = quick_recipe(d, "[0.0]", "[0.532]");
+    let r = recipe.to_str().unwrap();
+    let o = crate::util::metafab(d, &["design", r, "--out", "o", "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for args in [
+        vec!["backsim", r, "--out", "o", "--quiet", "--synthetic-library"],
+        vec![
+            "backsim",
+            r,
+            "--out",
+            "o",
+            "--quiet",
+            "--synthetic-library",
+            "--ideal",
+            "7",
+        ],
+    ] {
+        let o = crate::util::metafab(d, &args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let read = |p: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join(p)).unwrap()).unwrap()
+    };
+    let (real, ideal) = (
+        read("o/backsim/mtf.json"),
+        read("o/backsim_ideal7/mtf.json"),
+    );
+    assert!(
+        ideal["library"].as_str().unwrap().starts_with("ideal7"),
+        "{}",
+        ideal["library"]
+    );
+    assert!(ideal["warnings"][0]
+        .as_str()
+        .unwrap()
+        .contains("ideal 7-level"));
+    let (fr, fi) = (&real["fields"][0], &ideal["fields"][0]);
+    assert!(
+        fi["power"]["post_loss"].as_f64().unwrap().abs() < 1e-9,
+        "{}",
+        fi["power"]
+    );
+    assert!(fr["power"]["post_loss"].as_f64().unwrap() > 0.04);
+    assert!(fi["efficiency"].as_f64().unwrap() > fr["efficiency"].as_f64().unwrap());
+    for n in ["1", "1000"] {
+        let o = crate::util::metafab(
+            d,
+            &[
+                "backsim",
+                r,
+                "--out",
+                "o",
+                "--quiet",
+                "--synthetic-library",
+                "--ideal",
+                n,
+            ],
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains("ideal_levels"), "{err}");
+    }
+}

@@ -104,7 +104,7 @@ pub fn accumulate_landing(
     layers: &[Layer],
     wavelength_um: f64,
     w: f64,
-    cells: Option<crate::backsim::propagate::asm::Cells>,
+    cells: Option<(&[f64], &[f64])>,
     map: &mut LandingMap,
 ) {
     let n = grid.n;
@@ -114,8 +114,8 @@ pub fn accumulate_landing(
         for ky in 0..n {
             let fy = grid.freq(ky);
             let mut p = spec_t[kx * n + ky].norm_sqr();
-            if let Some(c) = cells {
-                p *= c.factor(fx, fy).powi(2);
+            if let Some((cx, cy)) = cells {
+                p *= (cx[kx] * cy[ky]).powi(2);
             }
             if p == 0.0 {
                 continue;

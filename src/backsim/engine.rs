@@ -348,7 +348,7 @@ pub fn simulate(
             &layers,
             wl,
             w,
-            sens.plan.spec.cell_um,
+            sens.plan.cell_axes(),
             &mut landing,
         );
         let a = sens.plan.account(&buf.tmp);

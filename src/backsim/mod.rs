@@ -278,17 +278,40 @@ pub fn stage(
         }
         Some(p) => (&p.library, p.library_file.clone()),
     };
-    let gds = dir.join(crate::io::names::METASURFACE_GDS);
-    let source: Box<dyn PostSource> = match (pdk, gds.is_file()) {
-        (Some(p), true) => {
-            progress.set_message("read GDS");
-            Box::new(crate::mask::MaskPosts::read(&gds, p, diameter)?)
+    let ideal;
+    let (library, library_file, out) = match options.ideal_levels {
+        Some(levels) => {
+            if !(2..=256).contains(&levels) {
+                return Err(Error::input(
+                    "--ideal",
+                    "ideal_levels",
+                    format!("{levels} levels (allowed: 2 to 256)"),
+                ));
+            }
+            ideal = synthetic::ideal_library(levels, library);
+            (
+                &ideal,
+                std::path::PathBuf::from(format!("<ideal {levels}-level metasurface>")),
+                dir.join(format!("backsim_ideal{levels}")),
+            )
         }
-        _ => Box::new(metasurface::DesignPosts::new(
+        None => (library, library_file, dir.join("backsim")),
+    };
+    let gds = dir.join(crate::io::names::METASURFACE_GDS);
+    let from_masks = pdk.is_some() && gds.is_file() && options.ideal_levels.is_none();
+    let source: Box<dyn PostSource> = if from_masks {
+        progress.set_message("read GDS");
+        Box::new(crate::mask::MaskPosts::read(
+            &gds,
+            pdk.expect("checked"),
+            diameter,
+        )?)
+    } else {
+        Box::new(metasurface::DesignPosts::new(
             design.phase.clone(),
             0.5 * diameter,
             library,
-        )),
+        ))
     };
     let inputs = Inputs {
         system,
@@ -301,13 +324,16 @@ pub fn stage(
         pdk: pdk.map(Pdk::record),
         source: source.as_ref(),
     };
-    let mut rep = run(&inputs, &dir.join("backsim"), progress)?;
-    if pdk.is_none() || !gds.is_file() {
+    let mut rep = run(&inputs, &out, progress)?;
+    if !from_masks {
         rep.warnings.insert(
             0,
-            "posts from the design phase, not from the masks (no metasurface.gds or synthetic library)".into(),
+            match options.ideal_levels {
+                Some(n) => format!("an ideal {n}-level metasurface on the design phase, not the masks (--ideal)"),
+                None => "posts from the design phase, not from the masks (no metasurface.gds or synthetic library)".into(),
+            },
         );
-        crate::io::write_json(dir.join("backsim").join("mtf.json"), &rep)?;
+        crate::io::write_json(out.join("mtf.json"), &rep)?;
     }
     Ok(rep)
 }

@@ -58,6 +58,12 @@ pub struct BacksimOptions {
     pub miss_map_bin_um: f64,
     /// What a post's sample stands for (the post as its cell, or a point).
     pub cell_model: CellModel,
+    /// Back-simulate an ideal metasurface of this many unit-amplitude phase levels on the
+    /// same lattice instead of the masks (each site at the level nearest the design phase),
+    /// written to `backsim_ideal<N>/`: the loss budget of sampling and quantisation alone.
+    /// Set by `metafab backsim --ideal N` only (not a recipe key: `run` simulates the masks).
+    #[serde(skip)]
+    pub ideal_levels: Option<usize>,
 }
 
 impl Default for BacksimOptions {
@@ -72,6 +78,7 @@ impl Default for BacksimOptions {
             substrate_cut_tolerance: 5e-3,
             miss_map_bin_um: 50.0,
             cell_model: CellModel::Cell,
+            ideal_levels: None,
         }
     }
 }

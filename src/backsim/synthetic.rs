@@ -65,3 +65,41 @@ pub fn synthetic_library() -> Library {
         },
     }
 }
+
+/// An ideal metasurface of `levels` posts on `like`'s lattice: unit amplitude, phase
+/// 2 pi k / levels, the same at every wavelength, angle and polarisation (what sampling and
+/// quantisation alone allow; no meta-atom is like this).
+pub fn ideal_library(levels: usize, like: &Library) -> Library {
+    let wavelengths: Vec<f64> = (0..=28).map(|i| 0.2 + 0.1 * i as f64).collect();
+    let angles: Vec<f64> = (0..=89).map(|i| i as f64).collect();
+    let table: Vec<Vec<Vec<[f64; 2]>>> = (0..levels)
+        .map(|k| {
+            let ph = TAU * k as f64 / levels as f64;
+            vec![vec![[ph.cos(), ph.sin()]; angles.len()]; wavelengths.len()]
+        })
+        .collect();
+    Library {
+        schema_version: LIBRARY_SCHEMA_VERSION,
+        material: format!("ideal{levels}"),
+        material_source: format!(
+            "ideal {levels}-level metasurface: unit amplitude, phases 2 pi k / {levels} at every wavelength and angle"
+        ),
+        cell: like.cell.clone(),
+        design_wavelength_um: like.design_wavelength_um,
+        harmonics: 0,
+        posts: (0..levels)
+            .map(|k| PostEntry {
+                diameter_um: like.cell.pitch_um * (0.2 + 0.5 * k as f64 / levels as f64),
+                phase_rad: TAU * k as f64 / levels as f64,
+                transmission: 1.0,
+                dphase_dd_rad_per_nm: 0.0,
+            })
+            .collect(),
+        table: ResponseTable {
+            wavelengths_um: wavelengths,
+            angles_deg: angles,
+            te: table.clone(),
+            tm: table,
+        },
+    }
+}

@@ -23,10 +23,19 @@ pub struct Args {
     /// Development only: use the synthetic 7-level library instead of the PDK's.
     #[arg(long)]
     synthetic_library: bool,
+    /// Back-simulate an ideal metasurface of N unit-amplitude phase levels on the same lattice
+    /// (each site at the level nearest the design phase) instead of the masks; writes
+    /// `DIR/backsim_ideal<N>/`. Splits the loss budget into sampling and quantisation against
+    /// the meta-atoms.
+    #[arg(long, value_name = "N")]
+    ideal: Option<usize>,
 }
 
 pub fn run(global: &Global, args: Args) -> Result<()> {
-    let loaded = metafab::recipe::load(&args.recipe)?;
+    let mut loaded = metafab::recipe::load(&args.recipe)?;
+    if args.ideal.is_some() {
+        loaded.recipe.backsim.ideal_levels = args.ideal;
+    }
     let out = args.out.unwrap_or_else(|| super::default_out_dir(&loaded));
     // A folder that does not exist holds no design: the read names the missing file.
     let _lock = out
@@ -34,7 +43,11 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
         .then(|| metafab::io::DirLock::acquire(&out))
         .transpose()?;
     let rep = run_in(global, &loaded, &out, &args.pdk, args.synthetic_library)?;
-    print_summary(global, &rep, &out.join("backsim"));
+    let sub = match loaded.recipe.backsim.ideal_levels {
+        Some(n) => format!("backsim_ideal{n}"),
+        None => "backsim".into(),
+    };
+    print_summary(global, &rep, &out.join(sub));
 
     Ok(())
 }

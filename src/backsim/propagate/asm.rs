@@ -115,8 +115,10 @@ pub struct AsmPlan {
     /// Transfer function, transposed natural order (`[kx * n + ky]`).
     h: Vec<Complex64>,
     class: Vec<u8>,
-    /// Zero-order power share of each bin (the cell factor squared; empty for point samples).
-    cell_share: Vec<f64>,
+    /// The cell factor per axis (separable: factor(fx, fy) = x[kx] y[ky]); empty for point
+    /// samples.
+    cell_x: Vec<f64>,
+    cell_y: Vec<f64>,
 }
 
 impl AsmPlan {
@@ -150,6 +152,17 @@ impl AsmPlan {
             _ => (BandLimit::matsushima(&g, spec.method.offset()), false),
         };
         let offset = limit.offset_um;
+        let (cell_x, cell_y): (Vec<f64>, Vec<f64>) = match spec.cell_um {
+            None => (Vec::new(), Vec::new()),
+            Some(c) => (
+                (0..n)
+                    .map(|k| cell_factor(c.side_um, g.freq(k) - c.carrier_per_um[0], 0.0))
+                    .collect(),
+                (0..n)
+                    .map(|k| cell_factor(c.side_um, 0.0, g.freq(k) - c.carrier_per_um[1]))
+                    .collect(),
+            ),
+        };
         let mut h = vec![Complex64::new(0.0, 0.0); n * n];
         let mut class = vec![KEPT; n * n];
         h.par_chunks_mut(n)
@@ -170,24 +183,24 @@ impl AsmPlan {
                         }
                     }
                     hrow[ky] = transfer(&spec.layers, spec.wavelength_um, fx, fy, offset);
-                    if let Some(c) = spec.cell_um {
-                        hrow[ky] *= c.factor(fx, fy);
+                    if !cell_x.is_empty() {
+                        hrow[ky] *= cell_x[kx] * cell_y[ky];
                     }
                 }
             });
-        let cell_share = match spec.cell_um {
-            None => Vec::new(),
-            Some(c) => (0..n * n)
-                .map(|k| c.factor(g.freq(k / n), g.freq(k % n)).powi(2))
-                .collect(),
-        };
         Ok(AsmPlan {
             spec,
             fft,
             h,
             class,
-            cell_share,
+            cell_x,
+            cell_y,
         })
+    }
+
+    /// The cell factor per axis (`factor(kx, ky) = x[kx] y[ky]`), `None` for point samples.
+    pub fn cell_axes(&self) -> Option<(&[f64], &[f64])> {
+        (!self.cell_x.is_empty()).then_some((&self.cell_x[..], &self.cell_y[..]))
     }
 
     /// Grid size.
@@ -215,7 +228,11 @@ impl AsmPlan {
                 let mut acc = [0.0f64; 4];
                 for (ky, (v, &k)) in s.iter().zip(c).enumerate() {
                     let p = v.norm_sqr();
-                    let share = self.cell_share.get(kx * n + ky).copied().unwrap_or(1.0);
+                    let share = if self.cell_x.is_empty() {
+                        1.0
+                    } else {
+                        (self.cell_x[kx] * self.cell_y[ky]).powi(2)
+                    };
                     acc[k as usize] += p * share;
                     acc[3] += p * (1.0 - share);
                 }
