@@ -1399,6 +1399,29 @@ fn mtf50_of_the_diffraction_limit() {
     );
 }
 
+/// A 1 um glass layer (the first order of a 3-level stair, 2.27 / 1.5 cycles/um, propagates)
+/// under a band limit that keeps the whole window.
+fn glass_plan(g: Grid, cells: Option<metafab::backsim::propagate::asm::Cells>) -> AsmPlan {
+    AsmPlan::new(
+        AsmSpec {
+            grid: g,
+            wavelength_um: WL,
+            layers: vec![Layer {
+                thickness_um: 1.0,
+                index: 1.46,
+            }],
+            method: Method::BandLimited(BandLimit {
+                offset_um: [0.0, 0.0],
+                half_range_um: [g.width_um() / 2.0; 2],
+            }),
+            alias_tolerance: 0.0,
+            cell_um: cells,
+        },
+        &mut FftPlanner::new(),
+    )
+    .unwrap()
+}
+
 /// The post as its cell: an N-level stair grating (one lattice cell per level, phases
 /// 2 pi k / N) is piecewise constant, and its first-order efficiency is the classical
 /// sinc^2(1 / N) (0.684, 0.811, 0.935 for N = 3, 4, 7); the rest of the power is in the
@@ -1431,25 +1454,7 @@ fn a_stair_grating_keeps_exactly_the_cells_zero_order_share() {
             carrier_per_um: [0.0, 0.0],
         };
         for (cell, want) in [(Some(cells), exact), (None, 1.0)] {
-            let plan = AsmPlan::new(
-                AsmSpec {
-                    grid: g,
-                    wavelength_um: WL,
-                    // Glass, so the first order of N = 3 (2.27 / 1.5 cycles/um) propagates.
-                    layers: vec![Layer {
-                        thickness_um: 1.0,
-                        index: 1.46,
-                    }],
-                    method: Method::BandLimited(BandLimit {
-                        offset_um: [0.0, 0.0],
-                        half_range_um: [g.width_um() / 2.0; 2],
-                    }),
-                    alias_tolerance: 0.0,
-                    cell_um: cell,
-                },
-                &mut FftPlanner::new(),
-            )
-            .unwrap();
+            let plan = glass_plan(g, cell);
             let mut u = field.clone();
             let mut tmp = vec![Complex64::new(0.0, 0.0); n * n];
             let acc = plan.propagate(&mut u, &mut tmp).unwrap();
@@ -1516,24 +1521,7 @@ fn a_stair_grating_keeps_exactly_the_cells_zero_order_share() {
         side_um: p,
         carrier_per_um: [f_in, 0.0],
     };
-    let plan = AsmPlan::new(
-        AsmSpec {
-            grid: g,
-            wavelength_um: WL,
-            layers: vec![Layer {
-                thickness_um: 1.0,
-                index: 1.46,
-            }],
-            method: Method::BandLimited(BandLimit {
-                offset_um: [0.0, 0.0],
-                half_range_um: [g.width_um() / 2.0; 2],
-            }),
-            alias_tolerance: 0.0,
-            cell_um: Some(cells),
-        },
-        &mut FftPlanner::new(),
-    )
-    .unwrap();
+    let plan = glass_plan(g, Some(cells));
     let mut u = field;
     let mut tmp = vec![Complex64::new(0.0, 0.0); n * n];
     let acc = plan.propagate(&mut u, &mut tmp).unwrap();

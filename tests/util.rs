@@ -33,16 +33,21 @@ pub fn metafab(cwd: &Path, args: &[&str]) -> Output {
 /// Run the `metafab` binary with `args` in `cwd` with its stdout closed before the first
 /// write (the reader of `metafab ... | head -c 0` gone): every write gets EPIPE.
 pub fn metafab_stdout_closed(cwd: &Path, args: &[&str]) -> Output {
+    let mut child = spawn_piped(cwd, args);
+    drop(child.stdout.take());
+    child.wait_with_output().expect("wait for metafab")
+}
+
+/// Start the `metafab` binary with `args` in `cwd`, stdout and stderr piped.
+fn spawn_piped(cwd: &Path, args: &[&str]) -> std::process::Child {
     use std::process::Stdio;
-    let mut child = Command::new(env!("CARGO_BIN_EXE_metafab"))
+    Command::new(env!("CARGO_BIN_EXE_metafab"))
         .args(args)
         .current_dir(cwd)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .expect("run metafab");
-    drop(child.stdout.take());
-    child.wait_with_output().expect("wait for metafab")
+        .expect("run metafab")
 }
 
 /// Write `text` to `dir/name` and return the path.
@@ -78,17 +83,10 @@ pub struct Bounded {
 /// measured by the kernel (`wait4`).
 pub fn metafab_bounded(cwd: &Path, args: &[&str], limit: f64) -> Bounded {
     use std::io::Read;
-    use std::process::Stdio;
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::Arc;
     let t = std::time::Instant::now();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_metafab"))
-        .args(args)
-        .current_dir(cwd)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("run metafab");
+    let mut child = spawn_piped(cwd, args);
     let pid = child.id() as libc::pid_t;
     let (mut so, mut se) = (child.stdout.take().unwrap(), child.stderr.take().unwrap());
     let out = std::thread::spawn(move || {
