@@ -58,17 +58,6 @@ pub struct Cells {
     pub carrier_per_um: [f64; 2],
 }
 
-impl Cells {
-    /// The zero-order amplitude factor at (fx, fy).
-    pub fn factor(&self, fx: f64, fy: f64) -> f64 {
-        cell_factor(
-            self.side_um,
-            fx - self.carrier_per_um[0],
-            fy - self.carrier_per_um[1],
-        )
-    }
-}
-
 /// The zero-order share of a piecewise-constant lattice field: a field constant on square cells
 /// of side `p` has, in the grid's band (|f| <= 1 / (2 p)), the samples' spectrum times
 /// sinc(p fx) sinc(p fy) (normalised sinc, sin(pi x) / (pi x)); the rest of its power,
