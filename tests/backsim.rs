@@ -1600,6 +1600,20 @@ fn an_ideal_metasurface_is_simulated_beside_the_masks_and_loses_nothing_at_the_p
     );
     assert!(fr["power"]["post_loss"].as_f64().unwrap() > 0.04);
     assert!(fi["efficiency"].as_f64().unwrap() > fr["efficiency"].as_f64().unwrap());
+    // Both Strehls, each named: against the transmitted power, and against the aperture's
+    // (their ratio is the transmitted share of the aperture power).
+    for f in [fr, fi] {
+        let b = &f["power"];
+        let share = 1.0
+            - b["substrate_cut"].as_f64().unwrap()
+            - b["outside_region"].as_f64().unwrap()
+            - b["post_loss"].as_f64().unwrap();
+        let (s, sa) = (
+            f["strehl"].as_f64().unwrap(),
+            f["strehl_aperture"].as_f64().unwrap(),
+        );
+        assert!((sa / s - share).abs() < 1e-9, "{sa} / {s} vs {share}");
+    }
     for n in ["1", "1000"] {
         let o = crate::util::metafab(
             d,

@@ -169,6 +169,8 @@ pub struct CaseResult {
     pub image_height_um: f64,
     pub fwhm_um: f64,
     pub strehl: f64,
+    /// The Strehl against the power through the aperture (every loss in it).
+    pub strehl_aperture: f64,
     pub efficiency: f64,
     pub pupil: EffectivePupil,
     pub mtf_tangential: Vec<[f64; 2]>,
@@ -372,6 +374,7 @@ pub fn simulate(
     let pupil = effective_pupil(&layers, x_f, setup.aperture_radius_um, fig.peak_x_um);
     let omega = std::f64::consts::PI * pupil.na_tangential * pupil.na_sagittal / (wl * wl);
     let strehl = fig.peak / (p_t * omega);
+    let strehl_aperture = fig.peak / (p_ap * omega);
     let vc_t = 2.0 * pupil.na_tangential / wl * 1e3;
     let vc_s = 2.0 * pupil.na_sagittal / wl * 1e3;
     let vmax = vc_t.max(vc_s);
@@ -405,6 +408,7 @@ pub fn simulate(
         image_height_um: fig.centroid_x_um,
         fwhm_um: fig.fwhm_um,
         strehl,
+        strehl_aperture,
         efficiency: budget.focal_disc,
         pupil,
         mtf50_tangential: mtf50(&mtf_t),

@@ -169,6 +169,7 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
             angle_deg: c.angle_deg,
             wavelength_nm: c.wavelength_um * 1e3,
             strehl: c.strehl,
+            strehl_aperture: c.strehl_aperture,
             efficiency: c.efficiency,
             fwhm_um: c.fwhm_um,
             image_height_um: c.image_height_um,

@@ -38,7 +38,12 @@ pub struct BacksimReport {
 pub struct FieldResult {
     pub angle_deg: f64,
     pub wavelength_nm: f64,
+    /// Strehl against the transmitted power (post losses left out; see the definitions).
     pub strehl: f64,
+    /// Strehl against the power through the aperture (every loss in it; 0 in reports written
+    /// before it was recorded).
+    #[serde(default)]
+    pub strehl_aperture: f64,
     pub efficiency: f64,
     pub fwhm_um: f64,
     pub image_height_um: f64,
@@ -91,6 +96,8 @@ pub struct Definitions {
     pub mtf: String,
     pub diffraction_limit: String,
     pub strehl: String,
+    #[serde(default)]
+    pub strehl_aperture: String,
     pub fwhm: String,
     pub efficiency: String,
     pub miss_fraction: String,
@@ -105,7 +112,8 @@ impl Default for Definitions {
             psf: "intensity |u|^2 on the pixel plane (unit-amplitude incident plane wave), TE and TM averaged, in a +-psf_half_width window around the predicted image point".into(),
             mtf: "|FT of the line-spread function| normalised at 0, from the PSF window; tangential along x (plane of the field tilt), sagittal along y; [cycles_per_mm, value]".into(),
             diffraction_limit: "(2/pi)[acos s - s sqrt(1-s^2)], s = v/v_c, v_c = 2 NA/lambda with NA_t, NA_s the half-spreads of the air direction cosines s_x, s_y of the rays from the aperture's shadow on the metasurface to the image point".into(),
-            strehl: "PSF peak (3x3 paraboloid) / (P_t pi NA_t NA_s / lambda^2): the peak of the aberration-free PSF of the same effective pupil carrying the same transmitted power P_t (power after the metasurface, so post losses are not in the Strehl but scattered light is)".into(),
+            strehl: "PSF peak (3x3 paraboloid) / (P_t pi NA_t NA_s / lambda^2): the peak of the aberration-free PSF of the same effective pupil carrying the same transmitted power P_t (power after the metasurface, so post losses are not in the Strehl but scattered light and the cells' higher orders are)".into(),
+            strehl_aperture: "PSF peak / (P_aperture pi NA_t NA_s / lambda^2): the same peak against the power through the front aperture, so every loss (post loss, higher orders, scattering) is in it".into(),
             fwhm: "equivalent-area FWHM: diameter of the disc with the area where I > I_peak/2".into(),
             efficiency: "power within a disc of radius 3 x FWHM around the PSF peak / power through the front aperture (BRIEF; radius 3 x FWHM)".into(),
             miss_fraction: "1 - efficiency; its parts are in `power` (substrate cut, outside region, post loss, sensor cut = light landing beyond the PSF window's reach, evanescent); zero_order is the undiffracted (specular) part of the transmitted light, the central bright speckle of the seed".into(),
