@@ -262,3 +262,37 @@ fn a_second_process_on_the_folder_fails_at_once_and_cleanly() {
     assert!(completed >= 1);
     assert!(run(d, &r).is_empty());
 }
+
+#[test]
+fn another_metafab_executable_reruns_every_stage() {
+    let (dir, r) = setup();
+    let d = dir.path();
+    // The same program with one byte appended (an ELF runs the same): a different build, as far
+    // as the hash can tell, so nothing an older build wrote is trusted.
+    let exe = d.join("metafab-other");
+    let mut bytes = std::fs::read(env!("CARGO_BIN_EXE_metafab")).unwrap();
+    bytes.push(0);
+    std::fs::write(&exe, bytes).unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let o = std::process::Command::new(&exe)
+        .args([
+            "run",
+            &r,
+            "--out",
+            "o",
+            "--baseline",
+            "none.json",
+            "--quiet",
+        ])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert!(
+        matches!(o.status.code(), Some(0 | 3)),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let again: Vec<String> = ran(d).into_iter().filter(|s| s.1).map(|s| s.0).collect();
+    assert_eq!(again, ["design", "layout", "verify", "backsim"]);
+}

@@ -1,11 +1,11 @@
 //! `metafab run`: design, layout, verify and back-simulation in order, each skipped when the
-//! sha256 of its inputs (recipe text, upstream outputs, PDK files) matches the hash stored in
+//! sha256 of its inputs (recipe text, upstream outputs, PDK files, the metafab executable
+//! itself) matches the hash stored in
 //! `DIR/run.json` *and* every output it wrote still has the sha256 recorded when it was written
 //! (an output edited, emptied, replaced by a standalone command or left half-written by a killed
 //! one re-runs its stage); then the MTF regression against a baseline. The caller holds the
-//! folder's lock ([`crate::io::DirLock`]). A failed
-//! design rule or an MTF regression past tolerance makes the run fail (after every stage has
-//! run and `run.json` is written).
+//! folder's lock ([`crate::io::DirLock`]). A failed design rule or an MTF regression past
+//! tolerance makes the run fail (after every stage has run and `run.json` is written).
 
 use crate::error::{Error, Result};
 use crate::io::names;
@@ -123,7 +123,16 @@ pub fn run(
     // sha256, taken when they were read) stands for both files in every stage's input hash, so
     // a different PDK re-runs the stages, built in or not, and neither file is read again.
     let pdk = recipe.resolve_pdk(opts.pdk_dir.clone(), opts.library.clone())?;
-    let pdk_id = format!("pdk {} {}", pdk.library_sha256, pdk.rules_sha256);
+    // The program is an input too: a metafab built from other code (other physics, other
+    // defaults) re-runs every stage rather than trust what an older one wrote.
+    let exe_id = std::env::current_exe()
+        .ok()
+        .and_then(|p| crate::io::sha256_file(&p))
+        .unwrap_or_else(|| env!("CARGO_PKG_VERSION").to_string());
+    let pdk_id = format!(
+        "pdk {} {} metafab {exe_id}",
+        pdk.library_sha256, pdk.rules_sha256
+    );
     let recipe_file = recipe.path.clone();
     let f = |n: &str| dir.join(n);
     let (sys, r) = (&recipe.recipe.system, &recipe.recipe);
@@ -133,7 +142,7 @@ pub fn run(
             "design",
             vec![recipe_file.clone()],
             vec![f(names::DESIGN_JSON)],
-            String::new(),
+            format!("metafab {exe_id}"),
         ),
         (
             "layout",
