@@ -203,6 +203,22 @@ fn design_cli_writes_a_report_under_the_airy_radius() {
     assert_eq!(j["wavelength_um"].as_f64(), Some(0.532));
     assert_eq!(j["na_eff"].as_f64(), Some(0.167));
     assert!((airy - 0.61 * 0.532 / 0.167).abs() < 1e-12, "{airy}");
+    // The traced NA (the on-axis marginal ray) is the lens's, not the recipe's echo: it agrees
+    // within 0.003 with the wave-optics pupil the back-simulation found on the masks of this
+    // design (0.1903 at 0 deg in the committed baseline).
+    let na = j["na_traced"].as_f64().unwrap();
+    let base: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(repo().join("reports/mtf_baseline.json")).unwrap(),
+    )
+    .unwrap();
+    let na_bs = base["fields"][0]["diffraction_limit"]["pupil"]["na_tangential"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        (na - na_bs).abs() < 0.003,
+        "traced NA {na} vs backsim {na_bs}"
+    );
+    assert!((na - 0.167).abs() > 0.01, "{na}");
     // The optimised air gap plus the recipe's 100 um cover glass and 20 um to the pixels.
     let gap = j["air_gap_um"].as_f64().unwrap();
     assert!((300.0..700.0).contains(&gap), "air gap {gap}");

@@ -208,12 +208,27 @@ pub fn evaluate(
             .map(|(a, b)| ((a - b) / b).abs())
             .fold(0.0, f64::max);
     }
+    // The on-axis marginal ray: the NA the lens actually has.
+    let na_traced = trace::trace(
+        &sys,
+        phase,
+        trace::field_direction(0.0),
+        nalgebra::Vector2::new(sys.stop_radius_um, 0.0),
+    )
+    .map(|r| r.image_direction.norm())
+    .map_err(|l| {
+        Error::numerical(
+            "design",
+            format!("the on-axis marginal ray is lost ({})", l.describe()),
+        )
+    })?;
     Ok(DesignReport {
         recipe: origin.name.to_string(),
         version: origin.version.to_string(),
         wavelength_um: sys.wavelength_um,
         metasurface_diameter_um: s.metasurface.diameter_um,
         na_eff: s.optics.na_eff,
+        na_traced,
         airy_radius_um: airy,
         substrate_index: sys.n_substrate,
         cover_glass_index: sys.n_cover,

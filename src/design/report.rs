@@ -24,6 +24,10 @@ pub struct DesignReport {
     pub metasurface_diameter_um: f64,
     /// Effective NA of the recipe (sets the Airy radius).
     pub na_eff: f64,
+    /// The NA the traced lens has: n sin u of the on-axis marginal ray (through the stop's
+    /// edge) at the pixels (0 in files written before it was reported).
+    #[serde(default)]
+    pub na_traced: f64,
     /// Airy radius 0.61 lambda / NA (um).
     pub airy_radius_um: f64,
     /// Substrate index at the wavelength.

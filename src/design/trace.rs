@@ -42,6 +42,9 @@ pub struct RayPath {
     pub incidence_rad: f64,
     /// Landing point on the pixel plane (x, y) (um).
     pub image: Vector2<f64>,
+    /// Transverse direction cosines of the ray arriving at the pixels (in air): n sin u of its
+    /// angle to the axis.
+    pub image_direction: Vector2<f64>,
 }
 
 /// Direction in air of a field at `angle_deg` (tilted towards +x) and azimuth 0.
@@ -84,5 +87,6 @@ pub fn trace(
         metasurface: ms,
         incidence_rad,
         image: Vector2::new(ray.pos.x, ray.pos.y),
+        image_direction: Vector2::new(ray.dir.x, ray.dir.y),
     })
 }
