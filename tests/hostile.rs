@@ -123,7 +123,7 @@ fn hostile(cmd: &str, gds: &Path) -> Outcome {
             "{what}: error does not name the file: {stderr}"
         );
     }
-    for e in walk(&out) {
+    for e in files_under(&out) {
         let len = std::fs::metadata(&e).unwrap().len();
         let n = e.file_name().unwrap().to_string_lossy().to_string();
         assert!(
@@ -183,19 +183,6 @@ fn assert_finite(text: &str, what: &str) {
             "{what}: prints a non-finite number ({w})"
         );
     }
-}
-
-fn walk(d: &Path) -> Vec<PathBuf> {
-    let mut v = Vec::new();
-    for e in std::fs::read_dir(d).unwrap() {
-        let p = e.unwrap().path();
-        if p.is_dir() {
-            v.extend(walk(&p));
-        } else {
-            v.push(p);
-        }
-    }
-    v
 }
 
 fn corpus() -> Vec<PathBuf> {

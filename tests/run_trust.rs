@@ -45,22 +45,9 @@ fn setup() -> (tempfile::TempDir, String) {
 
 fn tmp_files(d: &Path) -> Vec<String> {
     let mut v = Vec::new();
-    for e in walk(d) {
+    for e in files_under(d) {
         if e.extension().is_some_and(|x| x == "tmp") {
             v.push(e.display().to_string());
-        }
-    }
-    v
-}
-
-fn walk(d: &Path) -> Vec<std::path::PathBuf> {
-    let mut v = Vec::new();
-    for e in std::fs::read_dir(d).unwrap().flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            v.extend(walk(&p));
-        } else {
-            v.push(p);
         }
     }
     v
@@ -112,7 +99,7 @@ fn every_tampered_output_reruns_its_stage_and_only_that() {
     // A 0-byte mtf.json, and a PSF file removed.
     std::fs::write(o.join("backsim/mtf.json"), "").unwrap();
     assert_eq!(run(d, &r), ["backsim"]);
-    let psf = walk(&o.join("backsim/psf"))
+    let psf = files_under(&o.join("backsim/psf"))
         .into_iter()
         .find(|p| p.extension().is_some_and(|x| x == "npy"))
         .unwrap();

@@ -50,6 +50,20 @@ fn spawn_piped(cwd: &Path, args: &[&str]) -> std::process::Child {
         .expect("run metafab")
 }
 
+/// Every file under `d`, recursively.
+pub fn files_under(d: &Path) -> Vec<PathBuf> {
+    let mut v = Vec::new();
+    for e in std::fs::read_dir(d).unwrap().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            v.extend(files_under(&p));
+        } else {
+            v.push(p);
+        }
+    }
+    v
+}
+
 /// Write `text` to `dir/name` and return the path.
 pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
