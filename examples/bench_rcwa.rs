@@ -85,7 +85,7 @@ fn ours(model: &CellModel, n: usize, f: Factorisation) -> (f64, f64, Vec<f64>, V
 fn main() {
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let (c, post) = materials::load("si_lowloss", &root.join("pdk/materials")).expect("material");
-    let model = CellModel::reference(c.key, post);
+    let model = CellModel::reference(c.key, post, 0.735);
     let media = model.media(0.532).expect("media");
     // Reference.
     let conv = std::fs::read_to_string(root.join("reports/rcwa_convergence.json"))

@@ -327,7 +327,17 @@ fn angle_lookup_uses_local_incidence_and_table_is_exact() {
         ..Default::default()
     };
     let plan = LookupPlan::new(&lib, 0.532, &design, &opts).unwrap();
-    assert!(plan.angle_step_deg.is_some());
+    // Per-angle tables for a library without post-layer tables, per-radius ones (incidence
+    // and leaving direction) for one with them.
+    assert_eq!(
+        plan.angle_step_deg.is_some(),
+        lib.layer.is_none(),
+        "{:?} {:?}",
+        plan.angle_step_deg,
+        plan.radius_step_um
+    );
+    let rim = plan.bin_at(30.0, || 35.0);
+    assert!(rim > 0);
     let mut differ = 0;
     let mut seed = 12345u64;
     for _ in 0..200_000 {
@@ -335,14 +345,14 @@ fn angle_lookup_uses_local_incidence_and_table_is_exact() {
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
         let w = (seed >> 11) as f64 / (1u64 << 53) as f64 * std::f64::consts::TAU;
-        for bin in [0, plan.angle_bin(35.0)] {
+        for bin in [0, rim] {
             assert_eq!(
                 plan.choose(w, bin),
                 plan.choose_exact(w, bin),
                 "w={w} bin={bin}"
             );
         }
-        if plan.choose(w, 0) != plan.choose(w, plan.angle_bin(35.0)) {
+        if plan.choose(w, 0) != plan.choose(w, rim) {
             differ += 1;
         }
     }

@@ -91,7 +91,15 @@ fn selection_picks_equal_phase_steps_on_an_ideal_sweep() {
             }
         })
         .collect();
-    let (_, chosen) = select::select(&sweep, 7, 0.05, 0.19, 2, 1.0).unwrap();
+    let angles = metafab::pdk::build::sweep::AngleSweep {
+        angles_deg: vec![0.0],
+        te: vec![sweep.iter().map(|s| s.amplitude).collect()],
+        tm: vec![sweep.iter().map(|s| s.amplitude).collect()],
+        t_normal: vec![],
+        r_normal: vec![],
+        t_angle: vec![],
+    };
+    let (_, chosen) = select::select(&sweep, &angles, &[1.0], 7, 0.05, 0.19, 2, 1.0).unwrap();
     assert_eq!(chosen.len(), 7);
     for c in &chosen {
         assert!(c.phase_error_rad.abs() < 0.05, "{c:?}");
@@ -427,5 +435,43 @@ fn library_with_a_number_beyond_f64_or_a_null_is_refused_naming_the_file() {
         let m = e.to_string();
         assert!(m.starts_with("pdk/library_si_lowloss.json: line "), "{m}");
         assert_eq!((e.exit_code(), m.lines().count()), (2, 1), "{m}");
+    }
+}
+
+/// The library's table is the post layer composed with the cover film (`pdk::exit`). Where
+/// only the zero order links the layer and the exit (normal incidence at 500 to 600 nm: the
+/// first orders in the cover decay as exp(-16 h / um)), the composition is the whole stack's
+/// RCWA to round-off; the build's own check says so.
+#[test]
+fn composed_table_equals_the_whole_stack_where_only_the_zero_order_couples() {
+    let pdk = crate::util::repo().join("pdk");
+    let mut o = tiny("si_lowloss");
+    o.harmonics = 2;
+    let b = build::build(&pdk, &o, &Progress::hidden()).unwrap();
+    assert!(!b.check_wavelengths_um.is_empty());
+    for (wi, w) in b.check_wavelengths_um.iter().enumerate() {
+        for (p, post) in b.composition[wi].iter().enumerate() {
+            let [te, tm] = post[0];
+            eprintln!("{w} um post {p} normal: TE {te:?} TM {tm:?}");
+            assert!(te[0] < 1e-6 && te[1] < 1e-6 && tm[0] < 1e-6 && tm[1] < 1e-6);
+        }
+    }
+    let layer = b.library.layer.as_ref().expect("layer tables");
+    assert_eq!(layer.t_te.len(), 7);
+    // Recomposing from the stored layer tables reproduces the table (the reader's path).
+    let film = b.library.exit_film(0.532).expect("film");
+    for k in 0..7 {
+        let t = b
+            .library
+            .layer_response(k, 0.532, 20.0, Polarisation::Tm, false)
+            .unwrap();
+        let r = b
+            .library
+            .layer_response(k, 0.532, 20.0, Polarisation::Tm, true)
+            .unwrap();
+        let s = film.n_cover * 20f64.to_radians().sin();
+        let a = metafab::pdk::exit::incoming(t, film.n_cover, s, true) * film.factor(r, s, true);
+        let want = b.library.transmission(k, 0.532, 20.0, Polarisation::Tm);
+        assert!((a - want).norm() < 1e-12, "post {k}: {a} vs {want}");
     }
 }

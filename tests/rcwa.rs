@@ -431,7 +431,7 @@ fn normal_vector_beats_laurent_at_low_harmonic_counts_on_the_pdk_post() {
         &crate::util::repo().join("pdk").join("materials"),
     )
     .unwrap();
-    let model = CellModel::reference("si_lowloss", si);
+    let model = CellModel::reference("si_lowloss", si, 0.735);
     let diameters = [0.08, 0.13, 0.18];
     let study = convergence::run(
         &model,

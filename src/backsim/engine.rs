@@ -4,9 +4,11 @@
 //! from the widest need) and prints nothing; [`simulate`] reuses caller-owned buffers.
 
 use super::efficiency::{accumulate_landing, power_in_disc, spot_figures, LandingMap};
-use super::metasurface::{apply, post_table, PostSource};
+use super::metasurface::{
+    apply, apply_leaving, post_table, LeavingTables, PostSource, WindowGeometry,
+};
 use super::mtf::{diffraction_mtf, effective_pupil, mtf50, mtf_curve, EffectivePupil};
-use super::options::{BacksimOptions, CellModel, Polarisations};
+use super::options::{BacksimOptions, CellModel, ExitModel, Polarisations};
 use super::propagate::asm::Cells;
 use super::propagate::{fft_size, power, Layer};
 use super::psf::{Psf, SensorStep};
@@ -329,9 +331,32 @@ pub fn simulate(
     let mut psf: Option<Psf> = None;
     let (mut p_t, mut p_zero, mut p_scut, mut p_ev, mut p_cell) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for &(pol, w) in pols {
-        let table = post_table(library, wl, incidence_deg, pol);
         buf.field.copy_from_slice(&buf.aperture);
-        apply(&mut buf.field, &buf.posts, &table)?;
+        let leaving = match opts.exit_model {
+            ExitModel::Leaving => LeavingTables::new(library, wl, incidence_deg, pol),
+            ExitModel::PlaneWave => None,
+        };
+        match &leaving {
+            Some(t) => apply_leaving(
+                &mut buf.field,
+                &buf.posts,
+                t,
+                &WindowGeometry {
+                    i0: site_f - c,
+                    j0: -c,
+                    n,
+                    pitch_um: p,
+                    sin_t,
+                    wavelength_um: wl,
+                    phase: &setup.phase,
+                },
+            )?,
+            None => apply(
+                &mut buf.field,
+                &buf.posts,
+                &post_table(library, wl, incidence_deg, pol),
+            )?,
+        }
         // Zero order: projection on the incident field.
         let (mut num, mut den) = (Complex64::new(0.0, 0.0), 0.0);
         for (f, a) in buf.field.iter().zip(&buf.aperture) {

@@ -5,7 +5,9 @@
 //! incidence angles within the aperture's diffracted field (one angle per field is used: the
 //! plane wave's, exact away from the aperture's shadow edge), higher lattice orders
 //! (evanescent in air for the PDK's wavelengths and a 220 nm pitch) and polarisation
-//! conversion. Posts come from a [`PostSource`]: the GDS masks ([`crate::mask::MaskPosts`]) or
+//! conversion. The exit into air is taken at the direction the light leaves each site
+//! ([`apply_leaving`], `pdk::exit`) when the library carries the post layer's own response,
+//! else at the plane wave's ([`post_table`], [`apply`]). Posts come from a [`PostSource`]: the GDS masks ([`crate::mask::MaskPosts`]) or
 //! the design's phase looked up in the library ([`DesignPosts`], when there is no mask).
 
 use crate::design::EvenPhase;
@@ -139,4 +141,233 @@ pub fn apply(field: &mut [Complex64], posts: &[u8], table: &[Complex64]) -> Resu
             *f *= table[idx];
         });
     Ok(())
+}
+
+/// Bins of the exit tables over the leaving direction `|s|` in [0, 1).
+const EXIT_BINS: usize = 2048;
+
+/// The exit at the direction the light leaves (`pdk::exit`): for one case (wavelength,
+/// incidence, incident polarisation), each post's incoming half and its exit factors for
+/// s- and p-polarised light against `|s_out|`. The last post entry is the bare site (no post:
+/// the silica cover alone, which reflects nothing back).
+#[derive(Debug, Clone)]
+pub struct LeavingTables {
+    incoming: Vec<Complex64>,
+    exit_s: Vec<Vec<Complex64>>,
+    exit_p: Vec<Vec<Complex64>>,
+    /// Incident TM (E in the x-z plane) rather than TE.
+    tm: bool,
+}
+
+impl LeavingTables {
+    /// The tables for `library` at `wavelength_um`, substrate incidence `angle_deg` (in the
+    /// x-z plane), incident polarisation `pol`; `None` when the library has no post-layer
+    /// tables (then only the plane wave's exit is known: [`post_table`]).
+    pub fn new(
+        library: &Library,
+        wavelength_um: f64,
+        angle_deg: f64,
+        pol: Polarisation,
+    ) -> Option<Self> {
+        let film = library.exit_film(wavelength_um)?;
+        let tm = pol == Polarisation::Tm;
+        let n = film.n_cover;
+        let s_in = n * angle_deg.to_radians().sin();
+        let np = library.posts.len();
+        let mut incoming = Vec::with_capacity(np + 1);
+        for k in 0..np {
+            let t = library.layer_response(k, wavelength_um, angle_deg, pol, false)?;
+            incoming.push(crate::pdk::exit::incoming(t, n, s_in, tm));
+        }
+        incoming.push(crate::pdk::exit::incoming(
+            Complex64::new(1.0, 0.0),
+            n,
+            s_in,
+            tm,
+        ));
+        let table = |p: Polarisation| -> Option<Vec<Vec<Complex64>>> {
+            let mut out = Vec::with_capacity(np + 1);
+            for k in 0..=np {
+                let mut row = Vec::with_capacity(EXIT_BINS + 1);
+                for b in 0..=EXIT_BINS {
+                    let s = b as f64 / EXIT_BINS as f64;
+                    let angle_c = (s / n).asin().to_degrees();
+                    let r = if k < np {
+                        library.layer_response(k, wavelength_um, angle_c, p, true)?
+                    } else {
+                        Complex64::new(0.0, 0.0)
+                    };
+                    row.push(film.factor(r, s, p == Polarisation::Tm));
+                }
+                out.push(row);
+            }
+            Some(out)
+        };
+        Some(LeavingTables {
+            incoming,
+            exit_s: table(Polarisation::Te)?,
+            exit_p: table(Polarisation::Tm)?,
+            tm,
+        })
+    }
+
+    /// Exit factor of entry `k` (posts, then bare) for light leaving at `s = (sx, sy)`: the s-
+    /// and p-factors mixed by the azimuth of `s` against the plane of incidence (the co-
+    /// polarised part; the cross-polarised part, `(X_p - X_s) sin cos`, is dropped).
+    #[inline]
+    fn exit(&self, k: usize, sx: f64, sy: f64) -> Complex64 {
+        let s2 = sx * sx + sy * sy;
+        let s = s2.sqrt();
+        let x = s * EXIT_BINS as f64;
+        let b = x as usize;
+        if b >= EXIT_BINS {
+            return Complex64::new(0.0, 0.0);
+        }
+        let f = x - b as f64;
+        let lerp = |t: &[Complex64]| t[b] * (1.0 - f) + t[b + 1] * f;
+        let (xs, xp) = (lerp(&self.exit_s[k]), lerp(&self.exit_p[k]));
+        let c2 = if s2 > 0.0 { sx * sx / s2 } else { 1.0 };
+        // TE incidence (E along y): E.s_hat = cos, E.p_hat = sin of the azimuth; TM swaps.
+        if self.tm {
+            xs * (1.0 - c2) + xp * c2
+        } else {
+            xs * c2 + xp * (1.0 - c2)
+        }
+    }
+}
+
+/// Where the window lies and what deflects the light: the window's first site `(i0, j0)`,
+/// its side `n`, the pitch, the incident transverse direction `sin_t` (along x, in air), the
+/// wavelength and the design phase (centred on the axis) whose gradient sets where each site
+/// sends the light: `s_out = s_in + (lambda / 2 pi) grad phi`.
+pub struct WindowGeometry<'a> {
+    pub i0: i64,
+    pub j0: i64,
+    pub n: usize,
+    pub pitch_um: f64,
+    pub sin_t: f64,
+    pub wavelength_um: f64,
+    pub phase: &'a EvenPhase,
+}
+
+/// Multiply `field` by each site's transmission with the exit at the direction the light
+/// leaves there ([`LeavingTables`]); sites where the field is zero are skipped.
+pub fn apply_leaving(
+    field: &mut [Complex64],
+    posts: &[u8],
+    tables: &LeavingTables,
+    g: &WindowGeometry,
+) -> Result<()> {
+    let last = tables.incoming.len() - 1;
+    if posts
+        .par_iter()
+        .any(|&k| k != NO_POST && k as usize >= last)
+    {
+        return Err(Error::numerical(
+            "backsim",
+            format!("masks do not match the PDK: a post index is >= the library's {last} posts"),
+        ));
+    }
+    let scale = g.wavelength_um / TAU;
+    field
+        .par_chunks_mut(g.n)
+        .zip(posts.par_chunks(g.n))
+        .enumerate()
+        .for_each(|(j, (row, prow))| {
+            let y = (g.j0 + j as i64) as f64 * g.pitch_um;
+            for (i, (f, &k)) in row.iter_mut().zip(prow).enumerate() {
+                if f.re == 0.0 && f.im == 0.0 {
+                    continue;
+                }
+                let x = (g.i0 + i as i64) as f64 * g.pitch_um;
+                let r = x.hypot(y);
+                let (gx, gy) = if r > 0.0 {
+                    let d = scale * g.phase.dphase_dr(r) / r;
+                    (d * x, d * y)
+                } else {
+                    (0.0, 0.0)
+                };
+                let idx = if k == NO_POST { last } else { k as usize };
+                *f *= tables.incoming[idx] * tables.exit(idx, g.sin_t + gx, gy);
+            }
+        });
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pdk::exit::{incoming, ExitFilm};
+    use crate::pdk::{LayerTables, Library};
+
+    /// A library whose posts are bare silica (t = 1, r = 0 in the layer tables): the leaving
+    /// model must give the silica/air Fresnel amplitude at each site's own leaving direction,
+    /// s-polarised where the light leaves in the plane of incidence (TE incident, azimuth 0)
+    /// and p-polarised where it leaves across it (azimuth 90 deg).
+    #[test]
+    fn bare_posts_leave_with_fresnel_at_the_local_direction() {
+        let mut lib = crate::backsim::synthetic::ideal_library(
+            7,
+            &Library::load(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/pdk/library_si_lowloss.json"
+            ))
+            .unwrap(),
+        );
+        lib.cell.cover_material = "fused_silica_malitson1965".into();
+        let shape = |v: [f64; 2]| -> Vec<Vec<Vec<[f64; 2]>>> {
+            vec![vec![vec![v; lib.table.angles_deg.len()]; lib.table.wavelengths_um.len()]; 7]
+        };
+        lib.layer = Some(LayerTables {
+            t_te: shape([1.0, 0.0]),
+            t_tm: shape([1.0, 0.0]),
+            r_te: shape([0.0, 0.0]),
+            r_tm: shape([0.0, 0.0]),
+        });
+        let wl = 0.532;
+        let film: ExitFilm = lib.exit_film(wl).unwrap();
+        let n = film.n_cover;
+        // phi = a (r/R)^2: s = (lambda / 2 pi) 2 a r / R^2, 0.5 at r = 100 um.
+        let r0 = 100.0;
+        let a = 0.5 * TAU / wl * r0 / 2.0;
+        let phase = EvenPhase {
+            norm_radius_um: r0,
+            coefficients_rad: vec![a],
+        };
+        let (nside, pitch) = (1001usize, 0.2);
+        let g = WindowGeometry {
+            i0: -500,
+            j0: -500,
+            n: nside,
+            pitch_um: pitch,
+            sin_t: 0.0,
+            wavelength_um: wl,
+            phase: &phase,
+        };
+        let tables = LeavingTables::new(&lib, wl, 0.0, Polarisation::Te).unwrap();
+        let mut field = vec![Complex64::new(1.0, 0.0); nside * nside];
+        let posts = vec![3u8; nside * nside];
+        apply_leaving(&mut field, &posts, &tables, &g).unwrap();
+        let at = |i: i64, j: i64| field[((j + 500) as usize) * nside + (i + 500) as usize];
+        let want = |s: f64, tm: bool| {
+            incoming(Complex64::new(1.0, 0.0), n, 0.0, tm)
+                * film.factor(Complex64::new(0.0, 0.0), s, tm)
+        };
+        // Centre: normal exit.
+        assert!((at(0, 0) - want(0.0, false)).norm() < 1e-12);
+        // 80 um along x (s = 0.4, in the plane of incidence): s-polarised.
+        let s = 0.4;
+        assert!(
+            (at(400, 0) - want(s, false)).norm() < 1e-6,
+            "{} {}",
+            at(400, 0),
+            want(s, false)
+        );
+        // 80 um along y: p-polarised, and the two differ (Fresnel s != p at 0.4).
+        assert!((at(0, 400) - want(s, true)).norm() < 1e-6);
+        assert!((want(s, true) - want(s, false)).norm() > 1e-3);
+        // Beyond s = 1 (r > 200 um, outside this window) nothing would leave; at r = 99 um
+        // (s = 0.495) still transmitted, less than at normal.
+        assert!(at(495, 0).norm() < at(0, 0).norm());
+    }
 }

@@ -227,6 +227,12 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
             options::CellModel::Point => "point: one complex sample per post, propagated as a band-limited field (no higher lattice orders)",
         }
         .into(),
+        exit_model: match (opts.exit_model, inp.library.exit_film(first).is_some()) {
+            (options::ExitModel::Leaving, true) => "leaving: the post layer's response (library layer tables) composed with the SiO2 cover film and its exit into air at the direction each site sends the light, s_out = s_in + (lambda / 2 pi) grad phi_design (pdk::exit); TE/TM mixed by the azimuth of s_out, cross-polarisation dropped",
+            (options::ExitModel::Leaving, false) => "plane wave (fallback: the library has no post-layer tables): the uniform array's zero order, leaving at the incident plane wave's direction",
+            (options::ExitModel::PlaneWave, _) => "plane wave: the uniform array's zero order, leaving at the incident plane wave's direction",
+        }
+        .into(),
         fields,
         usaf: UsafResult {
             group: 8,

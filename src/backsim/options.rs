@@ -31,6 +31,18 @@ pub enum CellModel {
     Point,
 }
 
+/// Where the light's exit from the cover into air is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExitModel {
+    /// At the direction each site sends the light (the local phase gradient): the post
+    /// layer's response composed with the cover film there (`pdk::exit`). Needs a library
+    /// with post-layer tables; otherwise falls back to `plane_wave` and says so.
+    Leaving,
+    /// At the incident plane wave's direction (the uniform array's response, `table`).
+    PlaneWave,
+}
+
 /// Options of the back-simulation stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -58,6 +70,8 @@ pub struct BacksimOptions {
     pub miss_map_bin_um: f64,
     /// What a post's sample stands for (the post as its cell, or a point).
     pub cell_model: CellModel,
+    /// Where the exit into air is evaluated.
+    pub exit_model: ExitModel,
     /// Back-simulate an ideal metasurface of this many unit-amplitude phase levels on the
     /// same lattice instead of the masks (each site at the level nearest the design phase),
     /// written to `backsim_ideal<N>/`: the loss budget of sampling and quantisation alone.
@@ -78,6 +92,7 @@ impl Default for BacksimOptions {
             substrate_cut_tolerance: 5e-3,
             miss_map_bin_um: 50.0,
             cell_model: CellModel::Cell,
+            exit_model: ExitModel::Leaving,
             ideal_levels: None,
         }
     }

@@ -26,6 +26,9 @@ pub struct BacksimReport {
     /// reports written before the cell model, which were point samples).
     #[serde(default)]
     pub cell_model: String,
+    /// Where the exit into air was evaluated (empty in reports written before the choice).
+    #[serde(default)]
+    pub exit_model: String,
     pub fields: Vec<FieldResult>,
     pub usaf: UsafResult,
     /// Warnings (also printed by the CLI).

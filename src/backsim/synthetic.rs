@@ -46,6 +46,7 @@ pub fn synthetic_library() -> Library {
             substrate_material: "fused_silica".into(),
             cover_material: "fused_silica".into(),
             exit_medium: "air".into(),
+            cover_above_posts_um: None,
         },
         design_wavelength_um: design,
         harmonics: 0,
@@ -63,6 +64,7 @@ pub fn synthetic_library() -> Library {
             te: table(false),
             tm: table(true),
         },
+        layer: None,
     }
 }
 
@@ -101,5 +103,6 @@ pub fn ideal_library(levels: usize, like: &Library) -> Library {
             te: table.clone(),
             tm: table,
         },
+        layer: None,
     }
 }

@@ -46,6 +46,14 @@ struct BuildArgs {
     /// Harmonics per direction.
     #[arg(long, default_value_t = build::LIBRARY_HARMONICS)]
     harmonics: usize,
+    /// Choose the posts at normal incidence only (ignore rules.toml [selection]).
+    #[arg(long)]
+    normal_only: bool,
+    /// Table wavelengths (um, comma-separated; default 0.40 to 0.70 in 0.01 steps). A short
+    /// list gives a quick build (the selection and the cover sweep are at the design
+    /// wavelength whatever the table holds).
+    #[arg(long, value_delimiter = ',')]
+    wavelengths: Option<Vec<f64>>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -80,8 +88,23 @@ fn run_build(global: &Global, a: BuildArgs) -> Result<()> {
     let options = BuildOptions {
         material: a.material.clone(),
         harmonics: a.harmonics,
+        normal_only: a.normal_only,
         ..BuildOptions::default()
     };
+    let mut options = options;
+    if let Some(w) = a.wavelengths.clone() {
+        if w.is_empty()
+            || w.iter().any(|x| !(x.is_finite() && *x > 0.0))
+            || w.windows(2).any(|p| p[1] <= p[0])
+        {
+            return Err(Error::input(
+                "--wavelengths",
+                format!("{w:?}"),
+                "allowed: positive wavelengths in um, strictly ascending",
+            ));
+        }
+        options.wavelengths_um = w;
+    }
     let progress = Progress::bar(1, "pdk build", global.quiet);
     let t = Instant::now();
     let built = build::build(&a.pdk, &options, &progress)?;
@@ -142,7 +165,12 @@ fn run_build(global: &Global, a: BuildArgs) -> Result<()> {
 
 fn run_convergence(global: &Global, a: ConvArgs) -> Result<()> {
     let (c, post) = materials::load(&a.material, &a.pdk.join("materials"))?;
-    let model = build::cell::CellModel::reference(c.key, post);
+    let rules = metafab::pdk::Rules::load(a.pdk.join("rules.toml"))?;
+    let cover = rules
+        .stack
+        .as_ref()
+        .map_or(0.735, |s| s.cover_above_posts_um);
+    let model = build::cell::CellModel::reference(c.key, post, cover);
     let ns: Vec<usize> = (1..=a.max_harmonics).collect();
     let diameters = [0.08, 0.13, 0.18];
     let progress = Progress::bar(1, "convergence", global.quiet);

@@ -94,11 +94,8 @@ impl SiteChooser<'_> {
             x * x + y * y
         };
         let w = self.phase.phase_r2(r2).rem_euclid(std::f64::consts::TAU);
-        let bin = if self.plan.angle_step_deg.is_some() {
-            self.plan.angle_bin(self.design.mean_angle_deg(r2.sqrt()))
-        } else {
-            0
-        };
+        let r = r2.sqrt();
+        let bin = self.plan.bin_at(r, || self.design.mean_angle_deg(r));
         self.plan.choose(w, bin)
     }
 }

@@ -96,6 +96,10 @@ pub struct LookupPlan {
     pub amplitude: f64,
     /// Angle step (deg) of the tables; `None` when only normal incidence is used.
     pub angle_step_deg: Option<f64>,
+    /// Radius step (um) of the tables when they are per radius (the library has post-layer
+    /// tables: each radius's incidence and leaving direction, `pdk::exit`); then
+    /// `tables[1 + i]` is for radius `i * step` and `angle_step_deg` is `None`.
+    pub radius_step_um: Option<f64>,
     /// Ambiguous bins (resolved exactly per site) in the normal-incidence table.
     pub ambiguous_bins: usize,
 }
@@ -133,6 +137,14 @@ impl LookupPlan {
                 library.transmission(k, wavelength_um, a, Polarisation::Tm),
             ]
         };
+        // Per radius: the incidence there and the direction the design sends the light
+        // (meridional: s_out = n sin(theta_in) + (lambda / 2 pi) dphi/dr).
+        let resp_leaving = |k: usize, a: f64, s_out: f64| -> Option<[num_complex::Complex64; 2]> {
+            Some([
+                library.leaving(k, wavelength_um, a, s_out, Polarisation::Te)?,
+                library.leaving(k, wavelength_um, a, s_out, Polarisation::Tm)?,
+            ])
+        };
         let amplitude = if opts.target_amplitude > 0.0 {
             opts.target_amplitude
         } else {
@@ -144,12 +156,12 @@ impl LookupPlan {
                 .sum::<f64>()
                 / n as f64
         };
-        let table_at = |a: f64| {
+        let table_of = |t_of: &dyn Fn(usize) -> [num_complex::Complex64; 2]| {
             let mut c = Vec::with_capacity(n);
             let mut px = Vec::with_capacity(n);
             let mut py = Vec::with_capacity(n);
             for k in 0..n {
-                let t = resp(k, a);
+                let t = t_of(k);
                 let s = t[0] + t[1];
                 match opts.lookup {
                     LookupRule::Complex => {
@@ -167,9 +179,35 @@ impl LookupPlan {
             }
             AngleTable::build(c, px, py, opts.lookup_bins)
         };
+        let table_at = |a: f64| table_of(&|k| resp(k, a));
         let use_angle = opts.use_local_angle && !design.local_incidence.is_empty();
         let mut tables = vec![table_at(0.0)];
-        if use_angle {
+        let step_r = design
+            .local_incidence
+            .windows(2)
+            .map(|w| w[1].radius_um - w[0].radius_um)
+            .fold(f64::INFINITY, f64::min);
+        let per_radius = use_angle
+            && library.exit_film(wavelength_um).is_some()
+            && step_r.is_finite()
+            && step_r > 0.0;
+        let mut radius_step_um = None;
+        if per_radius {
+            let n_cover = library.exit_film(wavelength_um).expect("checked").n_cover;
+            let r_max = design.local_incidence.last().map_or(0.0, |l| l.radius_um);
+            let rows = (r_max / step_r).ceil() as usize + 1;
+            for i in 0..rows {
+                let r = i as f64 * step_r;
+                let a = design.mean_angle_deg(r);
+                let s_out = n_cover * a.to_radians().sin()
+                    + wavelength_um / TAU * design.phase.dphase_dr(r);
+                let t: Vec<[num_complex::Complex64; 2]> = (0..n)
+                    .map(|k| resp_leaving(k, a, s_out).expect("layer tables"))
+                    .collect();
+                tables.push(table_of(&|k| t[k]));
+            }
+            radius_step_um = Some(step_r);
+        } else if use_angle {
             let max = design
                 .local_incidence
                 .iter()
@@ -186,7 +224,8 @@ impl LookupPlan {
             bins_per_rad: opts.lookup_bins as f64 / TAU,
             bins: opts.lookup_bins,
             amplitude,
-            angle_step_deg: use_angle.then_some(opts.angle_step_deg),
+            angle_step_deg: (use_angle && !per_radius).then_some(opts.angle_step_deg),
+            radius_step_um,
             ambiguous_bins,
         })
     }
@@ -196,6 +235,18 @@ impl LookupPlan {
         match self.angle_step_deg {
             None => 0,
             Some(s) => ((angle_deg / s).round() as usize).min(self.tables.len() - 1),
+        }
+    }
+
+    /// The table for a site at radius `r_um` whose mean local incidence is `angle_deg()`.
+    #[inline]
+    pub fn bin_at(&self, r_um: f64, angle_deg: impl Fn() -> f64) -> usize {
+        if let Some(step) = self.radius_step_um {
+            return (1 + (r_um / step).round() as usize).min(self.tables.len() - 1);
+        }
+        match self.angle_step_deg {
+            Some(_) => self.angle_bin(angle_deg()),
+            None => 0,
         }
     }
 

@@ -270,10 +270,11 @@ pub fn run(
             target_amplitude: prep.plan.amplitude,
             table_bins: opts.lookup_bins,
             ambiguous_bins: prep.plan.ambiguous_bins,
-            angle_source: match prep.plan.angle_step_deg {
-                Some(s) => format!("design.json local_incidence mean_deg, tables every {s} deg"),
-                None if opts.use_local_angle => "normal incidence (design.json has no local_incidence)".into(),
-                None => "normal incidence".into(),
+            angle_source: match (prep.plan.radius_step_um, prep.plan.angle_step_deg) {
+                (Some(s), _) => format!("per radius (tables every {s} um): the post layer at design.json local_incidence mean_deg, the cover film and exit at the direction the design sends the light there, s_out = n sin(theta_in) + (lambda / 2 pi) dphi/dr (pdk::exit)"),
+                (None, Some(s)) => format!("design.json local_incidence mean_deg, tables every {s} deg"),
+                (None, None) if opts.use_local_angle => "normal incidence (design.json has no local_incidence)".into(),
+                (None, None) => "normal incidence".into(),
             },
             wavelength_um: prep.wavelength_um,
         },

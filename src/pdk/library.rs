@@ -42,6 +42,10 @@ pub struct UnitCell {
     pub cover_material: String,
     /// Medium after the cover (light leaves into it), usually `air`.
     pub exit_medium: String,
+    /// SiO2 above the posts' tops (um): `cover_thickness_um - post_height_um`, stated
+    /// explicitly (from `pdk/rules.toml [stack]`). Absent in libraries built before it was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cover_above_posts_um: Option<f64>,
 }
 
 /// One post of the library.
@@ -99,7 +103,31 @@ pub struct Library {
     /// since a drawn post is matched to the library by its diameter).
     pub posts: Vec<PostEntry>,
     pub table: ResponseTable,
+    /// The post layer alone (between silica half-spaces), from which `table` is composed with
+    /// the cover film (see [`crate::pdk::exit`]); lets a reader apply the exit at the
+    /// direction the light leaves. Absent in older libraries and synthetic ones: readers then
+    /// fall back to `table` (the plane wave's exit).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layer: Option<LayerTables>,
 }
+
+/// The post layer's zero-order response between silica half-spaces, tangential-field basis
+/// (see `rcwa::PolarisationResult::t0_tangential`), index `[post][wavelength][angle]` on the
+/// axes of [`ResponseTable`], each `[re, im]`. `t`: substrate to cover at the angle in the
+/// substrate, phase referenced like `table`; `r`: reflection back into the cover for light
+/// arriving from the cover at that angle (in the cover, whose material is the substrate's),
+/// referenced at the posts' tops, unrotated.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LayerTables {
+    pub t_te: Vec<Vec<Vec<[f64; 2]>>>,
+    pub t_tm: Vec<Vec<Vec<[f64; 2]>>>,
+    pub r_te: Vec<Vec<Vec<[f64; 2]>>>,
+    pub r_tm: Vec<Vec<Vec<[f64; 2]>>>,
+}
+
+/// A complex table `[post][wavelength][angle]` of `[re, im]`.
+type Table3 = Vec<Vec<Vec<[f64; 2]>>>;
 
 /// A table axis as checked: name, values, the range test and its wording.
 type Axis<'a> = (&'a str, &'a [f64], fn(f64) -> bool, &'a str);
@@ -147,7 +175,16 @@ impl Library {
                 "library has no posts, wavelengths or angles",
             ));
         }
-        for (name, tab) in [("table.te", &t.te), ("table.tm", &t.tm)] {
+        let mut tabs: Vec<(&str, &Table3)> = vec![("table.te", &t.te), ("table.tm", &t.tm)];
+        if let Some(l) = &self.layer {
+            tabs.extend([
+                ("layer.t_te", &l.t_te),
+                ("layer.t_tm", &l.t_tm),
+                ("layer.r_te", &l.r_te),
+                ("layer.r_tm", &l.r_tm),
+            ]);
+        }
+        for (name, tab) in tabs {
             if tab.len() != np
                 || tab
                     .iter()
@@ -256,7 +293,30 @@ impl Library {
                 ),
             );
         }
-        for (name, tab) in [("te", &t.te), ("tm", &t.tm)] {
+        let mut tabs: Vec<(&str, &Table3)> = vec![("te", &t.te), ("tm", &t.tm)];
+        if let Some(l) = &self.layer {
+            tabs.extend([
+                ("layer.t_te", &l.t_te),
+                ("layer.t_tm", &l.t_tm),
+                ("layer.r_te", &l.r_te),
+                ("layer.r_tm", &l.r_tm),
+            ]);
+        }
+        if let Some(h) = c.cover_above_posts_um {
+            if !(h.is_finite()
+                && h >= 0.0
+                && (c.post_height_um + h - c.cover_thickness_um).abs() <= 1e-9)
+            {
+                return bad(
+                    "cell.cover_above_posts_um".into(),
+                    format!(
+                        "{h} must be finite, >= 0 and equal cover_thickness_um - post_height_um = {}",
+                        c.cover_thickness_um - c.post_height_um
+                    ),
+                );
+            }
+        }
+        for (name, tab) in tabs {
             for (p, post) in tab.iter().enumerate() {
                 for (w, row) in post.iter().enumerate() {
                     for (a, &[re, im]) in row.iter().enumerate() {
@@ -266,7 +326,7 @@ impl Library {
                             && norm <= 1.0 + TRANSMISSION_TOLERANCE)
                         {
                             return bad(
-                                format!("table.{name}[{p}][{w}][{a}]"),
+                                format!("{}{name}[{p}][{w}][{a}]", if name.starts_with("layer") { "" } else { "table." }),
                                 format!(
                                     "[{re}, {im}] has |t| = {norm} (allowed: finite, |t| <= 1 + {TRANSMISSION_TOLERANCE:e}: a passive post transmits at most the incident power)"
                                 ),
@@ -304,6 +364,73 @@ impl Library {
             Polarisation::Te => &self.table.te[post],
             Polarisation::Tm => &self.table.tm[post],
         };
+        self.interpolate(tab, wavelength_um, angle_deg)
+    }
+
+    /// The cover film at `wavelength_um` when the library carries the post layer's own
+    /// response ([`LayerTables`]) and its cover is the PDK's fused silica under air; `None`
+    /// otherwise (then only the plane wave's exit in `table` is known).
+    pub fn exit_film(&self, wavelength_um: f64) -> Option<crate::pdk::exit::ExitFilm> {
+        let c = &self.cell;
+        self.layer.as_ref()?;
+        if c.cover_material != "fused_silica_malitson1965" || c.exit_medium != "air" {
+            return None;
+        }
+        let n_cover = crate::material::Material::fused_silica()
+            .n(wavelength_um)
+            .ok()?;
+        Some(crate::pdk::exit::ExitFilm {
+            wavelength_um,
+            thickness_um: c.cover_thickness_um - c.post_height_um,
+            n_cover,
+            n_exit: 1.0,
+        })
+    }
+
+    /// The post layer's tangential transmission (`r = false`) or back reflection (`r = true`)
+    /// at an angle in the silica (deg), bilinear; `None` without [`LayerTables`].
+    pub fn layer_response(
+        &self,
+        post: usize,
+        wavelength_um: f64,
+        angle_deg: f64,
+        pol: Polarisation,
+        r: bool,
+    ) -> Option<Complex64> {
+        let l = self.layer.as_ref()?;
+        let tab = match (pol, r) {
+            (Polarisation::Te, false) => &l.t_te[post],
+            (Polarisation::Tm, false) => &l.t_tm[post],
+            (Polarisation::Te, true) => &l.r_te[post],
+            (Polarisation::Tm, true) => &l.r_tm[post],
+        };
+        Some(self.interpolate(tab, wavelength_um, angle_deg))
+    }
+
+    /// Power amplitude of `post` for light arriving at `angle_in_deg` in the substrate and
+    /// leaving the cover at transverse direction `s_out` (over k0; in the same plane of
+    /// incidence, so TE stays s and TM stays p), composed from the post layer's tables and the
+    /// cover film ([`crate::pdk::exit`]). `None` when the library has no layer tables.
+    pub fn leaving(
+        &self,
+        post: usize,
+        wavelength_um: f64,
+        angle_in_deg: f64,
+        s_out: f64,
+        pol: Polarisation,
+    ) -> Option<Complex64> {
+        let film = self.exit_film(wavelength_um)?;
+        let n = film.n_cover;
+        let tm = pol == Polarisation::Tm;
+        let t = self.layer_response(post, wavelength_um, angle_in_deg, pol, false)?;
+        let angle_c = (s_out.abs() / n).min(1.0).asin().to_degrees();
+        let r = self.layer_response(post, wavelength_um, angle_c, pol, true)?;
+        let s_in = n * angle_in_deg.to_radians().sin();
+        Some(crate::pdk::exit::incoming(t, n, s_in, tm) * film.factor(r, s_out.abs(), tm))
+    }
+
+    /// Bilinear interpolation of one post's table.
+    fn interpolate(&self, tab: &[Vec<[f64; 2]>], wavelength_um: f64, angle_deg: f64) -> Complex64 {
         let (iw, fw) = bracket(&self.table.wavelengths_um, wavelength_um);
         let (ia, fa) = bracket(&self.table.angles_deg, angle_deg.abs());
         let at = |w: usize, a: usize| Complex64::new(tab[w][a][0], tab[w][a][1]);

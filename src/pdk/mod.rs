@@ -6,15 +6,18 @@
 
 pub mod build;
 pub mod builtin;
+pub mod exit;
 mod library;
 pub mod resolve;
 mod rules;
 
 pub use library::{
-    Library, Polarisation, PostEntry, ResponseTable, UnitCell, LIBRARY_SCHEMA_VERSION,
+    LayerTables, Library, Polarisation, PostEntry, ResponseTable, UnitCell, LIBRARY_SCHEMA_VERSION,
 };
 pub use resolve::{resolve, PdkRequest, PdkSource, PDK_ENV};
-pub use rules::{DesignRules, LayerSpec, MarkRules, Rules, RULES_SCHEMA_VERSION};
+pub use rules::{
+    DesignRules, LayerSpec, MarkRules, Rules, SelectionRules, StackRules, RULES_SCHEMA_VERSION,
+};
 
 use crate::error::Result;
 use serde::{Deserialize, Serialize};

@@ -21,6 +21,65 @@ pub struct DesignRules {
     pub max_aspect_ratio: f64,
 }
 
+/// The unit cell's layer stack (um).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StackRules {
+    /// SiO2 cover above the posts' tops (the posts are embedded in it; the cover's top is
+    /// `post_height + cover_above_posts` above the substrate).
+    pub cover_above_posts_um: f64,
+    /// Why this value (free text: the source or the chart it was chosen from).
+    pub source: String,
+}
+
+/// The angle weighting of the post selection.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SelectionRules {
+    /// Incidence angles in the substrate (deg), each one of the library's table angles.
+    pub incidence_deg: Vec<f64>,
+    /// Weight of each (the fraction of the lens's area that sees it).
+    pub weight: Vec<f64>,
+    /// Where the weights come from.
+    pub source: String,
+}
+
+impl SelectionRules {
+    /// The weights carried onto the table angles (each listed angle's weight split linearly
+    /// between the two table angles around it; beyond the table, onto its last angle), or a
+    /// message saying what is wrong.
+    pub fn weights_on(&self, angles_deg: &[f64]) -> std::result::Result<Vec<f64>, String> {
+        if self.incidence_deg.len() != self.weight.len() || self.weight.is_empty() {
+            return Err(format!(
+                "{} angles but {} weights (allowed: equal lengths, at least one)",
+                self.incidence_deg.len(),
+                self.weight.len()
+            ));
+        }
+        let mut w = vec![0.0; angles_deg.len()];
+        for (&a, &x) in self.incidence_deg.iter().zip(&self.weight) {
+            if !(x.is_finite() && x >= 0.0 && a.is_finite() && (0.0..90.0).contains(&a)) {
+                return Err(format!(
+                    "weight {x} at {a} deg (allowed: weight finite >= 0, angle 0 to below 90 deg)"
+                ));
+            }
+            let last = angles_deg.len() - 1;
+            if a >= angles_deg[last] {
+                w[last] += x;
+                continue;
+            }
+            let i = angles_deg.partition_point(|&t| t <= a).saturating_sub(1);
+            let f = (a - angles_deg[i]) / (angles_deg[i + 1] - angles_deg[i]);
+            w[i] += x * (1.0 - f);
+            w[i + 1] += x * f;
+        }
+        if w.iter().sum::<f64>() <= 0.0 {
+            return Err("all weights are 0".into());
+        }
+        Ok(w)
+    }
+}
+
 /// Alignment-mark design (um), used on both faces (box-in-box: a cross on the metasurface face
 /// that sits inside a square frame on the aperture face when the faces are aligned).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -78,6 +137,14 @@ pub struct Rules {
     /// Vertices of the polygon that stands for a circular post.
     pub post_vertices: u32,
     pub rules: DesignRules,
+    /// The layer stack of the unit cell (`[stack]`); required by `metafab pdk build`, which
+    /// records it in the library it writes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stack: Option<StackRules>,
+    /// How `metafab pdk build` weighs incidence angles when it chooses the posts
+    /// (`[selection]`); absent: normal incidence only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub selection: Option<SelectionRules>,
     /// Layer map by role (`posts`, `aperture`, `marks`, `labels`, `outline`, ...).
     pub layers: BTreeMap<String, LayerSpec>,
     /// Mask polarity and face conventions, by key (free text a fab reads; layout interprets

@@ -13,6 +13,15 @@ pub struct PolarisationResult {
     /// Zero-order reflected amplitude (s for TE; for TM the tangential-x component over
     /// the incident one).
     pub r0: c64,
+    /// Zero-order transmission in the tangential-field basis: the transmitted tangential
+    /// electric field along this polarisation's unit tangential vector (TE: s; TM: the in-plane
+    /// tangential direction) over the incident one. With `Y` the tangential admittance
+    /// (`n cos` for TE, `n / cos` for TM), power transmission is `|t|^2 Y_exit / Y_substrate`.
+    /// This is the basis in which thin films compose (see `pdk::exit`).
+    pub t0_tangential: c64,
+    /// Zero-order reflection for light arriving from the exit side at the same tangential wave
+    /// vector, in the tangential-field basis, referenced at the top of the cap.
+    pub r0_exit_tangential: c64,
     /// Power efficiency of every transmitted order (same order list as the result).
     pub transmitted: Vec<f64>,
     /// Power efficiency of every reflected order.

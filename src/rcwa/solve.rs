@@ -319,9 +319,17 @@ impl Plan {
             } else {
                 (-tx * sp + ty * cp, -rx * sp + ry * cp)
             };
+            // Tangential-field basis: the unit tangential vector of this polarisation.
+            let (ux, uy) = if tm { (cp, sp) } else { (-sp, cp) };
+            let along = |a: c64, b: c64| a * ux + b * uy;
+            let t0_tangential = along(tx, ty) / if tm { cos_in } else { c64::new(1.0, 0.0) };
+            let back = |i: usize| s.s22[(i, z)] * ux + s.s22[(i, m + z)] * uy;
+            let r0_exit_tangential = along(back(z), back(m + z));
             PolarisationResult {
                 t0,
                 r0,
+                t0_tangential,
+                r0_exit_tangential,
                 transmitted,
                 reflected,
             }

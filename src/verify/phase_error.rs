@@ -1,7 +1,8 @@
 //! Phase error of the masks as drawn: for each post, the realised phase (the library phase of
 //! the post its polygon matches, at the local incidence angle of `design.json` when the layout
-//! chose posts for it, i.e. arg(t_TE + t_TM) as layout's complex lookup uses it, else at normal
-//! incidence; corrected to first order by the library's dphase/dd for the drawn diameter's
+//! chose posts for it, i.e. arg(t_TE + t_TM) as layout's complex lookup uses it, with the exit
+//! at the direction the design sends the light when the library has post-layer tables, else
+//! at normal incidence; corrected to first order by the library's dphase/dd for the drawn diameter's
 //! error) against the designed phase at its site, after removing the optimal
 //! global phase offset: a first estimate c0 = arg sum exp(i (realised - designed)) (circular
 //! mean over every 8th row of sites), then one pass over every post accumulating the wrapped
@@ -97,11 +98,22 @@ fn post_phase_tables(inp: &PhaseInputs) -> Vec<Vec<f64>> {
                 .map(|b| {
                     let r = (b as f64 + 0.5) * inp.radius_um / ANGLE_BINS as f64;
                     let a = d.mean_angle_deg(r);
-                    let te =
-                        lib.transmission(k, inp.wavelength_um, a, crate::pdk::Polarisation::Te);
-                    let tm =
-                        lib.transmission(k, inp.wavelength_um, a, crate::pdk::Polarisation::Tm);
-                    (te + tm).arg()
+                    let w = inp.wavelength_um;
+                    use crate::pdk::Polarisation::{Te, Tm};
+                    // With post-layer tables, the exit at the direction the design sends the
+                    // light there (as layout's per-radius lookup); else the plane wave's.
+                    match lib.exit_film(w) {
+                        Some(f) => {
+                            let s_out =
+                                f.n_cover * a.to_radians().sin() + w / TAU * inp.phase.dphase_dr(r);
+                            let te = lib.leaving(k, w, a, s_out, Te).expect("layer tables");
+                            let tm = lib.leaving(k, w, a, s_out, Tm).expect("layer tables");
+                            (te + tm).arg()
+                        }
+                        None => {
+                            (lib.transmission(k, w, a, Te) + lib.transmission(k, w, a, Tm)).arg()
+                        }
+                    }
                 })
                 .collect(),
         })

@@ -1,7 +1,9 @@
-//! The reference unit cell of the PDK and its translation into an RCWA plan: a Si post of
-//! height 265 nm on a 220 nm square lattice, embedded in SiO2 whose top lies 1 um above the
-//! substrate surface (so 735 nm of SiO2 above the posts), on fused silica; light arrives
-//! through the substrate and leaves into air.
+//! The reference unit cell of the PDK and its translation into RCWA plans: a Si post of
+//! height 265 nm on a 220 nm square lattice, embedded in SiO2 whose top lies
+//! `cover_above_posts_um` above the posts (`pdk/rules.toml [stack]`), on fused silica; light
+//! arrives through the substrate and leaves into air. Two plans: the post layer alone between
+//! silica half-spaces ([`CellModel::layer_plan`], what the library tabulates and composes with
+//! the cover film, `pdk::exit`) and the whole stack ([`CellModel::plan`], the check).
 
 use crate::error::{Error, Result};
 use crate::material::Material;
@@ -19,12 +21,14 @@ pub struct CellModel {
 
 impl CellModel {
     /// The reference cell with post material `post` (key `post_key`).
-    pub fn reference(post_key: &str, post: Material) -> Self {
+    pub fn reference(post_key: &str, post: Material, cover_above_posts_um: f64) -> Self {
+        let post_height_um = 0.265;
         CellModel {
             cell: UnitCell {
                 pitch_um: 0.22,
-                post_height_um: 0.265,
-                cover_thickness_um: 1.0,
+                post_height_um,
+                cover_thickness_um: post_height_um + cover_above_posts_um,
+                cover_above_posts_um: Some(cover_above_posts_um),
                 post_material: post_key.to_string(),
                 substrate_material: "fused_silica_malitson1965".into(),
                 cover_material: "fused_silica_malitson1965".into(),
@@ -63,7 +67,32 @@ impl CellModel {
         }
     }
 
-    /// A plan at `wavelength_um` and substrate angle `angle_deg` in the x-z plane.
+    /// The post layer alone between silica half-spaces (no cap, exit = the cover's silica).
+    pub fn layer_plan(
+        &self,
+        wavelength_um: f64,
+        angle_deg: f64,
+        options: RcwaOptions,
+    ) -> Result<Plan> {
+        let mut media = self.media(wavelength_um)?;
+        media.exit = media.cap;
+        Plan::new(
+            CellGeometry {
+                cap_thickness_um: 0.0,
+                ..self.geometry()
+            },
+            media,
+            Incidence {
+                wavelength_um,
+                theta_rad: angle_deg.to_radians(),
+                phi_rad: 0.0,
+            },
+            options,
+        )
+    }
+
+    /// The whole stack (posts, cap, exit into air) at `wavelength_um` and substrate angle
+    /// `angle_deg` in the x-z plane.
     pub fn plan(&self, wavelength_um: f64, angle_deg: f64, options: RcwaOptions) -> Result<Plan> {
         Plan::new(
             self.geometry(),

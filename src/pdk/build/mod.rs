@@ -4,6 +4,7 @@
 
 pub mod cell;
 pub mod convergence;
+pub mod cover;
 pub mod materials;
 pub mod outputs;
 pub mod plots;
@@ -41,6 +42,12 @@ pub struct BuildOptions {
     pub wavelengths_um: Vec<f64>,
     /// Table angles in the substrate (deg), ascending from 0.
     pub angles_deg: Vec<f64>,
+    /// Choose the posts at normal incidence only, ignoring `pdk/rules.toml [selection]` (the
+    /// rule before the angle weighting; for comparisons).
+    pub normal_only: bool,
+    /// Wavelengths (um) at which the whole stack is also solved, to check the composition of
+    /// the post layer with the cover film.
+    pub check_wavelengths_um: Vec<f64>,
 }
 
 impl Default for BuildOptions {
@@ -54,6 +61,8 @@ impl Default for BuildOptions {
             n_posts: 7,
             wavelengths_um: (40..=70).map(|i| i as f64 * 0.01).collect(),
             angles_deg: (0..=9).map(|i| i as f64 * 5.0).collect(),
+            normal_only: false,
+            check_wavelengths_um: vec![0.40, 0.45, 0.532, 0.65],
         }
     }
 }
@@ -69,13 +78,48 @@ pub struct Built {
     pub mean_transmission: f64,
     /// Number of RCWA solves.
     pub solves: usize,
+    /// The sweep at every table angle (composed, leaving at normal).
+    pub angle_sweep: sweep::AngleSweep,
+    /// The selection weights used (one per table angle).
+    pub weights: Vec<f64>,
+    /// Composition against the whole stack: `[wavelength index in check][post][angle]`
+    /// (TE, TM) of (|phase difference| rad, |T difference|), at `check_wavelengths_um`.
+    pub check_wavelengths_um: Vec<f64>,
+    pub composition: Vec<Vec<Vec<[[f64; 2]; 2]>>>,
+    /// Mean transmission against the cover thickness (see [`cover`]).
+    pub cover: Vec<cover::CoverPoint>,
 }
 
 /// Build the library for `options`, reading rules and materials from `pdk_dir`.
 pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Result<Built> {
     let rules = Rules::load(pdk_dir.join("rules.toml"))?;
     let (choice, post) = materials::load(&options.material, &pdk_dir.join("materials"))?;
-    let model = CellModel::reference(choice.key, post);
+    let stack = rules.stack.as_ref().ok_or_else(|| {
+        crate::error::Error::input(
+            pdk_dir.join("rules.toml"),
+            "stack.cover_above_posts_um",
+            "missing (allowed: the SiO2 thickness above the posts, um, >= 0): `pdk build` needs the stack",
+        )
+    })?;
+    let h = stack.cover_above_posts_um;
+    if !(h.is_finite() && (0.0..=5.0).contains(&h)) {
+        return Err(crate::error::Error::input(
+            pdk_dir.join("rules.toml"),
+            "stack.cover_above_posts_um",
+            format!("{h} is out of range (allowed: 0 to 5 um)"),
+        ));
+    }
+    let model = CellModel::reference(choice.key, post, h);
+    let weights: Vec<f64> = match (&rules.selection, options.normal_only) {
+        (Some(sel), false) => sel
+            .weights_on(&options.angles_deg)
+            .map_err(|m| crate::error::Error::input(pdk_dir.join("rules.toml"), "selection", m))?,
+        _ => {
+            let mut w = vec![0.0; options.angles_deg.len()];
+            w[0] = 1.0;
+            w
+        }
+    };
     let rcwa = RcwaOptions {
         harmonics: options.harmonics,
         factorisation: Factorisation::NormalVector,
@@ -101,21 +145,56 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
         (max_nm + fab).min(pitch_nm - 1),
         options.step_nm,
     );
-    let n_table = options.n_posts * wavelengths.len() * options.angles_deg.len();
-    progress.set_len((diam.len() + n_table) as u64);
+    let checks: Vec<f64> = options
+        .check_wavelengths_um
+        .iter()
+        .copied()
+        .filter(|w| wavelengths.iter().any(|v| (v - w).abs() < 1e-12))
+        .collect();
+    let n_angles = options.angles_deg.len();
+    let n_sweep = diam.len() * n_angles;
+    let n_table = options.n_posts * (wavelengths.len() + checks.len()) * n_angles;
+    progress.set_len((n_sweep + n_table) as u64);
     progress.set_message(&format!("{} sweep", choice.key));
-    let sw = sweep::sweep(&model, options.design_wavelength_um, &diam, rcwa, progress)?;
-    let (phi0, chosen) = select::select(
-        &sw,
-        options.n_posts,
+    let (sw, angle_sweep) = sweep::sweep(
+        &model,
+        options.design_wavelength_um,
+        &diam,
+        &options.angles_deg,
+        rcwa,
+        progress,
+    )?;
+    let sel_bounds = (
         min_nm as f64 * 1e-3,
         max_nm as f64 * 1e-3,
         (fab / options.step_nm.max(1)) as usize,
         options.step_nm as f64,
+    );
+    let (phi0, chosen) = select::select(
+        &sw,
+        &angle_sweep,
+        &weights,
+        options.n_posts,
+        sel_bounds.0,
+        sel_bounds.1,
+        sel_bounds.2,
+        sel_bounds.3,
+    )?;
+    let cover = cover::sweep(
+        &cover::CoverInputs {
+            model: &model,
+            wavelength_um: options.design_wavelength_um,
+            sweep: &sw,
+            angles: &angle_sweep,
+            weights: &weights,
+            fixed: chosen.iter().map(|c| c.index).collect(),
+            selection: sel_bounds,
+        },
+        &(0..=75).map(|i| i as f64 * 0.02).collect::<Vec<_>>(),
     )?;
     progress.set_message(&format!("{} tables", choice.key));
     let ds: Vec<f64> = chosen.iter().map(|c| c.diameter_um).collect();
-    let raw = tables::tabulate(
+    let layer = tables::tabulate_layer(
         &model,
         &ds,
         &wavelengths,
@@ -123,12 +202,77 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
         rcwa,
         progress,
     )?;
+    // The uniform array's response: the layer composed with the film, leaving at the
+    // incident direction.
+    let films: Vec<_> = wavelengths
+        .iter()
+        .map(|&w| tables::film(&model, w))
+        .collect::<Result<_>>()?;
+    let composed = |t: &tables::Raw, r: &tables::Raw, tm: bool| -> tables::Raw {
+        t.iter()
+            .zip(r)
+            .map(|(tp, rp)| {
+                tp.iter()
+                    .zip(rp)
+                    .enumerate()
+                    .map(|(w, (tw, rw))| {
+                        tw.iter()
+                            .zip(rw)
+                            .zip(&options.angles_deg)
+                            .map(|((&t, &r), &a)| {
+                                let s_in = films[w].n_cover * a.to_radians().sin();
+                                tables::compose(&films[w], t, a, r, s_in, tm)
+                            })
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    let raw = tables::RawTables {
+        te: composed(&layer.t_te, &layer.r_te, false),
+        tm: composed(&layer.t_tm, &layer.r_tm, true),
+    };
     let iw = wavelengths
         .iter()
         .position(|&w| (w - options.design_wavelength_um).abs() < 1e-12)
         .expect("inserted");
     let reference = raw.te[0][iw][0];
     let rot = c64::from_polar(1.0, -reference.arg());
+    // The check: the whole stack at a few wavelengths against the composition.
+    progress.set_message(&format!("{} stack check", choice.key));
+    let full = tables::tabulate(&model, &ds, &checks, &options.angles_deg, rcwa, progress)?;
+    let composition: Vec<Vec<Vec<[[f64; 2]; 2]>>> = checks
+        .iter()
+        .enumerate()
+        .map(|(ci, &cw)| {
+            let w = wavelengths
+                .iter()
+                .position(|&v| (v - cw).abs() < 1e-12)
+                .expect("filtered");
+            (0..ds.len())
+                .map(|p| {
+                    (0..n_angles)
+                        .map(|a| {
+                            let d = |x: c64, y: c64| {
+                                let dt = (x.norm_sqr() - y.norm_sqr()).abs();
+                                let dp = if x.norm() > 0.05 && y.norm() > 0.05 {
+                                    select::wrap((x * y.conj()).arg()).abs()
+                                } else {
+                                    0.0
+                                };
+                                [dp, dt]
+                            };
+                            [
+                                d(raw.te[p][w][a], full.te[p][ci][a]),
+                                d(raw.tm[p][w][a], full.tm[p][ci][a]),
+                            ]
+                        })
+                        .collect()
+                })
+                .collect()
+        })
+        .collect();
     let conv = |t: &Vec<Vec<Vec<c64>>>| -> Vec<Vec<Vec<[f64; 2]>>> {
         t.iter()
             .map(|w| {
@@ -173,6 +317,33 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
         key(a).total_cmp(&key(b))
     });
     let (te, tm) = (conv(&raw.te), conv(&raw.tm));
+    let unrotated = |t: &tables::Raw| -> Vec<Vec<Vec<[f64; 2]>>> {
+        t.iter()
+            .map(|w| {
+                w.iter()
+                    .map(|a| a.iter().map(|v| [v.re, v.im]).collect())
+                    .collect()
+            })
+            .collect()
+    };
+    let layer_tables = super::LayerTables {
+        t_te: order
+            .iter()
+            .map(|&i| conv(&layer.t_te)[i].clone())
+            .collect(),
+        t_tm: order
+            .iter()
+            .map(|&i| conv(&layer.t_tm)[i].clone())
+            .collect(),
+        r_te: order
+            .iter()
+            .map(|&i| unrotated(&layer.r_te)[i].clone())
+            .collect(),
+        r_tm: order
+            .iter()
+            .map(|&i| unrotated(&layer.r_tm)[i].clone())
+            .collect(),
+    };
     let library = Library {
         schema_version: LIBRARY_SCHEMA_VERSION,
         material: choice.key.to_string(),
@@ -187,6 +358,7 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
             te: order.iter().map(|&i| te[i].clone()).collect(),
             tm: order.iter().map(|&i| tm[i].clone()).collect(),
         },
+        layer: Some(layer_tables),
     };
     let chosen: Vec<Chosen> = order.iter().map(|&i| chosen[i].clone()).collect();
     let mean_transmission =
@@ -198,7 +370,15 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
         chosen,
         phi0_rad: phi0,
         mean_transmission,
-        solves: diam.len() + n_table,
+        solves: n_sweep + n_table,
+        angle_sweep,
+        weights,
+        check_wavelengths_um: checks,
+        composition: composition
+            .into_iter()
+            .map(|w| order.iter().map(|&i| w[i].clone()).collect())
+            .collect(),
+        cover,
     })
 }
 

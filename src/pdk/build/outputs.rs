@@ -31,15 +31,133 @@ pub fn write_outputs(
         std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
     }
     crate::io::write_json(library_path, &built.library)?;
-    let figures = plots::write_all(built, dir)?;
+    let mut figures = plots::write_all(built, dir)?;
     let lib = &built.library;
+    // The cover sweep and the composition check.
+    let h_lib = lib.cell.cover_thickness_um - lib.cell.post_height_um;
+    let best = built
+        .cover
+        .iter()
+        .max_by(|a, b| {
+            a.mean_transmission_reselected
+                .total_cmp(&b.mean_transmission_reselected)
+        })
+        .expect("non-empty sweep");
+    crate::io::write_json(
+        dir.join("cover_sweep.json"),
+        &serde_json::json!({
+            "definition": "mean zero-order power transmission (TE and TM averaged) of the seven posts, weighted over the substrate incidence angles by the [selection] weights, light leaving the cover at normal, against the SiO2 thickness above the posts; `reselected`: the posts chosen again at each thickness by the build's rule; `fixed_posts`: the library's posts; from one RCWA angle sweep of the post layer recomposed with each film (pdk::exit)",
+            "library_cover_above_posts_um": h_lib,
+            "best_cover_above_posts_um": best.cover_above_posts_um,
+            "best_mean_transmission": best.mean_transmission_reselected,
+            "weights": built.weights,
+            "angles_deg": lib.table.angles_deg,
+            "points": built.cover,
+        }),
+    )?;
+    figures.extend(line_chart(
+        dir.join("cover_sweep"),
+        &format!(
+            "{}: mean T of the posts vs SiO2 above the posts (angle-weighted, 532 nm)",
+            lib.material
+        ),
+        "SiO2 above the posts (um)",
+        "mean zero-order T",
+        &[
+            Series::line(
+                "posts re-chosen at each thickness",
+                built
+                    .cover
+                    .iter()
+                    .map(|p| (p.cover_above_posts_um, p.mean_transmission_reselected))
+                    .collect(),
+            ),
+            Series::dashed(
+                "library's posts",
+                built
+                    .cover
+                    .iter()
+                    .map(|p| (p.cover_above_posts_um, p.mean_transmission_fixed_posts))
+                    .collect(),
+            ),
+            Series::line(
+                "re-chosen, normal incidence only",
+                built
+                    .cover
+                    .iter()
+                    .map(|p| (p.cover_above_posts_um, p.mean_transmission_normal))
+                    .collect(),
+            ),
+            Series::points(
+                "library",
+                built
+                    .cover
+                    .iter()
+                    .filter(|p| (p.cover_above_posts_um - h_lib).abs() < 0.011)
+                    .map(|p| (p.cover_above_posts_um, p.mean_transmission_reselected))
+                    .collect(),
+            ),
+        ],
+    )?);
+    let worst = |k: usize| -> f64 {
+        built
+            .composition
+            .iter()
+            .flatten()
+            .flatten()
+            .map(|e| e[0][k].max(e[1][k]))
+            .fold(0.0, f64::max)
+    };
+    crate::io::write_json(
+        dir.join("composition.json"),
+        &serde_json::json!({
+            "definition": "the library's table (post layer composed with the cover film, pdk::exit) against the whole stack solved by RCWA at the same harmonics: per check wavelength, post and angle, [TE, TM] of [|phase difference| rad (where both |t| > 0.05, else 0), |T difference|]; large where a lattice order couples the layer to the exit (evanescent orders that do not decay over the cover, or orders that propagate in the oxide)",
+            "wavelengths_um": built.check_wavelengths_um,
+            "angles_deg": lib.table.angles_deg,
+            "worst_phase_rad": worst(0),
+            "worst_transmission": worst(1),
+            "errors": built.composition,
+        }),
+    )?;
+    let mut comp_series = Vec::new();
+    for (wi, w) in built.check_wavelengths_um.iter().enumerate() {
+        comp_series.push(Series::line(
+            format!("{:.0} nm", w * 1000.0),
+            lib.table
+                .angles_deg
+                .iter()
+                .enumerate()
+                .map(|(ai, &a)| {
+                    let e = built.composition[wi]
+                        .iter()
+                        .map(|p| p[ai][0][0].max(p[ai][1][0]))
+                        .fold(0.0, f64::max);
+                    (a, e)
+                })
+                .collect(),
+        ));
+    }
+    figures.extend(line_chart(
+        dir.join("composition_phase"),
+        &format!(
+            "{}: layer + film composition vs whole-stack RCWA, worst post and polarisation",
+            lib.material
+        ),
+        "incidence angle in the substrate (deg)",
+        "|phase difference| (rad)",
+        &comp_series,
+    )?);
     let summary = serde_json::json!({
         "material": lib.material,
         "material_source": lib.material_source,
         "harmonics": lib.harmonics,
         "library": library_path,
         "phi0_rad": built.phi0_rad,
-        "selection_cost": "mean over delta in {-2,0,+2} nm of |a(d+delta) - exp(i target)|^2, a = zero-order amplitude with |a|^2 = T",
+        "selection_cost": "sum over table angles a of w_a * mean over delta in {-2,0,+2} nm of mean over TE, TM of |a_a(d+delta) exp(-i c_a) - exp(i target)|^2, a = zero-order amplitude with |a|^2 = T (post layer composed with the cover film, leaving at normal), c_a = that angle's common phase",
+        "selection_weights": built.weights,
+        "cover_above_posts_um": h_lib,
+        "composition_worst_phase_rad": worst(0),
+        "composition_worst_transmission": worst(1),
         "posts": built.chosen.iter().zip(&lib.posts).map(|(c, p)| serde_json::json!({
             "diameter_nm": (p.diameter_um * 1000.0).round(),
             "phase_rad": p.phase_rad,

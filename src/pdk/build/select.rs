@@ -8,8 +8,15 @@
 //! error (`~ phase_err^2`), transmission (`~ (1 - sqrt T)^2`) and fabrication sensitivity
 //! (`~ (dphi/dd e)^2`, which keeps posts out of steep resonant regions) in the units that
 //! matter for a lens: lost and misdirected field.
+//!
+//! Angle-weighted: with `w_a` the fraction of the lens's area that sees incidence angle `a`
+//! (`pdk/rules.toml [selection]`), the cost is `sum_a w_a cost_k,a(d)`, each angle's
+//! amplitudes (TE and TM averaged in power) rotated by that angle's common phase `c_a` (the
+//! phase of `sum_d a_a(d) conj(a_0(d))` over the sweep): a phase shared by every post at an
+//! angle is not an error (the lookup picks the posts at each site's own angle), only how well
+//! the seven cover the circle there is.
 
-use super::sweep::SweepPoint;
+use super::sweep::{AngleSweep, SweepPoint};
 use crate::error::{Error, Result};
 use faer::c64;
 use std::f64::consts::PI;
@@ -32,8 +39,11 @@ pub struct Chosen {
 
 /// Select `n` posts from `sweep`, candidates restricted to `[min_d, max_d]` (um) and to points
 /// with `fab_error_steps` sweep steps on either side.
+#[allow(clippy::too_many_arguments)]
 pub fn select(
     sweep: &[SweepPoint],
+    angles: &AngleSweep,
+    weights: &[f64],
     n: usize,
     min_d: f64,
     max_d: f64,
@@ -53,6 +63,33 @@ pub fn select(
             format!("only {} candidate diameters for {n} posts", cands.len()),
         ));
     }
+    if weights.len() != angles.angles_deg.len() || angles.te.iter().any(|r| r.len() != sweep.len())
+    {
+        return Err(Error::numerical(
+            "pdk select",
+            format!(
+                "{} weights for {} sweep angles",
+                weights.len(),
+                angles.angles_deg.len()
+            ),
+        ));
+    }
+    let wsum: f64 = weights.iter().sum();
+    // Each angle's amplitudes (TE, TM) rotated by its common phase.
+    let rotated: Vec<(f64, Vec<[c64; 2]>)> = (0..weights.len())
+        .filter(|&a| weights[a] > 0.0)
+        .map(|a| {
+            let mut acc = c64::new(0.0, 0.0);
+            for d in 0..sweep.len() {
+                acc += (angles.te[a][d] + angles.tm[a][d]) * sweep[d].amplitude.conj();
+            }
+            let rot = c64::from_polar(1.0, -acc.arg());
+            let v = (0..sweep.len())
+                .map(|d| [angles.te[a][d] * rot, angles.tm[a][d] * rot])
+                .collect();
+            (weights[a] / wsum, v)
+        })
+        .collect();
     let cost = |i: usize, target: f64| -> f64 {
         let t = c64::from_polar(1.0, target);
         let idx = if e == 0 {
@@ -60,10 +97,16 @@ pub fn select(
         } else {
             vec![i - e, i, i + e]
         };
-        idx.iter()
-            .map(|&j| (sweep[j].amplitude - t).norm_sqr())
-            .sum::<f64>()
-            / idx.len() as f64
+        rotated
+            .iter()
+            .map(|(w, v)| {
+                w * idx
+                    .iter()
+                    .map(|&j| 0.5 * ((v[j][0] - t).norm_sqr() + (v[j][1] - t).norm_sqr()))
+                    .sum::<f64>()
+                    / idx.len() as f64
+            })
+            .sum()
     };
     let steps = 2000usize;
     // (total cost, phi0, picks of (sweep index, target phase))

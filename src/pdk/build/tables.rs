@@ -1,22 +1,72 @@
-//! The response tables: every chosen post's zero-order amplitude against wavelength and
+//! The response tables: every chosen post's zero-order response against wavelength and
 //! substrate incidence angle (plane of incidence x-z; TE has E along y, TM has E in the x-z
 //! plane), both polarisations from one solve, in parallel over (wavelength, angle) pairs with
-//! one plan per pair.
+//! one plan per pair. [`tabulate_layer`] solves the post layer alone (what the library keeps);
+//! [`tabulate`] the whole stack (the check of the composition, on a subset of wavelengths).
 
 use super::cell::{power_amplitude, CellModel};
 use crate::error::Result;
+use crate::pdk::exit::{incoming, ExitFilm};
 use crate::progress::Progress;
 use crate::rcwa::{Pattern, RcwaOptions};
 use faer::c64;
 use rayon::prelude::*;
 
-/// Raw (unreferenced) amplitudes `[post][wavelength][angle]` for TE and TM.
+/// A complex table `[post][wavelength][angle]`.
+pub type Raw = Vec<Vec<Vec<c64>>>;
+
+/// Raw (unreferenced) power amplitudes of the whole stack, for TE and TM.
 pub struct RawTables {
-    pub te: Vec<Vec<Vec<c64>>>,
-    pub tm: Vec<Vec<Vec<c64>>>,
+    pub te: Raw,
+    pub tm: Raw,
 }
 
-/// Solve every post at every wavelength and angle.
+/// The post layer's tangential transmission and back reflection, TE and TM.
+pub struct LayerRaw {
+    pub t_te: Raw,
+    pub t_tm: Raw,
+    pub r_te: Raw,
+    pub r_tm: Raw,
+}
+
+/// Solve every post at every (wavelength, angle) pair with `plan_of`, keeping four numbers
+/// per solve.
+fn solve_grid<F>(
+    diameters: &[f64],
+    wavelengths_um: &[f64],
+    angles_deg: &[f64],
+    progress: &Progress,
+    solve: F,
+) -> Result<Vec<Raw>>
+where
+    F: Fn(f64, f64, &[f64]) -> Result<Vec<[c64; 4]>> + Sync,
+{
+    let pairs: Vec<(usize, usize)> = (0..wavelengths_um.len())
+        .flat_map(|w| (0..angles_deg.len()).map(move |a| (w, a)))
+        .collect();
+    let solved: Vec<Vec<[c64; 4]>> = pairs
+        .par_iter()
+        .map(|&(w, a)| {
+            let row = solve(wavelengths_um[w], angles_deg[a], diameters)?;
+            progress.inc(diameters.len() as u64);
+            Ok(row)
+        })
+        .collect::<Result<_>>()?;
+    let (nw, na) = (wavelengths_um.len(), angles_deg.len());
+    let empty = vec![vec![vec![c64::new(0.0, 0.0); na]; nw]; diameters.len()];
+    let mut out = vec![empty; 4];
+    for (k, &(w, a)) in pairs.iter().enumerate() {
+        for (p, v) in solved[k].iter().enumerate() {
+            for (q, &x) in v.iter().enumerate() {
+                out[q][p][w][a] = x;
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The whole stack at every wavelength and angle: power amplitudes (`|a|^2` = zero-order
+/// power transmission), TE and TM.
 pub fn tabulate(
     model: &CellModel,
     diameters: &[f64],
@@ -25,35 +75,97 @@ pub fn tabulate(
     options: RcwaOptions,
     progress: &Progress,
 ) -> Result<RawTables> {
-    let pairs: Vec<(usize, usize)> = (0..wavelengths_um.len())
-        .flat_map(|w| (0..angles_deg.len()).map(move |a| (w, a)))
-        .collect();
-    let solved: Vec<Vec<(c64, c64)>> = pairs
-        .par_iter()
-        .map(|&(w, a)| {
-            let plan = model.plan(wavelengths_um[w], angles_deg[a], options)?;
-            let row = diameters
-                .iter()
+    let mut v = solve_grid(
+        diameters,
+        wavelengths_um,
+        angles_deg,
+        progress,
+        |w, a, ds| {
+            let plan = model.plan(w, a, options)?;
+            ds.iter()
                 .map(|&d| {
                     let r = plan.solve(Pattern::Disc { diameter_um: d })?;
-                    Ok((
+                    let z = c64::new(0.0, 0.0);
+                    Ok([
                         power_amplitude(r.te.t0, r.t0_power(false)),
                         power_amplitude(r.tm.t0, r.t0_power(true)),
-                    ))
+                        z,
+                        z,
+                    ])
                 })
-                .collect::<Result<Vec<_>>>()?;
-            progress.inc(diameters.len() as u64);
-            Ok(row)
-        })
-        .collect::<Result<_>>()?;
-    let (nw, na) = (wavelengths_um.len(), angles_deg.len());
-    let mut te = vec![vec![vec![c64::new(0.0, 0.0); na]; nw]; diameters.len()];
-    let mut tm = te.clone();
-    for (k, &(w, a)) in pairs.iter().enumerate() {
-        for (p, &(s, t)) in solved[k].iter().enumerate() {
-            te[p][w][a] = s;
-            tm[p][w][a] = t;
-        }
-    }
+                .collect()
+        },
+    )?;
+    v.truncate(2);
+    let tm = v.pop().expect("two");
+    let te = v.pop().expect("two");
     Ok(RawTables { te, tm })
+}
+
+/// The post layer alone at every wavelength and angle (tangential basis).
+pub fn tabulate_layer(
+    model: &CellModel,
+    diameters: &[f64],
+    wavelengths_um: &[f64],
+    angles_deg: &[f64],
+    options: RcwaOptions,
+    progress: &Progress,
+) -> Result<LayerRaw> {
+    let mut v = solve_grid(
+        diameters,
+        wavelengths_um,
+        angles_deg,
+        progress,
+        |w, a, ds| {
+            let plan = model.layer_plan(w, a, options)?;
+            ds.iter()
+                .map(|&d| {
+                    let r = plan.solve(Pattern::Disc { diameter_um: d })?;
+                    Ok([
+                        r.te.t0_tangential,
+                        r.tm.t0_tangential,
+                        r.te.r0_exit_tangential,
+                        r.tm.r0_exit_tangential,
+                    ])
+                })
+                .collect()
+        },
+    )?;
+    let r_tm = v.pop().expect("four");
+    let r_te = v.pop().expect("four");
+    let t_tm = v.pop().expect("four");
+    let t_te = v.pop().expect("four");
+    Ok(LayerRaw {
+        t_te,
+        t_tm,
+        r_te,
+        r_tm,
+    })
+}
+
+/// The cover film of `model` at `wavelength_um`.
+pub fn film(model: &CellModel, wavelength_um: f64) -> Result<ExitFilm> {
+    Ok(ExitFilm {
+        wavelength_um,
+        thickness_um: model.cell.cover_thickness_um - model.cell.post_height_um,
+        n_cover: model.silica.n(wavelength_um)?,
+        n_exit: 1.0,
+    })
+}
+
+/// Power amplitude of the post layer composed with the cover film: light arriving at
+/// `angle_in_deg` in the substrate with layer transmission `t`, leaving at transverse `s_out`
+/// where the layer reflects `r_out` back.
+pub fn compose(
+    film: &ExitFilm,
+    t: c64,
+    angle_in_deg: f64,
+    r_out: c64,
+    s_out: f64,
+    tm: bool,
+) -> c64 {
+    let n = film.n_cover;
+    let s_in = n * angle_in_deg.to_radians().sin();
+    let a = incoming(t, n, s_in, tm) * film.factor(r_out, s_out, tm);
+    c64::new(a.re, a.im)
 }
