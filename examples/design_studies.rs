@@ -56,6 +56,8 @@ fn main() -> metafab::Result<()> {
     let fields = base.optimisation_fields(rec.recipe.system.optics.half_fov_deg);
     let hidden = Progress::hidden();
     let gap_free = rec.recipe.system.sensor.optimise_air_gap;
+    // As the design stage: the recipe's NA held when the air gap is free.
+    let na = gap_free.then_some(rec.recipe.system.optics.na_eff);
 
     // RMS against the number of terms (both seeds each).
     let mut terms_rows = Vec::new();
@@ -64,7 +66,7 @@ fn main() -> metafab::Result<()> {
     for terms in 1..=8 {
         let mut o = base.clone();
         o.phase_terms = terms;
-        let p = params(&sys, &o, gap_free);
+        let p = params(&sys, &o, gap_free, na);
         for seed in [Seed::Quadratic, Seed::Hyperbolic] {
             let opt = optimise(&sys, &p, seed, &fields, &o, &hidden)?;
             let e = eval(&sys, &o, &opt, &fields);
@@ -86,7 +88,7 @@ fn main() -> metafab::Result<()> {
     }
 
     // The two seeds at the default settings.
-    let p = params(&sys, &base, gap_free);
+    let p = params(&sys, &base, gap_free, na);
     let a = optimise(&sys, &p, Seed::Quadratic, &fields, &base, &hidden)?;
     let b = optimise(&sys, &p, Seed::Hyperbolic, &fields, &base, &hidden)?;
     let max_rel_coeff = a

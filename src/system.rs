@@ -193,7 +193,9 @@ impl System {
         material_by_name(Path::new(""), "", &self.sensor.cover_glass_material).expect("validated")
     }
 
-    /// Airy radius 0.61 lambda / NA at the design wavelength (um).
+    /// Airy radius 0.61 lambda / NA at the design wavelength (um), of the recipe's NA
+    /// (`optics.na_eff`, the design's target). The design stage judges its spots against the
+    /// Airy radius of the NA it traces instead (`design.json` `airy_radius_um`).
     pub fn airy_radius_um(&self) -> f64 {
         0.61 * self.optics.wavelength_um / self.optics.na_eff
     }

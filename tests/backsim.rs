@@ -393,14 +393,19 @@ fn backsim_cli_end_to_end_and_bad_input() {
     }
     // Physics of the synthetic library (TE: T = 0.95 (1 - 0.35 sin^2 theta_sub), seven ideal
     // levels): the post loss is 1 - T at the field's substrate incidence (0 and 40 deg), the
-    // Strehl near the 7-level scalar efficiency sinc^2(1/7) = 0.935 (lower at 70 deg, where
-    // about two posts per 2 pi remain near the rim), and the efficiency and FWHM as measured
-    // when these tests were written (regression anchors, +-0.01 and Airy 0.5145 lambda / NA).
+    // Strehl near the 7-level scalar efficiency sinc^2(1/7) = 0.935 on axis, and at 70 deg
+    // that times the design's own Strehl there (0.911 on 64 ideal levels since the design
+    // holds NA 0.167: its 70 deg spot is 0.63 um RMS), 0.852 as measured; the efficiency and
+    // FWHM as measured when these tests were written (regression anchors, +-0.01 and Airy
+    // 0.5145 lambda / NA).
     let sinc2 = {
         let x = std::f64::consts::PI / 7.0;
         (x.sin() / x).powi(2)
     };
-    for (f, (eff, strehl_tol)) in fields.iter().zip([(0.830, 0.015), (0.708, 0.04)]) {
+    for (f, (eff, strehl, strehl_tol)) in fields
+        .iter()
+        .zip([(0.830, sinc2, 0.015), (0.708, 0.852, 0.02)])
+    {
         let inc = f["incidence_deg"].as_f64().unwrap().to_radians();
         let t = 0.95 * (1.0 - 0.35 * inc.sin().powi(2));
         let loss = f["power"]["post_loss"].as_f64().unwrap();
@@ -412,8 +417,8 @@ fn backsim_cli_end_to_end_and_bad_input() {
         );
         let s = f["strehl"].as_f64().unwrap();
         assert!(
-            (s - sinc2).abs() < strehl_tol,
-            "{}: Strehl {s} vs {sinc2}",
+            (s - strehl).abs() < strehl_tol,
+            "{}: Strehl {s} vs {strehl}",
             f["angle_deg"]
         );
         let e = f["efficiency"].as_f64().unwrap();

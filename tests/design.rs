@@ -1,6 +1,7 @@
 //! Lens design: the tracer against exact answers (Snell through a slab, a hyperbolic lens's
 //! perfect focus, a quadratic lens's chief ray in closed form), the optimiser's return to a
-//! known optimum and its independence of the seed, and `metafab design` end to end.
+//! known optimum and its independence of the seed, the NA target held through the air gap, the
+//! Airy radius of the traced NA, and `metafab design` end to end.
 
 use crate::util::*;
 use metafab::design::merit::spot;
@@ -148,7 +149,7 @@ fn optimiser_returns_to_a_known_optimum_and_ignores_the_seed() {
     let (rec, sys) = reference();
     let opts = &rec.recipe.design;
     let fields = opts.optimisation_fields(rec.recipe.system.optics.half_fov_deg);
-    let p = params(&sys, opts, true);
+    let p = params(&sys, opts, true, Some(rec.recipe.system.optics.na_eff));
     let hidden = Progress::hidden();
     let a = optimise(&sys, &p, Seed::Quadratic, &fields, opts, &hidden).unwrap();
     let b = optimise(&sys, &p, Seed::Hyperbolic, &fields, opts, &hidden).unwrap();
@@ -199,26 +200,9 @@ fn design_cli_writes_a_report_under_the_airy_radius() {
     let j: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(printed, j);
     let airy = j["airy_radius_um"].as_f64().unwrap();
-    // Airy radius 0.61 lambda / NA with the recipe's NA 0.167 at 532 nm: 1.943 um (BRIEF).
     assert_eq!(j["wavelength_um"].as_f64(), Some(0.532));
-    assert_eq!(j["na_eff"].as_f64(), Some(0.167));
-    assert!((airy - 0.61 * 0.532 / 0.167).abs() < 1e-12, "{airy}");
-    // The traced NA (the on-axis marginal ray) is the lens's, not the recipe's echo: it agrees
-    // within 0.003 with the wave-optics pupil the back-simulation found on the masks of this
-    // design (0.1903 at 0 deg in the committed baseline).
-    let na = j["na_traced"].as_f64().unwrap();
-    let base: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(repo().join("reports/mtf_baseline.json")).unwrap(),
-    )
-    .unwrap();
-    let na_bs = base["fields"][0]["diffraction_limit"]["pupil"]["na_tangential"]
-        .as_f64()
-        .unwrap();
-    assert!(
-        (na - na_bs).abs() < 0.003,
-        "traced NA {na} vs backsim {na_bs}"
-    );
-    assert!((na - 0.167).abs() > 0.01, "{na}");
+    assert_eq!(j["na_target"].as_f64(), Some(0.167));
+    assert_eq!(j["na_target_held"].as_bool(), Some(true));
     // The optimised air gap plus the recipe's 100 um cover glass and 20 um to the pixels.
     let gap = j["air_gap_um"].as_f64().unwrap();
     assert!((300.0..700.0).contains(&gap), "air gap {gap}");
@@ -226,16 +210,61 @@ fn design_cli_writes_a_report_under_the_airy_radius() {
     let phase: EvenPhase = serde_json::from_value(j["phase"].clone()).unwrap();
     let (_, sys) = reference();
     let sys = sys.with_air_gap(gap);
+    // The traced NA is the lens's, held at the recipe's 0.167: the on-axis ray through the
+    // stop's edge traced here from the file's phase and gap.
+    let na = j["na_traced"].as_f64().unwrap();
+    let marginal = trace(
+        &sys,
+        &phase,
+        field_direction(0.0),
+        Vector2::new(sys.stop_radius_um, 0.0),
+    )
+    .unwrap();
+    assert!((marginal.image_direction.norm() - na).abs() < 1e-12, "{na}");
+    assert!((na - 0.167).abs() < 0.002, "traced NA {na}");
+    // It agrees within 0.003 with the back-simulation's geometric pupil of a perfect focus on
+    // axis through this sensor stack (the stop's disc on the metasurface to the axis on the
+    // pixels), computed here for this design (the committed MTF baseline holds the pupil of
+    // the design before the NA was held, 0.1903, until it is regenerated).
+    use metafab::backsim::propagate::Layer;
+    let layers = [
+        Layer {
+            thickness_um: gap,
+            index: 1.0,
+        },
+        Layer {
+            thickness_um: sys.cover_um,
+            index: sys.n_cover,
+        },
+        Layer {
+            thickness_um: sys.cover_to_pixels_um,
+            index: 1.0,
+        },
+    ];
+    let na_bs =
+        metafab::backsim::mtf::effective_pupil(&layers, 0.0, sys.stop_radius_um, 0.0).na_tangential;
+    assert!(
+        (na - na_bs).abs() < 0.003,
+        "traced NA {na} vs backsim's pupil {na_bs}"
+    );
+    // Airy radius 0.61 lambda / NA at the traced NA (here the target's 1.943 um, BRIEF).
+    assert!((airy - 0.61 * 0.532 / na).abs() < 1e-12, "{airy}");
+    assert!((airy - 1.943).abs() < 0.025, "{airy}");
     let fields = j["fields"].as_array().unwrap();
     assert_eq!(fields.len(), 9);
     // RMS spots against an independent brute-force pupil: a 200 x 200 square grid over the
     // stop (31,000 equal-weight rays) instead of the Gauss-Legendre rings (agreement 2 %, the
     // square grid's own edge error); the chief ray's hit and the image height likewise.
     let dense = square_grid(sys.stop_radius_um, 200);
+    let mut worst: f64 = 0.0;
     for f in fields {
         let angle = f["angle_deg"].as_f64().unwrap();
         let rms = f["rms_spot_um"].as_f64().unwrap();
-        assert!(rms < airy / 3.0, "{f}");
+        // The seed's criterion: inside the Airy radius. (Not within Airy/3 at NA 0.167: the
+        // worst, about 1.05 um at 40 deg, is what a flat sensor leaves with one phase surface.)
+        assert!(rms < airy, "{f}");
+        assert!(f["airy_radius_um"].as_f64() == Some(airy), "{f}");
+        worst = worst.max(rms);
         let brute = spot(&sys, &phase, angle, &dense);
         assert!(brute.lost.is_empty(), "{angle} deg: lost rays");
         assert!(
@@ -262,9 +291,14 @@ fn design_cli_writes_a_report_under_the_airy_radius() {
         );
         assert!(f["footprint"]["y_half_width_um"].as_f64().unwrap() > 0.9 * sys.stop_radius_um);
     }
-    // Image height at 70 deg about 540 um (BRIEF: a quick trace of this geometry).
+    // The worst spot of the optimum at NA 0.167 (1.052 um when the NA target came in): a
+    // worse optimiser fails here.
+    assert!(worst < 1.07, "worst RMS {worst}");
+    // Image height at 70 deg: about 540 um with the sensor about 570 um behind the metasurface
+    // (BRIEF's quick trace); with the NA held at 0.167 the sensor is about 683 um behind it
+    // and the image about 624 um high.
     let h70 = fields[8]["image_height_um"].as_f64().unwrap();
-    assert!((h70 - 540.0).abs() < 40.0, "{h70}");
+    assert!((h70 - 624.0).abs() < 10.0, "{h70}");
     // Largest local deflection over the radii rays cross, from rim rays of every degree of
     // field traced here: (lambda / 2 pi) |dphi/dr| on [0, r_max].
     let mut r_max: f64 = 0.0;
@@ -373,6 +407,145 @@ fn a_fixed_air_gap_stays_fixed() {
     for f in &rep.fields {
         assert!(f.rms_spot_um < f.airy_radius_um, "{f:?}");
     }
+}
+
+/// A fast variant of the default recipe (3 phase terms, fields every 10 deg, a 4 x 12 pupil,
+/// no sampling penalty), with `na_eff` and `optimise_air_gap` set.
+fn fast_recipe(dir: &std::path::Path, na: f64, gap_free: bool) -> metafab::recipe::LoadedRecipe {
+    let text = recipe_with("na_eff = 0.167", &format!("na_eff = {na}"))
+        .replacen(
+            "optimise_air_gap = true",
+            &format!("optimise_air_gap = {gap_free}"),
+            1,
+        )
+        .replacen(
+            "phase_terms = 5",
+            "phase_terms = 3\noptimise_field_step_deg = 10.0\n\
+             pupil = { rings = 4, spokes = 12 }\nsampling_penalty = { weight_um2 = 0.0 }",
+            1,
+        );
+    let p = write(dir, &format!("fast_{na}_{gap_free}.toml"), &text);
+    metafab::recipe::load(&p).unwrap()
+}
+
+/// n sin u at the pixels of the on-axis ray through the stop's edge, traced here.
+fn marginal_na(sys: &LensSystem, phase: &EvenPhase) -> f64 {
+    trace(
+        sys,
+        phase,
+        field_direction(0.0),
+        Vector2::new(sys.stop_radius_um, 0.0),
+    )
+    .unwrap()
+    .image_direction
+    .norm()
+}
+
+#[test]
+fn the_optimiser_holds_the_na_target_through_the_air_gap() {
+    let dir = tempdir();
+    let hidden = Progress::hidden();
+    let mut gaps = Vec::new();
+    for target in [0.15, 0.18] {
+        let rec = fast_recipe(dir.path(), target, true);
+        let (s, o) = (&rec.recipe.system, &rec.recipe.design);
+        let (rep, _) = metafab::design::design(s, o, &rec.origin(), &hidden).unwrap();
+        assert!(rep.merit.converged, "{target}");
+        assert_eq!(rep.na_target, target);
+        assert!(rep.na_target_held);
+        let sys = LensSystem::from_recipe(s)
+            .unwrap()
+            .with_air_gap(rep.air_gap_um);
+        let na = marginal_na(&sys, &rep.phase);
+        assert!((na - target).abs() < 0.002, "target {target}: traced {na}");
+        assert!((na - target).abs() < 1e-9, "held exactly: {target} vs {na}");
+        assert!((rep.na_traced - na).abs() < 1e-12);
+        // Still a focused lens: the gap followed the focus of that NA.
+        for f in &rep.fields {
+            assert!(f.rms_spot_um < rep.airy_radius_um, "{target}: {f:?}");
+        }
+        // Without the target the same problem settles on another NA: the target does the work.
+        let fields = o.optimisation_fields(s.optics.half_fov_deg);
+        let sys0 = LensSystem::from_recipe(s).unwrap();
+        let free = optimise(
+            &sys0,
+            &params(&sys0, o, true, None),
+            o.seed,
+            &fields,
+            o,
+            &hidden,
+        )
+        .unwrap();
+        let na_free = marginal_na(&sys0.with_air_gap(free.air_gap_um), &free.phase);
+        assert!(
+            (na_free - target).abs() > 0.005,
+            "unconstrained NA {na_free} vs target {target}"
+        );
+        gaps.push(rep.air_gap_um);
+    }
+    // The smaller NA focuses further away (f about r_s / NA: 733 vs 611 um).
+    assert!(gaps[0] > gaps[1] + 80.0, "{gaps:?}");
+}
+
+#[test]
+fn spots_are_judged_against_the_airy_radius_of_the_traced_na() {
+    // With the air gap fixed the target cannot be held without defocus: the focus sets the NA,
+    // which is reported beside the target, and the Airy radius is the traced NA's.
+    let dir = tempdir();
+    let rec = fast_recipe(dir.path(), 0.167, false);
+    let (s, o) = (&rec.recipe.system, &rec.recipe.design);
+    let mut opts = o.clone();
+    opts.sampling_penalty = Default::default();
+    let (rep, _) = metafab::design::design(s, &opts, &rec.origin(), &Progress::hidden()).unwrap();
+    assert!(!rep.na_target_held);
+    assert_eq!(rep.na_target, 0.167);
+    assert_eq!(rep.air_gap_um, s.sensor.air_gap_um);
+    let sys = LensSystem::from_recipe(s)
+        .unwrap()
+        .with_air_gap(rep.air_gap_um);
+    let na = marginal_na(&sys, &rep.phase);
+    assert!((rep.na_traced - na).abs() < 1e-12);
+    assert!((na - 0.167).abs() > 0.01, "traced {na}");
+    let airy = 0.61 * s.optics.wavelength_um / na;
+    assert!(
+        (rep.airy_radius_um - airy).abs() < 1e-12 * airy,
+        "{}",
+        rep.airy_radius_um
+    );
+    assert!((rep.airy_radius_um - s.airy_radius_um()).abs() > 0.1);
+    for f in &rep.fields {
+        assert_eq!(f.airy_radius_um, rep.airy_radius_um);
+    }
+    assert!(rep
+        .definitions
+        .airy_radius
+        .starts_with("0.61 lambda / na_traced"));
+    // The sampling penalty's budget (Airy/3) is of the traced NA too: of the penalised design
+    // it judges (here rejected, so made again as the stage makes it: spots only, then from
+    // there with the penalty), not of the recipe's NA.
+    let hidden = Progress::hidden();
+    let sys0 = LensSystem::from_recipe(s).unwrap();
+    let p = params(&sys0, &opts, false, None);
+    let fields = opts.optimisation_fields(s.optics.half_fov_deg);
+    let mut plain = opts.clone();
+    plain.sampling_penalty.weight_um2 = 0.0;
+    let o0 = optimise(&sys0, &p, opts.seed, &fields, &plain, &hidden).unwrap();
+    let o1 = optimise_from(
+        &sys0,
+        &p,
+        (&o0.phase, o0.air_gap_um),
+        &fields,
+        &opts,
+        &hidden,
+    )
+    .unwrap();
+    let na1 = marginal_na(&sys0.with_air_gap(o1.air_gap_um), &o1.phase);
+    let third = opts.sampling_penalty.rms_budget_airy;
+    let budget = third * 0.61 * s.optics.wavelength_um / na1;
+    let note = &rep.merit.sampling_penalty_outcome.note;
+    assert!(note.contains(&format!("budget {budget:.4} um")), "{note}");
+    let recipe_budget = third * s.airy_radius_um();
+    assert!(!note.contains(&format!("{recipe_budget:.4}")), "{note}");
 }
 
 #[test]

@@ -49,6 +49,18 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
     );
     let _ = writeln!(
         text,
+        "  NA traced {:.4} (target {}, {}), Airy radius 0.61 lambda / NA traced {:.4} um",
+        rep.na_traced,
+        rep.na_target,
+        if rep.na_target_held {
+            "held"
+        } else {
+            "not held: air gap fixed"
+        },
+        rep.airy_radius_um,
+    );
+    let _ = writeln!(
+        text,
         "  {:>8} {:>10} {:>10} {:>16}",
         "field", "RMS (um)", "Airy (um)", "image h (um)"
     );

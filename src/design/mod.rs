@@ -1,6 +1,7 @@
 //! Lens design stage: real-ray tracing of the aperture / substrate / metasurface / cover-glass
 //! system and optimisation of an even polynomial phase (and optionally the air gap) for minimum
-//! RMS spot radius over the field of view. Entry point: [`run`].
+//! RMS spot radius over the field of view, holding the recipe's NA when the air gap is free.
+//! Spots are judged against the Airy radius of the traced NA. Entry point: [`run`].
 
 pub mod analysis;
 pub mod file;
@@ -51,7 +52,15 @@ pub fn design(
 ) -> Result<(DesignReport, Optimum)> {
     let sys0 = LensSystem::from_recipe(system)?;
     let fields_opt = opts.optimisation_fields(system.optics.half_fov_deg);
-    let p = params(&sys0, opts, system.sensor.optimise_air_gap);
+    // The NA is held when the air gap is free, so the pixels can follow the focus; with the gap
+    // fixed, the focus fixes the NA and the target is only reported beside what was traced.
+    let gap_free = system.sensor.optimise_air_gap;
+    let p = params(
+        &sys0,
+        opts,
+        gap_free,
+        gap_free.then_some(system.optics.na_eff),
+    );
     progress.set_message("spots");
     // Stage 1: spots only. Stage 2 (if the penalty is on): from stage 1's optimum, with the
     // sampling penalty; kept only if the spots stay within the budget.
@@ -83,7 +92,8 @@ pub fn design(
             progress,
         )?;
         let rms1 = max_rms(&opt1);
-        let budget = pen.rms_budget_airy * system.airy_radius_um();
+        let na1 = traced_na(&sys0.with_air_gap(opt1.air_gap_um), &opt1.phase)?;
+        let budget = pen.rms_budget_airy * airy_radius_um(sys0.wavelength_um, na1);
         if rms1 <= budget {
             let note =
                 format!("kept: largest RMS {rms1:.4} um is within the budget {budget:.4} um");
@@ -139,7 +149,8 @@ pub fn evaluate(
     let s = system;
     let sys = LensSystem::from_recipe(s)?.with_air_gap(opt.air_gap_um);
     let phase = &opt.phase;
-    let airy = s.airy_radius_um();
+    let na_traced = traced_na(&sys, phase)?;
+    let airy = airy_radius_um(sys.wavelength_um, na_traced);
     let pupil = rings(sys.stop_radius_um, opts.pupil);
     let field_spots = spots(&sys, phase, &opts.fields_deg, &pupil);
     let mut fields = Vec::with_capacity(field_spots.len());
@@ -208,26 +219,13 @@ pub fn evaluate(
             .map(|(a, b)| ((a - b) / b).abs())
             .fold(0.0, f64::max);
     }
-    // The on-axis marginal ray: the NA the lens actually has.
-    let na_traced = trace::trace(
-        &sys,
-        phase,
-        trace::field_direction(0.0),
-        nalgebra::Vector2::new(sys.stop_radius_um, 0.0),
-    )
-    .map(|r| r.image_direction.norm())
-    .map_err(|l| {
-        Error::numerical(
-            "design",
-            format!("the on-axis marginal ray is lost ({})", l.describe()),
-        )
-    })?;
     Ok(DesignReport {
         recipe: origin.name.to_string(),
         version: origin.version.to_string(),
         wavelength_um: sys.wavelength_um,
         metasurface_diameter_um: s.metasurface.diameter_um,
-        na_eff: s.optics.na_eff,
+        na_target: s.optics.na_eff,
+        na_target_held: s.sensor.optimise_air_gap,
         na_traced,
         airy_radius_um: airy,
         substrate_index: sys.n_substrate,
@@ -278,6 +276,29 @@ pub fn evaluate(
         plots: Vec::new(),
         definitions: Definitions::default(),
     })
+}
+
+/// The NA the lens has: n sin u at the pixels of the on-axis ray through the stop's edge.
+pub fn traced_na(sys: &LensSystem, phase: &EvenPhase) -> Result<f64> {
+    trace(
+        sys,
+        phase,
+        field_direction(0.0),
+        Vector2::new(sys.stop_radius_um, 0.0),
+    )
+    .map(|r| r.image_direction.norm())
+    .map_err(|l| {
+        Error::numerical(
+            "design",
+            format!("the on-axis marginal ray is lost ({})", l.describe()),
+        )
+    })
+}
+
+/// The Airy radius `0.61 lambda / NA` (um) the design's spots are judged against, at the
+/// traced NA ([`traced_na`]).
+pub fn airy_radius_um(wavelength_um: f64, na: f64) -> f64 {
+    0.61 * wavelength_um / na
 }
 
 /// The stage: optimise, write `out_dir/design.json` and the figures, return the report.

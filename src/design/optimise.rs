@@ -1,6 +1,16 @@
 //! The design problem handed to the optimiser: the scaled parameter vector (phase coefficients
 //! in deflection units `a_i / (k R)`, and the air gap in units of 100 um when it is free), the
-//! two seeds, and the run of Levenberg–Marquardt on the merit.
+//! NA it holds, the two seeds, and the run of Levenberg–Marquardt on the merit.
+//!
+//! The NA target is an exact equality, not a weighted residual. The on-axis ray through the
+//! stop's edge (radius `r_s`) crosses the planar substrate parallel to the axis and meets the
+//! metasurface at `r_s`; there generalised Snell gives it the transverse direction cosine
+//! `D(r_s) = (lambda / 2 pi) dphi/dr (r_s)`, which the planar air gap and cover glass keep, so
+//! its n sin u at the pixels (the traced NA) is `|D(r_s)| = |sum_i x_i 2i (r_s/R)^(2i-1)|` in
+//! the scaled coefficients `x_i`: linear in the phase and independent of the air gap. Holding
+//! `D(r_s) = -NA` therefore removes one parameter: `x_1` is solved from the others, every
+//! point the optimiser tries has the target NA to rounding, and no weight trades the NA against
+//! the spots. The air gap (when free) then moves the pixels to where that lens focuses.
 
 use super::analysis::{coverage, coverage_fields, footprint};
 use super::lm::{minimise, LmResult};
@@ -21,11 +31,13 @@ const GAP_SCALE_UM: f64 = 100.0;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Seed {
-    /// One-term quadratic lens `-k r^2 / (2 f)` focusing on axis on the pixels (paraxially),
-    /// at the recipe's air gap.
+    /// One-term quadratic lens `-k r^2 / (2 f)` at the recipe's air gap: with an NA held, of
+    /// the focal length that gives that NA (`f = r_s / NA`), else focusing on axis on the
+    /// pixels (paraxially).
     Quadratic,
-    /// Least-squares fit of the hyperbolic lens of the same focal length to the polynomial,
-    /// at an air gap 10 % longer than the recipe's.
+    /// Least-squares fit of the hyperbolic lens to the polynomial (with an NA held, of the
+    /// focal length whose marginal ray has that NA, else of the quadratic's), at an air gap
+    /// 10 % longer than the recipe's.
     Hyperbolic,
 }
 
@@ -42,23 +54,46 @@ pub struct Params {
     pub gap_free: bool,
     /// The air gap when it is fixed (um).
     pub fixed_gap_um: f64,
+    /// The NA held exactly, if any: `x_1` is then solved from the other coefficients.
+    pub na_hold: Option<NaHold>,
+}
+
+/// An NA the design holds: the on-axis ray through the stop's edge leaves the metasurface with
+/// transverse direction cosine `-na` (a converging lens), so its n sin u at the pixels is `na`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NaHold {
+    /// Stop radius r_s (um): where the on-axis marginal ray meets the metasurface.
+    pub stop_radius_um: f64,
+    /// The NA held.
+    pub na: f64,
 }
 
 impl Params {
     /// Number of scalar parameters.
     pub fn len(&self) -> usize {
-        self.terms + usize::from(self.gap_free)
+        self.free_terms() + usize::from(self.gap_free)
     }
 
-    /// Whether there are no parameters (never: at least one phase term).
+    /// Whether there are no parameters (only a one-term phase held at its NA, gap fixed).
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
 
-    /// Scaled vector of a design.
+    /// Index of the first phase coefficient that is a parameter (1 when `x_1` is solved).
+    fn first_free(&self) -> usize {
+        usize::from(self.na_hold.is_some())
+    }
+
+    /// Number of phase coefficients that are parameters.
+    fn free_terms(&self) -> usize {
+        self.terms.saturating_sub(self.first_free())
+    }
+
+    /// Scaled vector of a design (with an NA held, `a_1` is not in it: [`Params::from_vector`]
+    /// solves it, so a round trip projects a design onto the NA).
     pub fn to_vector(&self, phase: &EvenPhase, gap_um: f64) -> DVector<f64> {
         let s = self.k * self.norm_radius_um;
-        let mut v: Vec<f64> = (0..self.terms)
+        let mut v: Vec<f64> = (self.first_free()..self.terms)
             .map(|i| phase.coefficients_rad.get(i).copied().unwrap_or(0.0) / s)
             .collect();
         if self.gap_free {
@@ -70,12 +105,27 @@ impl Params {
     /// Design of a scaled vector.
     pub fn from_vector(&self, x: &DVector<f64>) -> (EvenPhase, f64) {
         let s = self.k * self.norm_radius_um;
+        let f0 = self.first_free();
+        let mut scaled: Vec<f64> = (0..self.terms)
+            .map(|i| if i < f0 { 0.0 } else { x[i - f0] })
+            .collect();
+        if let (Some(h), Some(_)) = (self.na_hold, scaled.first()) {
+            // D(r_s) = sum_i x_i 2i u^(2i-1), u = r_s / R (i from 1): solve D(r_s) = -NA for x_1.
+            let u = h.stop_radius_um / self.norm_radius_um;
+            let rest: f64 = scaled
+                .iter()
+                .enumerate()
+                .skip(1)
+                .map(|(i, xi)| xi * 2.0 * (i + 1) as f64 * u.powi(2 * i as i32 + 1))
+                .sum();
+            scaled[0] = (-h.na - rest) / (2.0 * u);
+        }
         let phase = EvenPhase {
             norm_radius_um: self.norm_radius_um,
-            coefficients_rad: (0..self.terms).map(|i| x[i] * s).collect(),
+            coefficients_rad: scaled.iter().map(|xi| xi * s).collect(),
         };
         let gap = if self.gap_free {
-            x[self.terms] * GAP_SCALE_UM
+            x[self.free_terms()] * GAP_SCALE_UM
         } else {
             self.fixed_gap_um
         };
@@ -89,7 +139,14 @@ pub fn seed_design(sys: &LensSystem, p: &Params, seed: Seed) -> (EvenPhase, f64)
         (Seed::Hyperbolic, true) => 1.1 * sys.air_gap_um,
         _ => sys.air_gap_um,
     };
-    let f = sys.with_air_gap(gap).reduced_sensor_distance_um();
+    // The focal length: the one whose lens has the held NA at the stop's edge (D(r) = r / f for
+    // the quadratic, sin u = r / sqrt(r^2 + f^2) for the hyperbolic), else the one focusing on
+    // the pixels at the starting gap (paraxially).
+    let f = match (p.na_hold, seed) {
+        (Some(h), Seed::Quadratic) => h.stop_radius_um / h.na,
+        (Some(h), Seed::Hyperbolic) => h.stop_radius_um * (1.0 - h.na * h.na).sqrt() / h.na,
+        (None, _) => sys.with_air_gap(gap).reduced_sensor_distance_um(),
+    };
     let r0 = p.norm_radius_um;
     let mut c = vec![0.0; p.terms];
     match seed {
@@ -135,14 +192,24 @@ pub struct Optimum {
     pub lm: LmResult,
 }
 
-/// The parametrisation of a recipe's design problem.
-pub fn params(sys: &LensSystem, opts: &DesignOptions, gap_free: bool) -> Params {
+/// The parametrisation of a recipe's design problem; `na_target` (n sin u of the on-axis
+/// marginal ray at the pixels) is held exactly when given.
+pub fn params(
+    sys: &LensSystem,
+    opts: &DesignOptions,
+    gap_free: bool,
+    na_target: Option<f64>,
+) -> Params {
     Params {
         norm_radius_um: sys.metasurface_radius_um,
         k: 2.0 * PI / sys.wavelength_um,
         terms: opts.phase_terms,
         gap_free,
         fixed_gap_um: sys.air_gap_um,
+        na_hold: na_target.map(|na| NaHold {
+            stop_radius_um: sys.stop_radius_um,
+            na,
+        }),
     }
 }
 
@@ -185,15 +252,17 @@ pub fn optimise_from(
             r.iter().copied().chain(extra),
         ))
     };
-    let x0 = p.to_vector(start.0, start.1);
     if start.1.is_nan() || start.1 <= 0.0 {
         return Err(Error::numerical(
             "design",
             format!("the starting air gap {} um is not positive", start.1),
         ));
     }
-    let start_sys = sys.with_air_gap(start.1);
-    for s in spots(&start_sys, start.0, fields_deg, &pupil) {
+    // The start as the optimiser sees it (with an NA held, projected onto it).
+    let x0 = p.to_vector(start.0, start.1);
+    let (phase0, gap0) = p.from_vector(&x0);
+    let start_sys = sys.with_air_gap(gap0);
+    for s in spots(&start_sys, &phase0, fields_deg, &pupil) {
         if let Some(cause) = s.lost.first() {
             return Err(Error::numerical(
                 "design",
@@ -229,4 +298,48 @@ pub fn optimise(
 ) -> Result<Optimum> {
     let (phase, gap) = seed_design(sys, p, seed);
     optimise_from(sys, p, (&phase, gap), fields_deg, opts, progress)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(hold: Option<f64>, gap_free: bool) -> Params {
+        Params {
+            norm_radius_um: 770.0,
+            k: 2.0 * PI / 0.532,
+            terms: 4,
+            gap_free,
+            fixed_gap_um: 450.0,
+            na_hold: hold.map(|na| NaHold {
+                stop_radius_um: 110.0,
+                na,
+            }),
+        }
+    }
+
+    #[test]
+    fn a_held_na_removes_one_parameter_and_fixes_the_stop_edge_deflection() {
+        let free = p(None, true);
+        let held = p(Some(0.167), true);
+        assert_eq!(
+            (free.len(), held.len(), p(Some(0.2), false).len()),
+            (5, 4, 3)
+        );
+        let x = DVector::from_vec(vec![0.03, -0.01, 0.004, 5.6]);
+        let (phase, gap) = held.from_vector(&x);
+        assert_eq!(gap, 560.0);
+        // (lambda / 2 pi) dphi/dr at the stop's edge is -NA, whatever the other coefficients.
+        let d = 0.532 / (2.0 * PI) * phase.dphase_dr(110.0);
+        assert!((d + 0.167).abs() < 1e-12, "{d}");
+        // The free coefficients are the vector's; a round trip is the identity on the vector.
+        assert!((phase.coefficients_rad[1] / (held.k * 770.0) - 0.03).abs() < 1e-15);
+        assert!((held.to_vector(&phase, gap) - &x).norm() < 1e-12);
+        // Without the hold every coefficient is a parameter and the deflection is free.
+        let y = DVector::from_vec(vec![-0.5, 0.03, -0.01, 0.004, 5.6]);
+        let (ph, _) = free.from_vector(&y);
+        assert!((free.to_vector(&ph, 560.0) - &y).norm() < 1e-12);
+        let d = 0.532 / (2.0 * PI) * ph.dphase_dr(110.0);
+        assert!((d + 0.167).abs() > 0.01, "{d}");
+    }
 }

@@ -33,7 +33,7 @@ pub struct SamplingPenalty {
     /// Number of sample radii from 0 to the outermost ray radius.
     pub radii: usize,
     /// The penalised design is kept only if its largest RMS spot over the merit's fields is
-    /// at most this fraction of the Airy radius; otherwise the unpenalised design is kept and
+    /// at most this fraction of its Airy radius (0.61 lambda / its traced NA); otherwise the unpenalised design is kept and
     /// the aliased radius reported.
     pub rms_budget_airy: f64,
 }

@@ -32,7 +32,7 @@ impl Drawable for SpotDiagrams<'_> {
         let (title, body) = area.split_vertically(40);
         title
             .titled(
-                "Spot diagrams relative to the centroid (um); circle: Airy radius 0.61 lambda/NA",
+                "Spot diagrams relative to the centroid (um); circle: Airy radius 0.61 lambda/NA_traced",
                 ("sans-serif", 18),
             )
             .map_err(plot_err)?;
@@ -134,7 +134,7 @@ pub fn write_all(
     let airy = report.airy_radius_um;
     files.extend(line_chart(
         dir.join("rms_spot"),
-        "RMS spot radius about the centroid vs field; Airy radius 0.61 lambda/NA",
+        "RMS spot radius about the centroid vs field; Airy radius 0.61 lambda/NA_traced",
         "field angle in air (deg)",
         "radius (um)",
         &[

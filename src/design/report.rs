@@ -22,13 +22,15 @@ pub struct DesignReport {
     /// of another size.
     #[serde(default)]
     pub metasurface_diameter_um: f64,
-    /// Effective NA of the recipe (sets the Airy radius).
-    pub na_eff: f64,
+    /// The recipe's `optics.na_eff`: the NA the optimiser holds when the air gap is free.
+    pub na_target: f64,
+    /// Whether the optimiser held `na_target` (it does when the air gap is free; with the gap
+    /// fixed the focus sets the NA and `na_traced` is what it came to).
+    pub na_target_held: bool,
     /// The NA the traced lens has: n sin u of the on-axis marginal ray (through the stop's
-    /// edge) at the pixels (0 in files written before it was reported).
-    #[serde(default)]
+    /// edge) at the pixels.
     pub na_traced: f64,
-    /// Airy radius 0.61 lambda / NA (um).
+    /// Airy radius 0.61 lambda / na_traced (um): what the spots are judged against.
     pub airy_radius_um: f64,
     /// Substrate index at the wavelength.
     pub substrate_index: f64,
@@ -65,6 +67,7 @@ pub struct DesignReport {
 /// Definitions printed beside the numbers (BRIEF: every figure carries its definition).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Definitions {
+    pub na_traced: String,
     pub airy_radius: String,
     pub rms_spot: String,
     pub image_height: String,
@@ -77,7 +80,13 @@ pub struct Definitions {
 impl Default for Definitions {
     fn default() -> Self {
         Definitions {
-            airy_radius: "0.61 lambda / na_eff".into(),
+            na_traced: "n sin u at the pixels of the on-axis ray through the stop's edge; it \
+                        crosses the substrate parallel to the axis, so it equals the phase's \
+                        deflection (lambda / 2 pi) |dphi/dr| at the stop radius, which the \
+                        optimiser holds at na_target (a_1 solved from the other \
+                        coefficients) when na_target_held"
+                .into(),
+            airy_radius: "0.61 lambda / na_traced (the lens's own NA, not the recipe's)".into(),
             rms_spot: "sqrt of the area-weighted mean squared distance of the rays on the pixel \
                        plane from their weighted centroid (pupil sampling in `pupil`)"
                 .into(),
@@ -111,7 +120,7 @@ pub struct FieldReport {
     pub angle_deg: f64,
     /// RMS spot radius about the centroid on the pixel plane (um).
     pub rms_spot_um: f64,
-    /// Airy radius (um).
+    /// Airy radius 0.61 lambda / na_traced (um).
     pub airy_radius_um: f64,
     /// |x| of the spot centroid on the pixel plane (um).
     pub image_height_um: f64,
