@@ -475,3 +475,67 @@ fn composed_table_equals_the_whole_stack_where_only_the_zero_order_couples() {
         assert!((a - want).norm() < 1e-12, "post {k}: {a} vs {want}");
     }
 }
+
+/// A copy of the repository's PDK folder (rules and materials) with `rules.toml` edited.
+fn pdk_with_rules(edit: impl Fn(&str) -> String) -> tempfile::TempDir {
+    let dir = util::tempdir();
+    let src = util::repo().join("pdk");
+    let rules = std::fs::read_to_string(src.join("rules.toml")).unwrap();
+    std::fs::write(dir.path().join("rules.toml"), edit(&rules)).unwrap();
+    std::fs::create_dir(dir.path().join("materials")).unwrap();
+    for e in std::fs::read_dir(src.join("materials")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), dir.path().join("materials").join(e.file_name())).unwrap();
+    }
+    dir
+}
+
+/// The cover thickness is a stated input of the build, and the angle weights are checked:
+/// each wrong rules file is a one-line error naming its key.
+#[test]
+fn stack_and_selection_rules_are_required_and_checked() {
+    let cut = |text: &str, section: &str| -> String {
+        // Drop `section` and its keys (up to the next blank line).
+        let start = text.find(section).unwrap();
+        let end = start + text[start..].find("\n\n").unwrap();
+        format!("{}{}", &text[..start], &text[end..])
+    };
+    let no_stack = pdk_with_rules(|t| cut(t, "[stack]"));
+    let e = build::build(no_stack.path(), &tiny("si_lowloss"), &Progress::hidden())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("stack.cover_above_posts_um") && e.contains("missing"),
+        "{e}"
+    );
+    assert_eq!(e.lines().count(), 1);
+    let bad_h =
+        pdk_with_rules(|t| t.replace("cover_above_posts_um = 1.0", "cover_above_posts_um = -0.2"));
+    let e = build::build(bad_h.path(), &tiny("si_lowloss"), &Progress::hidden())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("cover_above_posts_um") && e.contains("-0.2"),
+        "{e}"
+    );
+    let bad_w = pdk_with_rules(|t| t.replace("weight = [0.0006, ", "weight = ["));
+    let e = build::build(bad_w.path(), &tiny("si_lowloss"), &Progress::hidden())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("selection") && e.contains("10 angles but 9 weights"),
+        "{e}"
+    );
+    // Without [selection] the posts are chosen at normal incidence, like --normal-only.
+    let no_sel = pdk_with_rules(|t| cut(t, "[selection]"));
+    let a = build::build(no_sel.path(), &tiny("si_lowloss"), &Progress::hidden()).unwrap();
+    let mut o = tiny("si_lowloss");
+    o.normal_only = true;
+    let b = build::build(&util::repo().join("pdk"), &o, &Progress::hidden()).unwrap();
+    assert_eq!(a.weights, b.weights);
+    assert_eq!(a.weights[0], 1.0);
+    assert_eq!(
+        a.chosen.iter().map(|c| c.diameter_um).collect::<Vec<_>>(),
+        b.chosen.iter().map(|c| c.diameter_um).collect::<Vec<_>>()
+    );
+}

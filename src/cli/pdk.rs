@@ -23,6 +23,29 @@ enum Sub {
     Build(BuildArgs),
     /// Phase and transmission against harmonic count, Laurent vs normal-vector.
     Convergence(ConvArgs),
+    /// The committed library's table against a higher harmonic count (an error map).
+    Accuracy(AccArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct AccArgs {
+    #[arg(long, default_value = "si_lowloss")]
+    material: String,
+    #[arg(long, default_value = "pdk")]
+    pdk: PathBuf,
+    /// Reference harmonic count.
+    #[arg(long, default_value_t = 7)]
+    reference: usize,
+    /// Wavelengths (um, comma-separated) of the map; every table angle is solved.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0.40,0.45,0.532,0.60,0.65,0.70"
+    )]
+    wavelengths: Vec<f64>,
+    /// Folder for accuracy.json and its chart.
+    #[arg(long, default_value = "reports/pdk")]
+    reports: PathBuf,
 }
 
 #[derive(Debug, clap::Args)]
@@ -80,7 +103,43 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
     match args.command {
         Sub::Build(a) => run_build(global, a),
         Sub::Convergence(a) => run_convergence(global, a),
+        Sub::Accuracy(a) => run_accuracy(global, a),
     }
+}
+
+fn run_accuracy(global: &Global, a: AccArgs) -> Result<()> {
+    let (c, post) = materials::load(&a.material, &a.pdk.join("materials"))?;
+    let lib = metafab::pdk::Library::load(a.pdk.join(format!("library_{}.json", a.material)))?;
+    let h = lib.cell.cover_thickness_um - lib.cell.post_height_um;
+    let model = build::cell::CellModel::reference(c.key, post, h);
+    let ds: Vec<f64> = lib.posts.iter().map(|p| p.diameter_um).collect();
+    let n = ds.len() * a.wavelengths.len() * lib.table.angles_deg.len() * 2;
+    let progress = Progress::bar(n as u64, "accuracy", global.quiet);
+    let t = Instant::now();
+    let acc = build::accuracy::run(
+        &model,
+        &ds,
+        &a.wavelengths,
+        &lib.table.angles_deg,
+        lib.harmonics,
+        a.reference,
+        &progress,
+    )?;
+    progress.finish();
+    let dir = a.reports.join(&a.material);
+    let files = outputs::write_accuracy(&acc, &dir)?;
+    outln!(
+        "N = {} vs N = {}: {} of {} entries within 0.02 rad and 0.01 in T; worst {:.3} rad, {:.3} in T; {:.0} s; {}",
+        acc.harmonics,
+        acc.reference_harmonics,
+        acc.within_tolerance,
+        acc.entries,
+        acc.worst_phase_rad,
+        acc.worst_transmission,
+        t.elapsed().as_secs_f64(),
+        files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")
+    );
+    Ok(())
 }
 
 fn run_build(global: &Global, a: BuildArgs) -> Result<()> {

@@ -2,6 +2,7 @@
 //! tabulate their complex zero-order transmission against wavelength and angle, and assemble
 //! the [`Library`]. Deterministic: the same inputs give the same bytes (no timing, fixed order).
 
+pub mod accuracy;
 pub mod cell;
 pub mod convergence;
 pub mod cover;

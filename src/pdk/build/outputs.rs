@@ -262,3 +262,53 @@ pub fn write_convergence(
     )?;
     Ok(md)
 }
+
+/// Write the accuracy map (`accuracy.json`, and a chart of the worst phase difference over the
+/// posts and polarisations against angle, one line per wavelength) into `dir`.
+pub fn write_accuracy(
+    acc: &super::accuracy::Accuracy,
+    dir: &Path,
+) -> Result<Vec<std::path::PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let json = dir.join("accuracy.json");
+    crate::io::write_json(
+        &json,
+        &serde_json::json!({
+            "definition": "the library's composed table entry (post layer + cover film, leaving at the incident direction) at `harmonics` against the same at `reference_harmonics`: errors[wavelength][post][angle] = [TE, TM] of [|phase difference| rad (where both |t| > 0.05, else 0), |T difference|]; tolerance 0.02 rad and 0.01 in T",
+            "map": acc,
+        }),
+    )?;
+    let mut files = vec![json];
+    let mut series = Vec::new();
+    for (wi, w) in acc.wavelengths_um.iter().enumerate() {
+        series.push(Series::line(
+            format!("{:.0} nm", w * 1000.0),
+            acc.angles_deg
+                .iter()
+                .enumerate()
+                .map(|(ai, &a)| {
+                    let e = acc.errors[wi]
+                        .iter()
+                        .map(|p| p[ai][0][0].max(p[ai][1][0]))
+                        .fold(0.0, f64::max);
+                    (a, e)
+                })
+                .collect(),
+        ));
+    }
+    series.push(Series::dashed(
+        "0.02 rad",
+        vec![(0.0, 0.02), (*acc.angles_deg.last().unwrap_or(&45.0), 0.02)],
+    ));
+    files.extend(line_chart(
+        dir.join("accuracy_phase"),
+        &format!(
+            "table phase error: N = {} vs N = {}, worst post and polarisation",
+            acc.harmonics, acc.reference_harmonics
+        ),
+        "incidence angle in the substrate (deg)",
+        "|phase difference| (rad)",
+        &series,
+    )?);
+    Ok(files)
+}
