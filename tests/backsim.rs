@@ -379,9 +379,12 @@ fn backsim_cli_end_to_end_and_bad_input() {
         for key in [
             "angle_deg",
             "wavelength_nm",
-            "strehl",
+            "strehl_excl_post_loss",
+            "strehl_incl_post_loss",
             "efficiency",
-            "fwhm_um",
+            "fwhm_tangential_um",
+            "fwhm_sagittal_um",
+            "fwhm_geomean_um",
             "image_height_um",
             "miss_fraction",
             "mtf_tangential",
@@ -410,7 +413,7 @@ fn backsim_cli_end_to_end_and_bad_input() {
             f["angle_deg"],
             1.0 - t
         );
-        let s = f["strehl"].as_f64().unwrap();
+        let s = f["strehl_excl_post_loss"].as_f64().unwrap();
         assert!(
             (s - sinc2).abs() < strehl_tol,
             "{}: Strehl {s} vs {sinc2}",
@@ -426,7 +429,7 @@ fn backsim_cli_end_to_end_and_bad_input() {
         let na = f["diffraction_limit"]["pupil"]["na_tangential"]
             .as_f64()
             .unwrap();
-        let fwhm = f["fwhm_um"].as_f64().unwrap();
+        let fwhm = f["fwhm_geomean_um"].as_f64().unwrap();
         let airy = 0.5145 * 0.532 / na;
         assert!(
             (fwhm - airy).abs() < 0.08 * airy,
@@ -1096,8 +1099,9 @@ fn spot_figures_are_exact_on_known_spots() {
     use metafab::backsim::efficiency::{power_in_disc, spot_figures};
     let (m, pitch, cx) = (101, 0.1, 30.0);
     // A paraboloid cap 1 - ((x - x0)^2 + (y - y0)^2) / s^2 off the grid points: the 3 x 3
-    // refinement of the peak is exact for a paraboloid (peak 1 at (x0, y0)), and the
-    // equivalent-area FWHM is the diameter of the I > 1/2 disc, 2 s / sqrt 2.
+    // refinement of the peak is exact for a paraboloid (peak 1 at (x0, y0)), and so are the
+    // FWHM's cuts (quadratic across rows at the peak's offset, cubic through the crossing):
+    // both widths are the diameter of the I > 1/2 disc, 2 s / sqrt 2, to rounding.
     let (x0, y0, s) = (cx + 0.437, -0.268, 1.2);
     let para = psf_of(m, pitch, cx, |x, y| {
         (1.0 - ((x - x0).powi(2) + (y - y0).powi(2)) / (s * s)).max(0.0)
@@ -1109,11 +1113,9 @@ fn spot_figures_are_exact_on_known_spots() {
         "{f:?}"
     );
     let fwhm = 2.0 * s / 2f64.sqrt();
-    assert!(
-        (f.fwhm_um - fwhm).abs() < 0.02 * fwhm,
-        "{} vs {fwhm}",
-        f.fwhm_um
-    );
+    for w in [f.fwhm_tangential_um, f.fwhm_sagittal_um, f.fwhm_um] {
+        assert!((w - fwhm).abs() < 1e-9, "{w} vs {fwhm}: {f:?}");
+    }
     // Centroid of a spot symmetric about x0 is x0 (the 3 FWHM disc holds all of it).
     assert!((f.centroid_x_um - x0).abs() < 1e-3, "{}", f.centroid_x_um);
     // A dim satellite cap (height 0.3 < 1/2: FWHM and peak unchanged) 2.5 um to the right,
@@ -1153,6 +1155,65 @@ fn spot_figures_are_exact_on_known_spots() {
     let f = spot_figures(&top);
     assert_eq!(f.peak, top.y(m - 1));
     assert_eq!((f.peak_x_um, f.peak_y_um), (cx, top.y(m - 1)));
+}
+
+/// The FWHM of a sampled Airy pattern: I(v) = (2 J1(v) / v)^2, v = 2 pi NA r / lambda, is 1/2
+/// at v_h = 1.6163 (found here by bisection), so FWHM = 2 v_h lambda / (2 pi NA) = 0.5145
+/// lambda / NA = 1.029 lambda / (2 NA). Sampled at the lattice pitch 0.22 um (about 6.5 samples
+/// per FWHM at NA 0.19) with the spot at 36 sub-sample offsets, the interpolated cuts are within
+/// 0.2 % of it at every offset, while the count of samples above half maximum (the estimator
+/// before) is off by more than 2 % at some and moves by whole samples' area.
+#[test]
+fn the_interpolated_fwhm_of_a_sampled_airy_pattern_is_exact_at_any_sub_sample_offset() {
+    use metafab::backsim::efficiency::{fwhm_sample_count_um, spot_figures};
+    let wl = 0.532;
+    let (mut lo, mut hi) = (1.0, 2.5);
+    for _ in 0..60 {
+        let v = 0.5 * (lo + hi);
+        if (2.0 * bessel_j1(v) / v).powi(2) > 0.5 {
+            lo = v;
+        } else {
+            hi = v;
+        }
+    }
+    let v_h = 0.5 * (lo + hi);
+    assert!((v_h - 1.61634).abs() < 1e-4, "{v_h}");
+    for na in [0.1903, 0.25] {
+        let exact = 2.0 * v_h * wl / (TAU * na);
+        let (mut worst, mut worst_count, mut counts) = (0.0f64, 0.0f64, Vec::new());
+        for a in 0..6 {
+            for b in 0..6 {
+                let (x0, y0) = (0.1 * a as f64 * 0.22, 0.1 * b as f64 * 0.22);
+                let psf = psf_of(41, 0.22, 0.0, |x, y| {
+                    let v = TAU * na * (x - x0).hypot(y - y0) / wl;
+                    if v < 1e-9 {
+                        1.0
+                    } else {
+                        (2.0 * bessel_j1(v) / v).powi(2)
+                    }
+                });
+                let f = spot_figures(&psf);
+                for w in [f.fwhm_tangential_um, f.fwhm_sagittal_um, f.fwhm_um] {
+                    worst = worst.max((w - exact).abs() / exact);
+                }
+                let count = fwhm_sample_count_um(&psf, 0.5 * f.peak);
+                worst_count = worst_count.max((count - exact).abs() / exact);
+                counts.push(count);
+            }
+        }
+        counts.sort_by(f64::total_cmp);
+        counts.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+        eprintln!(
+            "Airy NA {na}: FWHM {exact:.4} um; interpolated cuts worst {:.3} %, sample count worst {:.2} % (values {counts:.4?})",
+            100.0 * worst,
+            100.0 * worst_count
+        );
+        assert!(worst < 2e-3, "NA {na}: interpolated FWHM off by {worst}");
+        assert!(
+            worst_count > 0.02 && counts.len() > 2,
+            "NA {na}: the sample count was expected to jump: {worst_count} {counts:?}"
+        );
+    }
 }
 
 #[test]
@@ -1609,8 +1670,8 @@ fn an_ideal_metasurface_is_simulated_beside_the_masks_and_loses_nothing_at_the_p
             - b["outside_region"].as_f64().unwrap()
             - b["post_loss"].as_f64().unwrap();
         let (s, sa) = (
-            f["strehl"].as_f64().unwrap(),
-            f["strehl_aperture"].as_f64().unwrap(),
+            f["strehl_excl_post_loss"].as_f64().unwrap(),
+            f["strehl_incl_post_loss"].as_f64().unwrap(),
         );
         assert!((sa / s - share).abs() < 1e-9, "{sa} / {s} vs {share}");
     }
@@ -1631,5 +1692,129 @@ fn an_ideal_metasurface_is_simulated_beside_the_masks_and_loses_nothing_at_the_p
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{err}");
         assert!(err.contains("ideal_levels"), "{err}");
+    }
+}
+
+/// The sub-cell brute force (each cell m x m point samples at its sub-cells' midpoints, the
+/// whole run on the p / m grid) converges to the cell model as 1 / m^2: the small lens at 30 deg
+/// on an ideal 7-level metasurface (TE), m = 2, 3, 4. Compared: the efficiency over the share of
+/// the aperture power that reaches the metasurface region (1 - substrate_cut - outside_region),
+/// which takes out the one difference that is not the posts' model: the fine grid samples the
+/// 40 um stop's hard edge finer, and the substrate band limit drops 0.2 % more of its power
+/// (0.5 % in all: the tolerance is raised for this small stop). err(m) = that against the cell
+/// model's: err(2) / err(4) within 4 +- 0.6 and err(3) / err(4) within 16/9 +- 0.3 (pure 1 / m^2
+/// gives 4 and 1.78; measured 4.47 and 1.89: the brute force converges to the cell model less
+/// 4e-4, its exact incident field against the cell model's plane-wave carrier), and Richardson
+/// from m = 3, 4 within 1e-3 of the cell model while err(2) is 0.0126. Samples at the cells'
+/// corners instead of the midpoints would converge as 1 / m (ratio 2). The point model is far
+/// off. Deterministic: no randomness anywhere.
+#[test]
+fn the_subcell_brute_force_converges_to_the_cell_model_as_one_over_m_squared() {
+    use metafab::backsim::engine::{simulate, Buffers, CaseResult};
+    use metafab::backsim::metasurface::DesignPosts;
+    use metafab::backsim::options::{CellModel, Polarisations};
+    let lib = metafab::backsim::synthetic::ideal_library(
+        7,
+        &metafab::backsim::synthetic::synthetic_library(),
+    );
+    let run = |model: CellModel, m: Option<usize>| {
+        let mut setup = small_setup(Polarisations::Te);
+        setup.options.cell_model = model;
+        setup.options.subcells = m;
+        setup.options.substrate_cut_tolerance = 0.01;
+        let sampling = setup.sampling().unwrap();
+        assert_eq!(sampling.samples_per_cell, m.unwrap_or(1));
+        let src = DesignPosts::new(setup.phase.clone(), setup.metasurface_radius_um, &lib);
+        let mut buf = Buffers::new(sampling.n * sampling.samples_per_cell);
+        let c = simulate(
+            &setup,
+            &sampling,
+            &lib,
+            &src,
+            30.0,
+            0.532,
+            &mut FftPlanner::new(),
+            &mut buf,
+        )
+        .unwrap();
+        // The sub-cell PSF is read at the lattice pitch, on the same points as the others'.
+        assert_eq!(c.psf.m, 2 * (8.0f64 / 0.22).floor() as usize + 1);
+        assert!((c.psf.pitch_um - 0.22).abs() < 1e-12);
+        c
+    };
+    let share =
+        |c: &CaseResult| c.efficiency / (1.0 - c.budget.substrate_cut - c.budget.outside_region);
+    let cell = run(CellModel::Cell, None);
+    let point = run(CellModel::Point, None);
+    let subs: Vec<CaseResult> = [2, 3, 4]
+        .iter()
+        .map(|&m| run(CellModel::Subcell, Some(m)))
+        .collect();
+    assert_eq!(subs[0].psf.cx_um, cell.psf.cx_um);
+    let e: Vec<f64> = subs.iter().map(share).collect();
+    let err: Vec<f64> = e.iter().map(|v| v - share(&cell)).collect();
+    let r = (16.0 * e[2] - 9.0 * e[1]) / 7.0;
+    eprintln!(
+        "small lens 30 deg, efficiency / region share: point {:.6}, cell {:.6}, subcell m = 2, 3, 4: {e:?}; err {err:?}, ratios {:.3} {:.3}; Richardson(3, 4) {r:.6}",
+        share(&point),
+        share(&cell),
+        err[0] / err[2],
+        err[1] / err[2]
+    );
+    // The brute force sees more light in focus than the cell model (its sub-sample sum
+    // exceeds the sinc it approximates), less the finer it is.
+    assert!(err.iter().all(|&v| v > 0.0), "{err:?}");
+    assert!(
+        (err[0] / err[2] - 4.0).abs() < 0.6,
+        "err(2)/err(4) = {}",
+        err[0] / err[2]
+    );
+    assert!(
+        (err[1] / err[2] - 16.0 / 9.0).abs() < 0.3,
+        "err(3)/err(4) = {}",
+        err[1] / err[2]
+    );
+    assert!(
+        (r - share(&cell)).abs() < 1e-3 && err[0] > 0.01,
+        "extrapolated {r} vs cell {}",
+        share(&cell)
+    );
+    assert!(
+        share(&point) - share(&cell) > 2.0 * err[0],
+        "point {} cell {}",
+        share(&point),
+        share(&cell)
+    );
+    // The budget: the brute force has no cell orders of its own, its higher orders are
+    // evanescent on its fine grid, and they tend to the cell model's count (exact sinc^2) as
+    // 1 / m^2 (measured ratio 3.7); the parts sum as the cell model's do (to 0.97 here: the
+    // +-8 um PSF window does not hold every aberrated ray of this fast little lens).
+    let sum = |c: &CaseResult| {
+        let b = c.budget;
+        b.substrate_cut
+            + b.outside_region
+            + b.post_loss
+            + b.sensor_cut
+            + b.evanescent
+            + b.cell_orders
+            + b.psf_window
+    };
+    let orders = |c: &CaseResult| c.budget.evanescent + c.budget.cell_orders;
+    let d: Vec<f64> = subs.iter().map(|c| orders(&cell) - orders(c)).collect();
+    assert!(
+        d.iter().all(|&v| v > 0.0) && (3.0..5.0).contains(&(d[0] / d[2])),
+        "higher orders: cell {} vs {d:?}",
+        orders(&cell)
+    );
+    for c in &subs {
+        let b = c.budget;
+        assert_eq!(b.cell_orders, 0.0);
+        assert!(
+            (sum(c) - sum(&cell)).abs() < 2e-3,
+            "{} vs {}",
+            sum(c),
+            sum(&cell)
+        );
+        assert!(b.post_loss.abs() < 1e-9);
     }
 }

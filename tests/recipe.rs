@@ -265,3 +265,32 @@ fn run_refuses_a_tolerance_that_is_no_number_before_any_stage() {
     }
     assert!(!dir.path().join("o").exists());
 }
+
+#[test]
+fn subcells_are_required_by_the_subcell_model_in_range_and_refused_elsewhere() {
+    let base = "polarisations = \"both\"";
+    for (extra, fragment) in [
+        ("cell_model = \"subcell\"", "needs subcells"),
+        (
+            "cell_model = \"subcell\"\nsubcells = 9",
+            "9 is out of range",
+        ),
+        (
+            "cell_model = \"subcell\"\nsubcells = 1",
+            "1 is out of range",
+        ),
+        ("subcells = 3", "applies only to cell_model"),
+        (
+            "cell_model = \"point\"\nsubcells = 3",
+            "applies only to cell_model",
+        ),
+    ] {
+        let text = recipe_with(base, &format!("{base}\n{extra}"));
+        expect_bad(&text, "backsim.subcells");
+        let dir = tempdir();
+        let p = write(dir.path(), "bad.toml", &text);
+        let out = metafab(dir.path(), &["check", p.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(fragment), "no `{fragment}` in: {err}");
+    }
+}

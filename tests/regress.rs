@@ -37,7 +37,7 @@ fn identical_reports_differ_by_exactly_zero() {
     for k in &c.cases {
         assert_eq!(k.max_mtf_diff_tangential, 0.0);
         assert_eq!(k.max_mtf_diff_sagittal, 0.0);
-        assert_eq!(k.strehl_change, 0.0);
+        assert_eq!(k.strehl_excl_post_loss_change, 0.0);
         assert_eq!(k.efficiency_change, 0.0);
     }
 }
@@ -75,10 +75,10 @@ fn a_change_of_either_curve_alone_is_measured_exactly_and_fails_past_tolerance()
 fn strehl_and_efficiency_changes_are_signed_differences() {
     let b = baseline();
     let mut n = b.clone();
-    n.fields[2].strehl -= 0.125;
+    n.fields[2].strehl_excl_post_loss -= 0.125;
     n.fields[2].efficiency += 0.0625;
     let c = compare(&b, &n, 0.02);
-    assert!((c.cases[2].strehl_change + 0.125).abs() < 1e-12);
+    assert!((c.cases[2].strehl_excl_post_loss_change + 0.125).abs() < 1e-12);
     assert!((c.cases[2].efficiency_change - 0.0625).abs() < 1e-12);
 }
 
@@ -241,8 +241,8 @@ fn a_report_with_a_nan_strehl_written_as_null_is_refused_naming_the_field() {
     // serde writes a NaN Strehl as null; the typed report cannot hold it, and the error names
     // the field rather than a line.
     assert_report_refused(
-        |r| r.fields[2].strehl = f64::NAN,
-        "fields[2].strehl",
+        |r| r.fields[2].strehl_excl_post_loss = f64::NAN,
+        "fields[2].strehl_excl_post_loss",
         "null at 20 deg 532 nm (allowed: a finite number",
     );
     assert_report_refused(
@@ -319,4 +319,39 @@ fn cases_only_in_the_new_report_fail_the_comparison_and_are_listed() {
             vec!["0 deg 700 nm".to_string()]
         )
     );
+}
+
+/// The Strehls were renamed to say which includes post loss (`strehl` ->
+/// `strehl_excl_post_loss`, `strehl_aperture` -> `strehl_incl_post_loss`); a baseline written
+/// before (the committed one) is read with its values under the new names, and a report written
+/// now carries only the new names.
+#[test]
+fn a_baseline_with_the_old_strehl_names_reads_into_the_new_ones() {
+    let path = crate::util::repo().join("reports/mtf_baseline.json");
+    let raw: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let b = baseline();
+    let old = raw["fields"].as_array().unwrap();
+    assert!(old[0].get("strehl").is_some() && old[0].get("strehl_excl_post_loss").is_none());
+    assert_eq!(old.len(), b.fields.len());
+    for (o, f) in old.iter().zip(&b.fields) {
+        assert_eq!(o["strehl"].as_f64(), Some(f.strehl_excl_post_loss));
+        assert_eq!(o["strehl_aperture"].as_f64(), Some(f.strehl_incl_post_loss));
+        assert!(f.strehl_incl_post_loss < f.strehl_excl_post_loss);
+    }
+    let now = serde_json::to_value(&b).unwrap();
+    let f = &now["fields"][0];
+    assert!(f.get("strehl").is_none() && f.get("strehl_aperture").is_none());
+    assert_eq!(
+        f["strehl_excl_post_loss"].as_f64(),
+        Some(b.fields[0].strehl_excl_post_loss)
+    );
+    // The definitions a report is written with say the same.
+    let d = metafab::backsim::report::Definitions::default();
+    assert!(d
+        .strehl_excl_post_loss
+        .contains("post loss (1 - |t|^2, power.post_loss) is NOT in this Strehl"));
+    assert!(d
+        .strehl_incl_post_loss
+        .contains("post loss IS in this Strehl"));
 }

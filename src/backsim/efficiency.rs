@@ -1,9 +1,9 @@
-//! Figures of a PSF: the peak (3x3 paraboloid refinement), the FWHM (diameter of the disc with
-//! the area where I > I_peak / 2, i.e. the equivalent-area FWHM), the power in a disc around
-//! the peak (focusing efficiency: radius 3 x FWHM over the power through the front aperture,
-//! BRIEF's definition), the centroid, and the coarse map of where the light lands on the
-//! sensor (each plane-wave component of the field after the metasurface placed where its ray
-//! lands).
+//! Figures of a PSF: the peak (3x3 paraboloid refinement), the FWHM (half-maximum width of the
+//! tangential and sagittal cuts through the refined peak, each crossing found by cubic
+//! interpolation between samples; see [`cut_fwhm`]), the power in a disc around the peak
+//! (focusing efficiency: radius 3 x FWHM over the power through the front aperture, BRIEF's
+//! definition), the centroid, and the coarse map of where the light lands on the sensor (each
+//! plane-wave component of the field after the metasurface placed where its ray lands).
 
 use super::propagate::bandlimit::walk;
 use super::propagate::{Grid, Layer};
@@ -16,6 +16,12 @@ pub struct SpotFigures {
     pub peak: f64,
     pub peak_x_um: f64,
     pub peak_y_um: f64,
+    /// Interpolated half-maximum width of the cut along x (tangential) through the peak.
+    pub fwhm_tangential_um: f64,
+    /// The same along y (sagittal).
+    pub fwhm_sagittal_um: f64,
+    /// sqrt(tangential x sagittal): the diameter of the circle with the area of the ellipse of
+    /// those axes (the disc radius of the efficiency is 3 x this).
     pub fwhm_um: f64,
     pub centroid_x_um: f64,
 }
@@ -45,8 +51,31 @@ pub fn spot_figures(psf: &Psf) -> SpotFigures {
         }
     }
     let half = 0.5 * peak;
-    let area = psf.intensity.iter().filter(|&&v| v > half).count() as f64 * psf.pitch_um.powi(2);
-    let fwhm = 2.0 * (area / std::f64::consts::PI).sqrt();
+    // The cut along x at the refined peak's y: each column quadratically interpolated across
+    // rows j - 1, j, j + 1 to offset dy (and the same for the cut along y).
+    let across =
+        |a: f64, b: f64, c: f64, t: f64| b + 0.5 * t * (c - a) + 0.5 * t * t * (c - 2.0 * b + a);
+    let cut_x: Vec<f64> = (0..m)
+        .map(|ii| {
+            if j > 0 && j + 1 < m {
+                across(at(ii, j - 1), at(ii, j), at(ii, j + 1), dy)
+            } else {
+                at(ii, j)
+            }
+        })
+        .collect();
+    let cut_y: Vec<f64> = (0..m)
+        .map(|jj| {
+            if i > 0 && i + 1 < m {
+                across(at(i - 1, jj), at(i, jj), at(i + 1, jj), dx)
+            } else {
+                at(i, jj)
+            }
+        })
+        .collect();
+    let fwhm_t = cut_fwhm(&cut_x, i, half) * psf.pitch_um;
+    let fwhm_s = cut_fwhm(&cut_y, j, half) * psf.pitch_um;
+    let fwhm = (fwhm_t * fwhm_s).sqrt();
     let (px, py) = (psf.x(i) + dx * psf.pitch_um, psf.y(j) + dy * psf.pitch_um);
     let r = 3.0 * fwhm;
     let (mut sw, mut sx) = (0.0, 0.0);
@@ -64,9 +93,68 @@ pub fn spot_figures(psf: &Psf) -> SpotFigures {
         peak,
         peak_x_um: px,
         peak_y_um: py,
+        fwhm_tangential_um: fwhm_t,
+        fwhm_sagittal_um: fwhm_s,
         fwhm_um: fwhm,
         centroid_x_um: if sw > 0.0 { sx / sw } else { px },
     }
+}
+
+/// Width (in samples) of a cut above `half` around sample `k0`: from `k0` outward on each side to
+/// the first sample at or below `half`, the crossing located on the cubic through the two
+/// samples that bracket it and their outer neighbours (linear where a neighbour is beyond the
+/// cut). A side that never falls to `half` ends at the last sample (the width is then a lower
+/// bound: the spot is wider than the window).
+pub fn cut_fwhm(cut: &[f64], k0: usize, half: f64) -> f64 {
+    let side = |step: isize| -> f64 {
+        let n = cut.len() as isize;
+        let v = |k: isize| cut[k as usize];
+        let mut k = k0 as isize;
+        while k + step >= 0 && k + step < n && v(k + step) > half {
+            k += step;
+        }
+        if k + step < 0 || k + step >= n {
+            return k as f64;
+        }
+        // The crossing lies in (k, k + step]: values a > half >= b.
+        let (a, b) = (v(k), v(k + step));
+        let outer = (k - step, k + 2 * step);
+        let s = if outer.0 >= 0 && outer.0 < n && outer.1 >= 0 && outer.1 < n {
+            let (y0, y3) = (v(outer.0), v(outer.1));
+            // Lagrange cubic through s = -1, 0, 1, 2, minus half; bisection on [0, 1] where it
+            // changes sign (a - half > 0 >= b - half).
+            let f = |s: f64| {
+                -y0 * s * (s - 1.0) * (s - 2.0) / 6.0 + a * (s + 1.0) * (s - 1.0) * (s - 2.0) / 2.0
+                    - b * (s + 1.0) * s * (s - 2.0) / 2.0
+                    + y3 * (s + 1.0) * s * (s - 1.0) / 6.0
+                    - half
+            };
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if f(mid) > 0.0 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            0.5 * (lo + hi)
+        } else if a > b {
+            (a - half) / (a - b)
+        } else {
+            0.0
+        };
+        k as f64 + step as f64 * s
+    };
+    side(1) - side(-1)
+}
+
+/// The FWHM this module reported before the cuts: the diameter of the disc with the area of the
+/// samples above `half` (sample count x pitch^2). Kept for the tests and the record: it moves
+/// in steps of whole samples as the spot moves against the grid.
+pub fn fwhm_sample_count_um(psf: &Psf, half: f64) -> f64 {
+    let area = psf.intensity.iter().filter(|&&v| v > half).count() as f64 * psf.pitch_um.powi(2);
+    2.0 * (area / std::f64::consts::PI).sqrt()
 }
 
 /// Power of the PSF inside a disc of `radius` about (x0, y0).

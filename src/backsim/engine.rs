@@ -8,7 +8,7 @@ use super::metasurface::{apply, post_table, PostSource};
 use super::mtf::{diffraction_mtf, effective_pupil, mtf50, mtf_curve, EffectivePupil};
 use super::options::{BacksimOptions, CellModel, Polarisations};
 use super::propagate::asm::Cells;
-use super::propagate::{fft_size, power, Layer};
+use super::propagate::{fft_size, power, Grid, Layer};
 use super::psf::{Psf, SensorStep};
 use super::pupil::{aperture_field, SubstrateStep};
 use crate::design::EvenPhase;
@@ -16,6 +16,7 @@ use crate::error::{Error, Result};
 use crate::material::Material;
 use crate::pdk::{Library, Polarisation};
 use num_complex::Complex64;
+use rayon::prelude::*;
 use rustfft::FftPlanner;
 use serde::{Deserialize, Serialize};
 
@@ -38,10 +39,14 @@ pub struct Setup {
 /// The sampling chosen for a run (printed by the CLI, stored in the report).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Sampling {
-    /// Samples per side of every propagation window.
+    /// Lattice sites per side of every propagation window.
     pub n: usize,
-    /// Sample pitch = lattice pitch (um): one complex sample per post.
+    /// Lattice pitch (um): one complex sample per post, except for the sub-cell model.
     pub pitch_um: f64,
+    /// Samples per lattice cell and axis: 1, or m for the sub-cell model, which propagates
+    /// (m n)^2 samples at pitch p / m (1 in reports written before it).
+    #[serde(default = "one")]
+    pub samples_per_cell: usize,
     /// Window width n p (um).
     pub window_um: f64,
     /// Half-width kept on the metasurface around the aperture's shadow (um), largest over
@@ -90,10 +95,11 @@ impl Setup {
         Ok(Sampling {
             n,
             pitch_um: self.pitch_um,
+            samples_per_cell: self.options.samples_per_cell(),
             window_um: n as f64 * self.pitch_um,
             metasurface_half_width_um: bmax,
             psf_half_width_um: self.options.psf_half_width_um,
-            grid_nyquist_per_um: 0.5 / self.pitch_um,
+            grid_nyquist_per_um: 0.5 * self.options.samples_per_cell() as f64 / self.pitch_um,
             air_band_per_um: 1.0 / wl_min,
         })
     }
@@ -128,6 +134,10 @@ impl Setup {
             .sum();
         Ok(x_f + w)
     }
+}
+
+fn one() -> usize {
+    1
 }
 
 /// Power bookkeeping of one case (fractions of the power through the front aperture).
@@ -167,10 +177,15 @@ pub struct CaseResult {
     pub psf: Psf,
     pub peak: f64,
     pub image_height_um: f64,
+    /// Interpolated half-maximum widths of the cuts through the peak along x and y, and their
+    /// geometric mean ([`super::efficiency::SpotFigures`]).
+    pub fwhm_tangential_um: f64,
+    pub fwhm_sagittal_um: f64,
     pub fwhm_um: f64,
-    pub strehl: f64,
-    /// The Strehl against the power through the aperture (every loss in it).
-    pub strehl_aperture: f64,
+    /// The Strehl against the power transmitted by the posts (post loss left out).
+    pub strehl_excl_post_loss: f64,
+    /// The Strehl against the power through the aperture (post loss and every other loss in it).
+    pub strehl_incl_post_loss: f64,
     pub efficiency: f64,
     pub pupil: EffectivePupil,
     pub mtf_tangential: Vec<[f64; 2]>,
@@ -189,11 +204,16 @@ pub struct Buffers {
     aperture: Vec<Complex64>,
     field: Vec<Complex64>,
     tmp: Vec<Complex64>,
+    /// The post index of each sample of the propagation grid.
     posts: Vec<u8>,
+    /// The sub-cell model's lattice sites ((n + 1)^2, one more row and column than the
+    /// lattice grid: the fine grid's last midpoints belong to the next site); empty otherwise.
+    sites: Vec<u8>,
 }
 
 impl Buffers {
-    /// Allocate for an n x n grid.
+    /// Allocate for an n x n propagation grid (`sampling.n` x `options.samples_per_cell()`);
+    /// [`simulate`] reallocates buffers of another size.
     pub fn new(n: usize) -> Self {
         let z = Complex64::new(0.0, 0.0);
         Buffers {
@@ -201,6 +221,14 @@ impl Buffers {
             field: vec![z; n * n],
             tmp: vec![z; n * n],
             posts: vec![0; n * n],
+            sites: Vec::new(),
+        }
+    }
+
+    fn ensure(&mut self, n: usize) {
+        if self.aperture.len() != n * n {
+            *self = Buffers::new(0);
+            *self = Buffers::new(n);
         }
     }
 }
@@ -217,9 +245,16 @@ pub fn simulate(
     planner: &mut FftPlanner<f64>,
     buf: &mut Buffers,
 ) -> Result<CaseResult> {
-    let n = sampling.n;
     let p = sampling.pitch_um;
     let opts = &setup.options;
+    // The propagation grid: the lattice (one sample per post), or for the sub-cell model m
+    // samples per cell and axis at the midpoints of the sub-cells (pitch q = p / m; for even m
+    // the midpoints sit half a sub-pitch off the lattice points, in x and y).
+    let sub_m = opts.samples_per_cell();
+    let n = sampling.n * sub_m;
+    let q = p / sub_m as f64;
+    let shift = if sub_m % 2 == 0 { 0.5 * q } else { 0.0 };
+    buf.ensure(n);
     let mut warnings = Vec::new();
     let sin_t = angle_deg.to_radians().sin();
     let n_sub = setup.substrate.n(wl)?;
@@ -244,9 +279,13 @@ pub fn simulate(
     }
     // Aperture -> metasurface.
     let sub = SubstrateStep::new(
-        n,
-        p,
-        site_f,
+        Grid {
+            n,
+            pitch_um: q,
+            cx_um: shift,
+            cy_um: shift,
+        },
+        site_f as f64 * p,
         wl,
         Layer {
             thickness_um: setup.substrate_um,
@@ -264,6 +303,9 @@ pub fn simulate(
         &mut buf.aperture,
     );
     let acc = sub.run(&mut buf.aperture, &mut buf.tmp)?;
+    let out = sub.output;
+    // The plan's transfer function is as large as a field: free it before the sensor's.
+    drop(sub);
     let sub_cut = (acc.power_aliased + acc.power_evanescent) / p_ap;
     if sub_cut > opts.substrate_cut_tolerance {
         return Err(Error::numerical(
@@ -276,28 +318,52 @@ pub fn simulate(
             ),
         ));
     }
-    // Keep only the clean +-b region.
-    let out = sub.output;
+    // Keep only the clean +-b region (whole cells: the sites within kb of the centre), and
+    // the post of each sample: sample i of the grid lies in the cell of lattice column
+    // c + (i - m c + floor(m / 2)) div m (c = sampling.n / 2; for m = 1 that is i).
     let kb = (b_ms / p).floor() as i64;
-    let c = (n / 2) as i64;
-    let p_sub = power(&buf.aperture, p);
-    for j in 0..n {
-        for i in 0..n {
-            if (i as i64 - c).abs() > kb || (j as i64 - c).abs() > kb {
-                buf.aperture[j * n + i] = Complex64::new(0.0, 0.0);
+    let c = (sampling.n / 2) as i64;
+    let half_m = (sub_m / 2) as i64;
+    let site_of = |i: usize| (i as i64 - sub_m as i64 * c + half_m).div_euclid(sub_m as i64);
+    let p_sub = power(&buf.aperture, q);
+    buf.aperture
+        .par_chunks_mut(n)
+        .enumerate()
+        .for_each(|(j, row)| {
+            let outside_j = site_of(j).abs() > kb;
+            for (i, v) in row.iter_mut().enumerate() {
+                if outside_j || site_of(i).abs() > kb {
+                    *v = Complex64::new(0.0, 0.0);
+                }
             }
-        }
-    }
-    let p_region = power(&buf.aperture, p);
+        });
+    let p_region = power(&buf.aperture, q);
     // Posts of the window.
-    source.fill(site_f - c, -c, n, &mut buf.posts)?;
+    if sub_m == 1 {
+        source.fill(site_f - c, -c, n, &mut buf.posts)?;
+    } else {
+        let ns = sampling.n + 1;
+        buf.sites.resize(ns * ns, 0);
+        source.fill(site_f - c, -c, ns, &mut buf.sites)?;
+        let sites = &buf.sites;
+        buf.posts
+            .par_chunks_mut(n)
+            .enumerate()
+            .for_each(|(j, row)| {
+                let sj = (site_of(j) + c) as usize;
+                for (i, v) in row.iter_mut().enumerate() {
+                    *v = sites[sj * ns + (site_of(i) + c) as usize];
+                }
+            });
+    }
     // Sensor step.
     let x_pred = setup.predicted_image_um(sin_t, x_f, wl)?;
     let image_site = (x_pred / p).round() as i64;
     let layers = setup.sensor_layers(wl)?;
     let sens = SensorStep::new(
         out,
-        image_site,
+        // On the lattice's points (the sub-cell grid too: its PSF is read at the lattice pitch).
+        [image_site as f64 * p, 0.0],
         wl,
         layers.clone(),
         b_ms,
@@ -339,9 +405,9 @@ pub fn simulate(
             den += a.norm_sqr();
         }
         if den > 0.0 {
-            p_zero += w * num.norm_sqr() / den * p * p;
+            p_zero += w * num.norm_sqr() / den * q * q;
         }
-        let pt = power(&buf.field, p);
+        let pt = power(&buf.field, q);
         p_t += w * pt;
         sens.plan.spectrum(&mut buf.field, &mut buf.tmp);
         accumulate_landing(
@@ -359,10 +425,11 @@ pub fn simulate(
         p_cell += w * a.power_cell_orders;
         sens.plan.apply(&mut buf.tmp);
         sens.plan.inverse(&mut buf.tmp, &mut buf.field);
-        Psf::accumulate(
+        Psf::accumulate_every(
             &sens.output,
             &buf.field,
             opts.psf_half_width_um,
+            sub_m,
             w,
             &mut psf,
         );
@@ -373,8 +440,8 @@ pub fn simulate(
     let p_disc = power_in_disc(&psf, fig.peak_x_um, fig.peak_y_um, r_disc);
     let pupil = effective_pupil(&layers, x_f, setup.aperture_radius_um, fig.peak_x_um);
     let omega = std::f64::consts::PI * pupil.na_tangential * pupil.na_sagittal / (wl * wl);
-    let strehl = fig.peak / (p_t * omega);
-    let strehl_aperture = fig.peak / (p_ap * omega);
+    let strehl_excl_post_loss = fig.peak / (p_t * omega);
+    let strehl_incl_post_loss = fig.peak / (p_ap * omega);
     let vc_t = 2.0 * pupil.na_tangential / wl * 1e3;
     let vc_s = 2.0 * pupil.na_sagittal / wl * 1e3;
     let vmax = vc_t.max(vc_s);
@@ -406,9 +473,11 @@ pub fn simulate(
         predicted_image_um: x_pred,
         peak: fig.peak,
         image_height_um: fig.centroid_x_um,
+        fwhm_tangential_um: fig.fwhm_tangential_um,
+        fwhm_sagittal_um: fig.fwhm_sagittal_um,
         fwhm_um: fig.fwhm_um,
-        strehl,
-        strehl_aperture,
+        strehl_excl_post_loss,
+        strehl_incl_post_loss,
         efficiency: budget.focal_disc,
         pupil,
         mtf50_tangential: mtf50(&mtf_t),

@@ -111,7 +111,7 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
         ));
     }
     let mut planner = FftPlanner::new();
-    let mut buf = Buffers::new(sampling.n);
+    let mut buf = Buffers::new(sampling.n * sampling.samples_per_cell);
     let mut cases: Vec<CaseResult> = Vec::new();
     progress.set_len((opts.fields_deg.len() * opts.wavelengths_um.len()) as u64);
     for &wl in &opts.wavelengths_um {
@@ -168,10 +168,12 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
         fields.push(FieldResult {
             angle_deg: c.angle_deg,
             wavelength_nm: c.wavelength_um * 1e3,
-            strehl: c.strehl,
-            strehl_aperture: c.strehl_aperture,
+            strehl_excl_post_loss: c.strehl_excl_post_loss,
+            strehl_incl_post_loss: c.strehl_incl_post_loss,
             efficiency: c.efficiency,
-            fwhm_um: c.fwhm_um,
+            fwhm_tangential_um: c.fwhm_tangential_um,
+            fwhm_sagittal_um: c.fwhm_sagittal_um,
+            fwhm_geomean_um: c.fwhm_um,
             image_height_um: c.image_height_um,
             miss_fraction: 1.0 - c.efficiency,
             mtf_tangential: c.mtf_tangential.clone(),
@@ -223,10 +225,10 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
         }
         .into(),
         cell_model: match opts.cell_model {
-            options::CellModel::Cell => "cell: each post multiplies its whole lattice cell of the incident wave by its transmission; the piecewise-constant field's higher lattice orders (sinc^2 of the modulation frequency, output minus incident) are lost to the image (power.cell_orders)",
-            options::CellModel::Point => "point: one complex sample per post, propagated as a band-limited field (no higher lattice orders)",
-        }
-        .into(),
+            options::CellModel::Cell => "cell: each post multiplies its whole lattice cell of the incident wave by its transmission; the piecewise-constant field's higher lattice orders (sinc^2 of the modulation frequency, output minus incident) are lost to the image (power.cell_orders)".into(),
+            options::CellModel::Point => "point: one complex sample per post, propagated as a band-limited field (no higher lattice orders)".into(),
+            options::CellModel::Subcell => format!("subcell (m = {m}): brute-force reference; each cell is {m} x {m} point samples at its sub-cells' midpoints, each its post's transmission times the incident wave there, propagated on a {nf} x {nf} grid at {q:.4} um (p / m) from the aperture to the pixels and read back at the lattice pitch; converges to the piecewise-constant field as 1 / m^2 (its higher lattice orders are in power.evanescent, not power.cell_orders)", m = sampling.samples_per_cell, nf = sampling.n * sampling.samples_per_cell, q = sampling.pitch_um / sampling.samples_per_cell as f64),
+        },
         fields,
         usaf: UsafResult {
             group: 8,

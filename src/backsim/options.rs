@@ -29,6 +29,12 @@ pub enum CellModel {
     /// Each post is one point sample of a band-limited field (no higher orders: overestimates
     /// the efficiency where the local phase gradient is steep, at the rim).
     Point,
+    /// Brute-force reference for the cell model: each cell is `subcells` x `subcells` point
+    /// samples at the midpoints of its sub-cells (pitch p / m), each its post's transmission
+    /// times the incident wave there, and the whole run (substrate, posts, sensor) is on that
+    /// fine grid; the PSF is read back at the lattice pitch. Converges to the exact
+    /// piecewise-constant field as 1 / m^2; costs about m^2 the time and 66 (m n)^2 bytes.
+    Subcell,
 }
 
 /// Options of the back-simulation stage.
@@ -56,8 +62,12 @@ pub struct BacksimOptions {
     pub substrate_cut_tolerance: f64,
     /// Bin size (um) of the coarse map of where the light lands on the sensor.
     pub miss_map_bin_um: f64,
-    /// What a post's sample stands for (the post as its cell, or a point).
+    /// What a post's sample stands for (the post as its cell, or a point, or m x m sub-cell
+    /// samples).
     pub cell_model: CellModel,
+    /// Sub-samples per cell and axis of `cell_model = "subcell"` (2 to 8; required there and
+    /// allowed nowhere else).
+    pub subcells: Option<usize>,
     /// Back-simulate an ideal metasurface of this many unit-amplitude phase levels on the
     /// same lattice instead of the masks (each site at the level nearest the design phase),
     /// written to `backsim_ideal<N>/`: the loss budget of sampling and quantisation alone.
@@ -78,12 +88,21 @@ impl Default for BacksimOptions {
             substrate_cut_tolerance: 5e-3,
             miss_map_bin_um: 50.0,
             cell_model: CellModel::Cell,
+            subcells: None,
             ideal_levels: None,
         }
     }
 }
 
 impl BacksimOptions {
+    /// Samples per lattice cell and axis: m for the sub-cell model, else 1.
+    pub fn samples_per_cell(&self) -> usize {
+        match self.cell_model {
+            CellModel::Subcell => self.subcells.unwrap_or(1),
+            CellModel::Cell | CellModel::Point => 1,
+        }
+    }
+
     /// Range checks against the system.
     pub fn validate(&self, file: &Path, system: &System) -> Result<()> {
         let h = system.optics.half_fov_deg;
@@ -137,6 +156,24 @@ impl BacksimOptions {
                 ));
             }
         }
-        Ok(())
+        match (self.cell_model, self.subcells) {
+            (CellModel::Subcell, Some(m)) if (2..=8).contains(&m) => Ok(()),
+            (CellModel::Subcell, Some(m)) => Err(Error::input(
+                file,
+                "backsim.subcells",
+                format!("{m} is out of range (allowed: 2 to 8 sub-samples per cell and axis)"),
+            )),
+            (CellModel::Subcell, None) => Err(Error::input(
+                file,
+                "backsim.subcells",
+                "cell_model = \"subcell\" needs subcells = m (2 to 8 sub-samples per cell and axis)",
+            )),
+            (_, Some(_)) => Err(Error::input(
+                file,
+                "backsim.subcells",
+                "applies only to cell_model = \"subcell\"",
+            )),
+            (_, None) => Ok(()),
+        }
     }
 }

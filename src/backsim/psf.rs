@@ -21,13 +21,13 @@ pub struct SensorStep {
 }
 
 impl SensorStep {
-    /// Plan: input window `input`, output centred on lattice column `image_site`, source
-    /// half-width `a`, clean region half-width `b`; `cell_um`: the samples are cells (the cell
-    /// factor is in the transfer function).
+    /// Plan: input window `input`, output window of the same grid centred on `centre_um`
+    /// (x, y on the sensor), source half-width `a`, clean region half-width `b`; `cell_um`: the
+    /// samples are cells (the cell factor is in the transfer function).
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         input: Grid,
-        image_site: i64,
+        centre_um: [f64; 2],
         wavelength_um: f64,
         layers: Vec<Layer>,
         a_um: f64,
@@ -36,7 +36,8 @@ impl SensorStep {
         planner: &mut FftPlanner<f64>,
     ) -> Result<Self> {
         let output = Grid {
-            cx_um: image_site as f64 * input.pitch_um,
+            cx_um: centre_um[0],
+            cy_um: centre_um[1],
             ..input
         };
         let half = input.width_um() - a_um - b_um;
@@ -52,7 +53,7 @@ impl SensorStep {
                 wavelength_um,
                 layers,
                 method: Method::BandLimited(BandLimit {
-                    offset_um: [output.cx_um - input.cx_um, 0.0],
+                    offset_um: [output.cx_um - input.cx_um, output.cy_um - input.cy_um],
                     half_range_um: [half, half],
                 }),
                 alias_tolerance: 0.0,
@@ -97,21 +98,36 @@ impl Psf {
     /// The +-`b_um` region around the centre of `grid` from a field on it, accumulated into
     /// `acc` with weight `w` (call once per polarisation).
     pub fn accumulate(grid: &Grid, field: &[Complex64], b_um: f64, w: f64, acc: &mut Option<Psf>) {
-        let k = (b_um / grid.pitch_um).floor() as usize;
+        Self::accumulate_every(grid, field, b_um, 1, w, acc);
+    }
+
+    /// As [`Psf::accumulate`], keeping every `stride`-th sample from the centre (the PSF pitch
+    /// is `stride` x the grid's): the sub-cell model's fine grid read at the lattice pitch the
+    /// other models' PSFs have.
+    pub fn accumulate_every(
+        grid: &Grid,
+        field: &[Complex64],
+        b_um: f64,
+        stride: usize,
+        w: f64,
+        acc: &mut Option<Psf>,
+    ) {
+        let pitch = grid.pitch_um * stride as f64;
+        let k = (b_um / pitch).floor() as usize;
         let m = 2 * k + 1;
         let n = grid.n;
         let c = n / 2;
         let psf = acc.get_or_insert_with(|| Psf {
             m,
-            pitch_um: grid.pitch_um,
+            pitch_um: pitch,
             cx_um: grid.cx_um,
             cy_um: grid.cy_um,
             intensity: vec![0.0; m * m],
         });
         for jj in 0..m {
-            let j = c + jj - k;
+            let j = c + stride * jj - stride * k;
             for ii in 0..m {
-                let i = c + ii - k;
+                let i = c + stride * ii - stride * k;
                 psf.intensity[jj * m + ii] += w * field[j * n + i].norm_sqr();
             }
         }

@@ -67,26 +67,22 @@ pub struct SubstrateStep {
 }
 
 impl SubstrateStep {
-    /// Plan the step: source half-width `a`, metasurface region half-width `b`.
+    /// Plan the step from the aperture-plane grid `input` (centred on the axis, or half a
+    /// sample off it for the sub-cell model's midpoints) to the same grid moved by
+    /// `offset_um` along x (the metasurface window): source half-width `a`, metasurface region
+    /// half-width `b`.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
-        n: usize,
-        pitch_um: f64,
-        centre_site: i64,
+        input: Grid,
+        offset_um: f64,
         wavelength_um: f64,
         substrate: Layer,
         a_um: f64,
         b_um: f64,
         planner: &mut FftPlanner<f64>,
     ) -> Result<Self> {
-        let input = Grid {
-            n,
-            pitch_um,
-            cx_um: 0.0,
-            cy_um: 0.0,
-        };
         let output = Grid {
-            cx_um: centre_site as f64 * pitch_um,
+            cx_um: input.cx_um + offset_um,
             ..input
         };
         let w = input.width_um();
@@ -106,7 +102,7 @@ impl SubstrateStep {
                 wavelength_um,
                 layers: vec![substrate],
                 method: Method::BandLimited(BandLimit {
-                    offset_um: [output.cx_um, 0.0],
+                    offset_um: [offset_um, 0.0],
                     half_range_um: [half, half],
                 }),
                 alias_tolerance: 0.0,

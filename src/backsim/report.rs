@@ -38,14 +38,26 @@ pub struct BacksimReport {
 pub struct FieldResult {
     pub angle_deg: f64,
     pub wavelength_nm: f64,
-    /// Strehl against the transmitted power (post losses left out; see the definitions).
-    pub strehl: f64,
-    /// Strehl against the power through the aperture (every loss in it; 0 in reports written
-    /// before it was recorded).
-    #[serde(default)]
-    pub strehl_aperture: f64,
+    /// Strehl against the power the posts transmit: post loss (1 - |t|^2) is NOT in it (see the
+    /// definitions). `strehl` in reports written before the rename.
+    #[serde(alias = "strehl")]
+    pub strehl_excl_post_loss: f64,
+    /// Strehl against the power through the front aperture: post loss and every other loss are
+    /// in it. `strehl_aperture` in reports written before the rename; 0 in reports written
+    /// before it was recorded.
+    #[serde(default, alias = "strehl_aperture")]
+    pub strehl_incl_post_loss: f64,
     pub efficiency: f64,
-    pub fwhm_um: f64,
+    /// Interpolated half-maximum width of the cut through the peak along x (um; 0 in reports
+    /// written before it, which had `fwhm_um`, a count of samples above half maximum).
+    #[serde(default)]
+    pub fwhm_tangential_um: f64,
+    /// The same along y (um).
+    #[serde(default)]
+    pub fwhm_sagittal_um: f64,
+    /// sqrt(fwhm_tangential_um x fwhm_sagittal_um) (um): the FWHM the efficiency's disc uses.
+    #[serde(default)]
+    pub fwhm_geomean_um: f64,
     pub image_height_um: f64,
     pub miss_fraction: f64,
     pub mtf_tangential: Vec<[f64; 2]>,
@@ -95,9 +107,10 @@ pub struct Definitions {
     pub psf: String,
     pub mtf: String,
     pub diffraction_limit: String,
-    pub strehl: String,
-    #[serde(default)]
-    pub strehl_aperture: String,
+    #[serde(alias = "strehl")]
+    pub strehl_excl_post_loss: String,
+    #[serde(default, alias = "strehl_aperture")]
+    pub strehl_incl_post_loss: String,
     pub fwhm: String,
     pub efficiency: String,
     pub miss_fraction: String,
@@ -112,10 +125,10 @@ impl Default for Definitions {
             psf: "intensity |u|^2 on the pixel plane (unit-amplitude incident plane wave), TE and TM averaged, in a +-psf_half_width window around the predicted image point".into(),
             mtf: "|FT of the line-spread function| normalised at 0, from the PSF window; tangential along x (plane of the field tilt), sagittal along y; [cycles_per_mm, value]".into(),
             diffraction_limit: "(2/pi)[acos s - s sqrt(1-s^2)], s = v/v_c, v_c = 2 NA/lambda with NA_t, NA_s the half-spreads of the air direction cosines s_x, s_y of the rays from the aperture's shadow on the metasurface to the image point".into(),
-            strehl: "PSF peak (3x3 paraboloid) / (P_t pi NA_t NA_s / lambda^2): the peak of the aberration-free PSF of the same effective pupil carrying the same transmitted power P_t (power after the metasurface, so post losses are not in the Strehl but scattered light and the cells' higher orders are)".into(),
-            strehl_aperture: "PSF peak / (P_aperture pi NA_t NA_s / lambda^2): the same peak against the power through the front aperture, so every loss (post loss, higher orders, scattering) is in it".into(),
-            fwhm: "equivalent-area FWHM: diameter of the disc with the area where I > I_peak/2".into(),
-            efficiency: "power within a disc of radius 3 x FWHM around the PSF peak / power through the front aperture (BRIEF; radius 3 x FWHM)".into(),
+            strehl_excl_post_loss: "PSF peak (3x3 paraboloid) / (P_t pi NA_t NA_s / lambda^2), P_t the power transmitted by the posts: post loss (1 - |t|^2, power.post_loss) is NOT in this Strehl; the light the posts transmit but scatter out of focus, including the cells' higher orders, is".into(),
+            strehl_incl_post_loss: "PSF peak / (P_aperture pi NA_t NA_s / lambda^2), P_aperture the power through the front aperture: post loss IS in this Strehl, with every other loss (higher orders, scattering, cuts); strehl_incl_post_loss / strehl_excl_post_loss = P_t / P_aperture".into(),
+            fwhm: "fwhm_tangential_um, fwhm_sagittal_um: full width at half maximum (half of the refined peak) of the cuts through the refined peak along x (tangential) and y (sagittal), the cut taken at the peak's sub-sample offset (quadratic across the three nearest rows or columns) and each half-maximum crossing located on the cubic through the four samples around it; fwhm_geomean_um = sqrt(tangential x sagittal); a cut that does not fall to half maximum inside the PSF window ends at its edge (a lower bound). Airy pattern: 0.5145 lambda / NA = 1.029 lambda / (2 NA). Before these fields, fwhm_um was 2 sqrt(A / pi), A the area of the samples above half maximum, which moved in steps of whole samples".into(),
+            efficiency: "power within a disc of radius 3 x fwhm_geomean_um around the PSF peak / power through the front aperture (BRIEF; radius 3 x FWHM)".into(),
             miss_fraction: "1 - efficiency; its parts are in `power` (substrate cut, outside region, post loss, sensor cut = light landing beyond the PSF window's reach, evanescent); zero_order is the undiffracted (specular) part of the transmitted light, the central bright speckle of the seed".into(),
             image_height: "x of the PSF centroid within 3 FWHM of the peak on the pixel plane (um)".into(),
             usaf: "contrast (I_max - I_min)/(I_max + I_min) of a USAF 1951 three-bar element (bars w = 1/(2R), length 5w) imaged through the on-axis PSF at the first wavelength; I_max mean at the bar centres, I_min at the gap centres".into(),

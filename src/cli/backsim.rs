@@ -78,9 +78,17 @@ pub fn run_in(
     if !global.quiet {
         let s = &rep.sampling;
         eprintln!(
-            "backsim: grid {n} x {n} at {p} um (one sample per post), window {w:.1} um, metasurface region +-{b:.1} um, PSF window +-{psf:.1} um; grid band {gn:.3}/um vs air band {ab:.3}/um",
-            n = s.n,
-            p = s.pitch_um,
+            "backsim: grid {n} x {n} at {p} um ({per}), window {w:.1} um, metasurface region +-{b:.1} um, PSF window +-{psf:.1} um; grid band {gn:.3}/um vs air band {ab:.3}/um",
+            n = s.n * s.samples_per_cell,
+            p = s.pitch_um / s.samples_per_cell as f64,
+            per = if s.samples_per_cell == 1 {
+                "one sample per post".to_string()
+            } else {
+                format!(
+                    "{m} x {m} sub-cell samples per post",
+                    m = s.samples_per_cell
+                )
+            },
             w = s.window_um,
             b = s.metasurface_half_width_um,
             psf = s.psf_half_width_um,
@@ -106,25 +114,39 @@ pub fn print_summary(global: &Global, rep: &BacksimReport, dir: &std::path::Path
     let _ = writeln!(text, "{}", dir.join("mtf.json").display());
     let _ = writeln!(
         text,
-        "  {:>6} {:>6} {:>7} {:>7} {:>8} {:>9} {:>8} {:>8} {:>7}",
-        "field", "nm", "Strehl", "eff %", "FWHM um", "height um", "MTF50 T", "MTF50 S", "zero %"
+        "  {:>6} {:>6} {:>9} {:>9} {:>7} {:>8} {:>9} {:>8} {:>8} {:>7}",
+        "field",
+        "nm",
+        "Strehl-PL",
+        "Strehl+PL",
+        "eff %",
+        "FWHM um",
+        "height um",
+        "MTF50 T",
+        "MTF50 S",
+        "zero %"
     );
     for f in &rep.fields {
         let m = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.0}"));
         let _ = writeln!(
             text,
-            "  {:>6.1} {:>6.0} {:>7.3} {:>7.2} {:>8.3} {:>9.2} {:>8} {:>8} {:>7.2}",
+            "  {:>6.1} {:>6.0} {:>9.3} {:>9.3} {:>7.2} {:>8.3} {:>9.2} {:>8} {:>8} {:>7.2}",
             f.angle_deg,
             f.wavelength_nm,
-            f.strehl,
+            f.strehl_excl_post_loss,
+            f.strehl_incl_post_loss,
             100.0 * f.efficiency,
-            f.fwhm_um,
+            f.fwhm_geomean_um,
             f.image_height_um,
             m(f.mtf50_tangential_cycles_per_mm),
             m(f.mtf50_sagittal_cycles_per_mm),
             100.0 * f.power.zero_order
         );
     }
+    let _ = writeln!(
+        text,
+        "  Strehl-PL: post loss left out (strehl_excl_post_loss); Strehl+PL: post loss in it (strehl_incl_post_loss); FWHM: fwhm_geomean_um (mtf.json definitions)"
+    );
     let u = &rep.usaf;
     let _ = writeln!(
         text,

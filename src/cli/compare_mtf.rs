@@ -39,12 +39,12 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
             for k in &c.cases {
                 let _ = writeln!(
                     text,
-                    "  {:>5.1} deg {:>4.0} nm: max dMTF T {:.4} S {:.4}, dStrehl {:+.4}, deff {:+.4}",
+                    "  {:>5.1} deg {:>4.0} nm: max dMTF T {:.4} S {:.4}, dStrehl(excl post loss) {:+.4}, deff {:+.4}",
                     k.angle_deg,
                     k.wavelength_nm,
                     k.max_mtf_diff_tangential,
                     k.max_mtf_diff_sagittal,
-                    k.strehl_change,
+                    k.strehl_excl_post_loss_change,
                     k.efficiency_change
                 );
             }

@@ -1,8 +1,10 @@
 //! MTF regression: compare a new back-simulation (`mtf.json`) against a stored baseline, per
 //! field and wavelength: the largest absolute MTF difference (tangential and sagittal, the new
-//! curve interpolated at the baseline's frequencies), and the changes of Strehl and
-//! efficiency. A case missing from the new report, or one the baseline lacks, is a failure; a
-//! report with no cases, an empty or non-finite curve, or a null Strehl is refused on reading.
+//! curve interpolated at the baseline's frequencies), and the changes of the Strehl without
+//! post loss and of the efficiency. Baselines written before the Strehls were renamed
+//! (`strehl`, `strehl_aperture`) are read through serde aliases. A case missing from the new
+//! report, or one the baseline lacks, is a failure; a report with no cases, an empty or
+//! non-finite curve, or a null Strehl is refused on reading.
 
 use crate::backsim::report::BacksimReport;
 use crate::error::{Error, Result};
@@ -18,7 +20,10 @@ pub struct CaseDiff {
     /// max |MTF_new - MTF_base| over frequency, tangential.
     pub max_mtf_diff_tangential: f64,
     pub max_mtf_diff_sagittal: f64,
-    pub strehl_change: f64,
+    /// Change of `strehl_excl_post_loss` (the Strehl without post loss; `strehl` in older
+    /// reports).
+    #[serde(alias = "strehl_change")]
+    pub strehl_excl_post_loss_change: f64,
     pub efficiency_change: f64,
     pub pass: bool,
 }
@@ -46,7 +51,8 @@ pub struct Comparison {
 struct CaseValues {
     angle_deg: Option<f64>,
     wavelength_nm: Option<f64>,
-    strehl: Option<f64>,
+    #[serde(alias = "strehl")]
+    strehl_excl_post_loss: Option<f64>,
     efficiency: Option<f64>,
     mtf_tangential: Vec<[Option<f64>; 2]>,
     mtf_sagittal: Vec<[Option<f64>; 2]>,
@@ -98,7 +104,10 @@ fn check_cases(path: &Path, fields: &[CaseValues]) -> Result<()> {
             ));
         }
         seen.push((angle, wl));
-        for (key, v) in [("strehl", f.strehl), ("efficiency", f.efficiency)] {
+        for (key, v) in [
+            ("strehl_excl_post_loss", f.strehl_excl_post_loss),
+            ("efficiency", f.efficiency),
+        ] {
             if finite(v).is_none() {
                 let shown = v.map_or("null".to_string(), |x| x.to_string());
                 return Err(Error::input(
@@ -209,7 +218,7 @@ pub fn compare(base: &BacksimReport, new: &BacksimReport, tolerance: f64) -> Com
             wavelength_nm: b.wavelength_nm,
             max_mtf_diff_tangential: t,
             max_mtf_diff_sagittal: s,
-            strehl_change: n.strehl - b.strehl,
+            strehl_excl_post_loss_change: n.strehl_excl_post_loss - b.strehl_excl_post_loss,
             efficiency_change: n.efficiency - b.efficiency,
             pass: t <= tolerance && s <= tolerance,
         });
