@@ -236,13 +236,16 @@ impl LeavingTables {
     }
 }
 
-/// Where the window lies and what deflects the light: the window's first site `(i0, j0)`,
-/// its side `n`, the pitch, the incident transverse direction `sin_t` (along x, in air), the
-/// wavelength and the design phase (centred on the axis) whose gradient sets where each site
-/// sends the light: `s_out = s_in + (lambda / 2 pi) grad phi`.
+/// Where the window lies and what deflects the light: sample `(i, j)` of the `n x n` window
+/// lies in the cell of site `(site_x + s(i), s(j))`, `s(i) = (i - m c + m / 2) div m` with
+/// `m = sub_m` samples per cell and axis (1: one sample per site, `s(i) = i - c`); the pitch,
+/// the incident transverse direction `sin_t` (along x, in air), the wavelength and the design
+/// phase (centred on the axis) whose gradient at the cell's centre sets where that cell sends
+/// the light: `s_out = s_in + (lambda / 2 pi) grad phi`.
 pub struct WindowGeometry<'a> {
-    pub i0: i64,
-    pub j0: i64,
+    pub site_x: i64,
+    pub c: i64,
+    pub sub_m: usize,
     pub n: usize,
     pub pitch_um: f64,
     pub sin_t: f64,
@@ -269,17 +272,19 @@ pub fn apply_leaving(
         ));
     }
     let scale = g.wavelength_um / TAU;
+    let m = g.sub_m.max(1) as i64;
+    let site = |i: usize| (i as i64 - m * g.c + m / 2).div_euclid(m);
     field
         .par_chunks_mut(g.n)
         .zip(posts.par_chunks(g.n))
         .enumerate()
         .for_each(|(j, (row, prow))| {
-            let y = (g.j0 + j as i64) as f64 * g.pitch_um;
+            let y = site(j) as f64 * g.pitch_um;
             for (i, (f, &k)) in row.iter_mut().zip(prow).enumerate() {
                 if f.re == 0.0 && f.im == 0.0 {
                     continue;
                 }
-                let x = (g.i0 + i as i64) as f64 * g.pitch_um;
+                let x = (g.site_x + site(i)) as f64 * g.pitch_um;
                 let r = x.hypot(y);
                 let (gx, gy) = if r > 0.0 {
                     let d = scale * g.phase.dphase_dr(r) / r;
@@ -336,8 +341,9 @@ mod tests {
         };
         let (nside, pitch) = (1001usize, 0.2);
         let g = WindowGeometry {
-            i0: -500,
-            j0: -500,
+            site_x: 0,
+            c: 500,
+            sub_m: 1,
             n: nside,
             pitch_um: pitch,
             sin_t: 0.0,
