@@ -106,6 +106,10 @@ fn selection_picks_equal_phase_steps_on_an_ideal_sweep() {
     }
 }
 
+/// si_green2008's figures as quoted in reports/pdk/README.md.
+const T_MIN_GREEN: f64 = 0.2;
+const MEAN_T_GREEN: f64 = 0.7295;
+
 #[test]
 fn committed_libraries_load_for_layout() {
     let pdk = Pdk::load(crate::util::repo().join("pdk"), None).unwrap();
@@ -131,10 +135,17 @@ fn committed_libraries_load_for_layout() {
                 lib.transmission(i, wl, 0.0, Polarisation::Tm),
             );
             assert!((te - tm).norm() < 1e-9, "{name} post {i}: TE {te} TM {tm}");
-            // No post can beat the bare SiO2/air exit (T = 0.965); these lossy posts lie
-            // between 0.6 and that ceiling.
+            // The 1 um cover is an etalon with the posts' back reflection, so a post may beat
+            // the bare SiO2/air exit (0.965) but not 1. The angle-weighted choice takes posts
+            // that suit 20 to 40 deg; at normal incidence the least transmitting is on the
+            // resonance's flank (reports/pdk/README.md).
+            let t_min = if name == "si_lowloss" {
+                0.5
+            } else {
+                T_MIN_GREEN
+            };
             assert!(
-                p.transmission > 0.6 && p.transmission < 0.965,
+                p.transmission > t_min && p.transmission <= 1.0,
                 "{name} post {i}: {p:?}"
             );
             // Beyond the exit's 43.2 deg critical angle the zero order is totally reflected.
@@ -145,20 +156,33 @@ fn committed_libraries_load_for_layout() {
                 );
             }
         }
-        // Seven phases in order, each within 0.1 rad of the equal step 2 pi k / 7 from post 0
-        // (reports/pdk/README.md: selection error rms 0.04, largest 0.093 rad).
+        // Seven phases in order from post 0 around the circle. The angle-weighted choice
+        // spaces them evenly over the incidence angles the lens sees, not at normal incidence
+        // alone, so at normal the largest gap is up to twice the equal step 2 pi / 7.
         assert_eq!(lib.posts[0].phase_rad, 0.0);
-        for (i, p) in lib.posts.iter().enumerate() {
-            let ideal = std::f64::consts::TAU * i as f64 / 7.0;
-            assert!(
-                (p.phase_rad - ideal).abs() < 0.1,
-                "{name} post {i}: {} vs {ideal}",
-                p.phase_rad
-            );
-        }
+        assert!(lib
+            .posts
+            .windows(2)
+            .all(|w| w[0].phase_rad < w[1].phase_rad));
+        let gap = lib
+            .posts
+            .windows(2)
+            .map(|w| w[1].phase_rad - w[0].phase_rad)
+            .fold(std::f64::consts::TAU - lib.posts[6].phase_rad, f64::max);
+        assert!(
+            gap < 2.0 * std::f64::consts::TAU / 7.0,
+            "{name}: largest phase gap {gap}"
+        );
+        // The post layer's own tables are there (the exit at the direction the light leaves).
+        assert!(lib.layer.is_some(), "{name}: no layer tables");
+        assert_eq!(lib.cell.cover_above_posts_um, Some(1.0));
         // Mean normal-incidence transmission as quoted in reports/pdk/README.md.
         let mean_t = lib.posts.iter().map(|p| p.transmission).sum::<f64>() / 7.0;
-        let quoted = if name == "si_lowloss" { 0.885 } else { 0.738 };
+        let quoted = if name == "si_lowloss" {
+            0.8799
+        } else {
+            MEAN_T_GREEN
+        };
         assert!((mean_t - quoted).abs() < 5e-4, "{name}: mean T {mean_t}");
         // Table at the design wavelength, normal incidence, reproduces the post entries.
         for (i, p) in lib.posts.iter().enumerate() {
@@ -427,7 +451,7 @@ fn library_with_a_number_beyond_f64_or_a_null_is_refused_naming_the_file() {
     for bad in ["1e999", "null"] {
         let text =
             std::fs::read_to_string(util::repo().join("pdk/library_si_lowloss.json")).unwrap();
-        let from = "\"dphase_dd_rad_per_nm\": 0.018050439846897248";
+        let from = "\"dphase_dd_rad_per_nm\": 0.018465282054356047";
         assert!(text.contains(from));
         let text = text.replacen(from, &format!("\"dphase_dd_rad_per_nm\": {bad}"), 1);
         let path = std::path::Path::new("pdk/library_si_lowloss.json");
@@ -518,7 +542,7 @@ fn stack_and_selection_rules_are_required_and_checked() {
         e.contains("cover_above_posts_um") && e.contains("-0.2"),
         "{e}"
     );
-    let bad_w = pdk_with_rules(|t| t.replace("weight = [0.0006, ", "weight = ["));
+    let bad_w = pdk_with_rules(|t| t.replace("weight = [0.0587, ", "weight = ["));
     let e = build::build(bad_w.path(), &tiny("si_lowloss"), &Progress::hidden())
         .unwrap_err()
         .to_string();

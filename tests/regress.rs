@@ -323,14 +323,21 @@ fn cases_only_in_the_new_report_fail_the_comparison_and_are_listed() {
 
 /// The Strehls were renamed to say which includes post loss (`strehl` ->
 /// `strehl_excl_post_loss`, `strehl_aperture` -> `strehl_incl_post_loss`); a baseline written
-/// before (the committed one) is read with its values under the new names, and a report written
-/// now carries only the new names.
+/// before (the committed one, with its keys renamed back to the old names) is read with its
+/// values under the new names, and a report written now carries only the new names.
 #[test]
 fn a_baseline_with_the_old_strehl_names_reads_into_the_new_ones() {
     let path = crate::util::repo().join("reports/mtf_baseline.json");
-    let raw: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-    let b = baseline();
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains("\"strehl_excl_post_loss\"") && !text.contains("\"strehl\":"));
+    let old_text = text
+        .replace("\"strehl_excl_post_loss\":", "\"strehl\":")
+        .replace("\"strehl_incl_post_loss\":", "\"strehl_aperture\":");
+    let dir = crate::util::tempdir();
+    let old_path = dir.path().join("old_baseline.json");
+    std::fs::write(&old_path, &old_text).unwrap();
+    let raw: serde_json::Value = serde_json::from_str(&old_text).unwrap();
+    let b = load(&old_path).expect("old-format baseline");
     let old = raw["fields"].as_array().unwrap();
     assert!(old[0].get("strehl").is_some() && old[0].get("strehl_excl_post_loss").is_none());
     assert_eq!(old.len(), b.fields.len());
@@ -339,6 +346,10 @@ fn a_baseline_with_the_old_strehl_names_reads_into_the_new_ones() {
         assert_eq!(o["strehl_aperture"].as_f64(), Some(f.strehl_incl_post_loss));
         assert!(f.strehl_incl_post_loss < f.strehl_excl_post_loss);
     }
+    assert_eq!(
+        serde_json::to_value(&b).unwrap(),
+        serde_json::to_value(baseline()).unwrap()
+    );
     let now = serde_json::to_value(&b).unwrap();
     let f = &now["fields"][0];
     assert!(f.get("strehl").is_none() && f.get("strehl_aperture").is_none());

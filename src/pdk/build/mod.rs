@@ -386,8 +386,26 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
 /// Differences between two libraries beyond `tol` (absolute, on every number), as lines.
 pub fn compare(a: &Library, b: &Library, tol: f64) -> Vec<String> {
     let mut out = Vec::new();
-    if a.material != b.material || a.cell != b.cell || a.harmonics != b.harmonics {
+    // serde_json's default float parser may be one ulp off: the cell's lengths to 1e-12.
+    let near = |x: f64, y: f64| (x - y).abs() <= 1e-12;
+    let same_cover = match (a.cell.cover_above_posts_um, b.cell.cover_above_posts_um) {
+        (Some(x), Some(y)) => near(x, y),
+        (None, None) => true,
+        _ => false,
+    };
+    let same_cell = near(a.cell.pitch_um, b.cell.pitch_um)
+        && near(a.cell.post_height_um, b.cell.post_height_um)
+        && near(a.cell.cover_thickness_um, b.cell.cover_thickness_um)
+        && same_cover
+        && a.cell.post_material == b.cell.post_material
+        && a.cell.substrate_material == b.cell.substrate_material
+        && a.cell.cover_material == b.cell.cover_material
+        && a.cell.exit_medium == b.cell.exit_medium;
+    if a.material != b.material || !same_cell || a.harmonics != b.harmonics {
         out.push("material, cell or harmonic count differ".to_string());
+    }
+    if a.layer.is_some() != b.layer.is_some() {
+        out.push("one library has post-layer tables, the other not".to_string());
     }
     if a.posts.len() != b.posts.len() {
         out.push(format!("{} vs {} posts", a.posts.len(), b.posts.len()));
@@ -415,7 +433,16 @@ pub fn compare(a: &Library, b: &Library, tol: f64) -> Vec<String> {
         return out;
     }
     let mut worst = 0.0f64;
-    for (x, y) in [(&ta.te, &tb.te), (&ta.tm, &tb.tm)] {
+    let mut pairs = vec![(&ta.te, &tb.te), (&ta.tm, &tb.tm)];
+    if let (Some(la), Some(lb)) = (&a.layer, &b.layer) {
+        pairs.extend([
+            (&la.t_te, &lb.t_te),
+            (&la.t_tm, &lb.t_tm),
+            (&la.r_te, &lb.r_te),
+            (&la.r_tm, &lb.r_tm),
+        ]);
+    }
+    for (x, y) in pairs {
         for (pw, qw) in x.iter().zip(y.iter()) {
             for (pa, qa) in pw.iter().zip(qw.iter()) {
                 for (u, v) in pa.iter().zip(qa.iter()) {
