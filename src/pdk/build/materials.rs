@@ -28,7 +28,7 @@ pub const MATERIALS: &[MaterialChoice] = &[
         key: "si_lowloss",
         file: "Si_nk_Green-2008.yml",
         k_override: Some(0.005),
-        source: "low-loss Si model: n of crystalline Si from M. A. Green, Sol. Energ. Mat. Sol. Cells 92, 1305 (2008) (Si_nk_Green-2008.yml) with k replaced by 0.005 at every wavelength (assumption, not a measured film: a low-loss Si such as the seed's 'average transmission over 95 %' implies; pdk/materials/README.md measured 0.95 for k = 0.005 in its own stack, while this PDK's stack, which exits into air, gives a 7-post mean of 0.885, see reports/pdk/README.md)",
+        source: "low-loss Si model: n of crystalline Si from M. A. Green, Sol. Energ. Mat. Sol. Cells 92, 1305 (2008) (Si_nk_Green-2008.yml) with k replaced by 0.005 at every wavelength (assumption, not a measured film: a low-loss Si such as the seed's 'average transmission over 95 %' implies; pdk/materials/README.md measured 0.95 for k = 0.005 in its own stack, while this PDK's stack, which exits into air, gives the 7-post mean in reports/pdk/README.md)",
     },
     MaterialChoice {
         key: "si_lossless",

@@ -80,8 +80,8 @@ pub fn select(
         .filter(|&a| weights[a] > 0.0)
         .map(|a| {
             let mut acc = c64::new(0.0, 0.0);
-            for d in 0..sweep.len() {
-                acc += (angles.te[a][d] + angles.tm[a][d]) * sweep[d].amplitude.conj();
+            for (d, pt) in sweep.iter().enumerate() {
+                acc += (angles.te[a][d] + angles.tm[a][d]) * pt.amplitude.conj();
             }
             let rot = c64::from_polar(1.0, -acc.arg());
             let v = (0..sweep.len())
