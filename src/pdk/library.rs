@@ -165,6 +165,21 @@ impl Library {
         Ok(lib)
     }
 
+    /// Every complex table with its key in the file (`table.te`, ..., `layer.r_tm`).
+    fn tables(&self) -> Vec<(&'static str, &Table3)> {
+        let t = &self.table;
+        let mut tabs: Vec<(&str, &Table3)> = vec![("table.te", &t.te), ("table.tm", &t.tm)];
+        if let Some(l) = &self.layer {
+            tabs.extend([
+                ("layer.t_te", &l.t_te),
+                ("layer.t_tm", &l.t_tm),
+                ("layer.r_te", &l.r_te),
+                ("layer.r_tm", &l.r_tm),
+            ]);
+        }
+        tabs
+    }
+
     fn check_shape(&self, path: &Path) -> Result<()> {
         let t = &self.table;
         let (np, nw, na) = (self.posts.len(), t.wavelengths_um.len(), t.angles_deg.len());
@@ -175,16 +190,7 @@ impl Library {
                 "library has no posts, wavelengths or angles",
             ));
         }
-        let mut tabs: Vec<(&str, &Table3)> = vec![("table.te", &t.te), ("table.tm", &t.tm)];
-        if let Some(l) = &self.layer {
-            tabs.extend([
-                ("layer.t_te", &l.t_te),
-                ("layer.t_tm", &l.t_tm),
-                ("layer.r_te", &l.r_te),
-                ("layer.r_tm", &l.r_tm),
-            ]);
-        }
-        for (name, tab) in tabs {
+        for (name, tab) in self.tables() {
             if tab.len() != np
                 || tab
                     .iter()
@@ -293,15 +299,6 @@ impl Library {
                 ),
             );
         }
-        let mut tabs: Vec<(&str, &Table3)> = vec![("te", &t.te), ("tm", &t.tm)];
-        if let Some(l) = &self.layer {
-            tabs.extend([
-                ("layer.t_te", &l.t_te),
-                ("layer.t_tm", &l.t_tm),
-                ("layer.r_te", &l.r_te),
-                ("layer.r_tm", &l.r_tm),
-            ]);
-        }
         if let Some(h) = c.cover_above_posts_um {
             if !(h.is_finite()
                 && h >= 0.0
@@ -316,7 +313,7 @@ impl Library {
                 );
             }
         }
-        for (name, tab) in tabs {
+        for (name, tab) in self.tables() {
             for (p, post) in tab.iter().enumerate() {
                 for (w, row) in post.iter().enumerate() {
                     for (a, &[re, im]) in row.iter().enumerate() {
@@ -326,7 +323,7 @@ impl Library {
                             && norm <= 1.0 + TRANSMISSION_TOLERANCE)
                         {
                             return bad(
-                                format!("{}{name}[{p}][{w}][{a}]", if name.starts_with("layer") { "" } else { "table." }),
+                                format!("{name}[{p}][{w}][{a}]"),
                                 format!(
                                     "[{re}, {im}] has |t| = {norm} (allowed: finite, |t| <= 1 + {TRANSMISSION_TOLERANCE:e}: a passive post transmits at most the incident power)"
                                 ),
