@@ -107,9 +107,19 @@ pub fn design(
                 },
             )
         } else {
+            // Say why: when the unpenalised design itself is over the budget, no penalised
+            // design can be kept, whatever the weight.
+            let why = if rms0 > budget {
+                format!(
+                    "; the unpenalised design's {rms0:.4} um is over it too, so no penalised design can be kept"
+                )
+            } else {
+                String::new()
+            };
             let note = format!(
-                "rejected: largest RMS {rms1:.4} um exceeds the budget {budget:.4} um; \
-                 the unpenalised design is reported with its aliased radius"
+                "rejected: largest RMS {rms1:.4} um exceeds the budget {budget:.4} um{why}; \
+                 the unpenalised design is reported with its aliased_radius_um \
+                 (null when no ray crosses a radius with fewer than 2 sites per 2 pi)"
             );
             (
                 opt0,
