@@ -396,17 +396,18 @@ pub fn simulate(
     };
     let mut psf: Option<Psf> = None;
     let (mut p_t, mut p_zero, mut p_scut, mut p_ev, mut p_cell) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let leaving = match opts.exit_model {
+        ExitModel::Leaving => LeavingTables::new(library, wl, incidence_deg),
+        ExitModel::PlaneWave => None,
+    };
     for &(pol, w) in pols {
         buf.field.copy_from_slice(&buf.aperture);
-        let leaving = match opts.exit_model {
-            ExitModel::Leaving => LeavingTables::new(library, wl, incidence_deg, pol),
-            ExitModel::PlaneWave => None,
-        };
         match &leaving {
             Some(t) => apply_leaving(
                 &mut buf.field,
                 &buf.posts,
                 t,
+                pol,
                 &WindowGeometry {
                     site_x: site_f,
                     c,

@@ -146,45 +146,38 @@ pub fn apply(field: &mut [Complex64], posts: &[u8], table: &[Complex64]) -> Resu
 /// Bins of the exit tables over the leaving direction `|s|` in [0, 1).
 const EXIT_BINS: usize = 2048;
 
-/// The exit at the direction the light leaves (`pdk::exit`): for one case (wavelength,
-/// incidence, incident polarisation), each post's incoming half and its exit factors for
-/// s- and p-polarised light against `|s_out|`. The last post entry is the bare site (no post:
+/// The exit at the direction the light leaves (`pdk::exit`): for one case (wavelength and
+/// incidence, built once for both incident polarisations), each post's incoming half for TE
+/// and TM incidence and its exit factors for s- and p-polarised light against `|s_out|`. The last post entry is the bare site (no post:
 /// the silica cover alone, which reflects nothing back).
 #[derive(Debug, Clone)]
 pub struct LeavingTables {
-    incoming: Vec<Complex64>,
+    /// Per entry, the incoming half for TE and for TM incidence.
+    incoming: Vec<[Complex64; 2]>,
     exit_s: Vec<Vec<Complex64>>,
     exit_p: Vec<Vec<Complex64>>,
-    /// Incident TM (E in the x-z plane) rather than TE.
-    tm: bool,
 }
 
 impl LeavingTables {
-    /// The tables for `library` at `wavelength_um`, substrate incidence `angle_deg` (in the
-    /// x-z plane), incident polarisation `pol`; `None` when the library has no post-layer
-    /// tables (then only the plane wave's exit is known: [`post_table`]).
-    pub fn new(
-        library: &Library,
-        wavelength_um: f64,
-        angle_deg: f64,
-        pol: Polarisation,
-    ) -> Option<Self> {
+    /// The tables for `library` at `wavelength_um` and substrate incidence `angle_deg` (in
+    /// the x-z plane); `None` when the library has no post-layer tables (then only the plane
+    /// wave's exit is known: [`post_table`]).
+    pub fn new(library: &Library, wavelength_um: f64, angle_deg: f64) -> Option<Self> {
         let film = library.exit_film(wavelength_um)?;
-        let tm = pol == Polarisation::Tm;
         let n = film.n_cover;
         let s_in = n * angle_deg.to_radians().sin();
         let np = library.posts.len();
+        let half = |t: Complex64, tm| crate::pdk::exit::incoming(t, n, s_in, tm);
         let mut incoming = Vec::with_capacity(np + 1);
         for k in 0..np {
-            let t = library.layer_response(k, wavelength_um, angle_deg, pol, false)?;
-            incoming.push(crate::pdk::exit::incoming(t, n, s_in, tm));
+            let t = |p| library.layer_response(k, wavelength_um, angle_deg, p, false);
+            incoming.push([
+                half(t(Polarisation::Te)?, false),
+                half(t(Polarisation::Tm)?, true),
+            ]);
         }
-        incoming.push(crate::pdk::exit::incoming(
-            Complex64::new(1.0, 0.0),
-            n,
-            s_in,
-            tm,
-        ));
+        let bare = Complex64::new(1.0, 0.0);
+        incoming.push([half(bare, false), half(bare, true)]);
         let table = |p: Polarisation| -> Option<Vec<Vec<Complex64>>> {
             let mut out = Vec::with_capacity(np + 1);
             for k in 0..=np {
@@ -207,15 +200,15 @@ impl LeavingTables {
             incoming,
             exit_s: table(Polarisation::Te)?,
             exit_p: table(Polarisation::Tm)?,
-            tm,
         })
     }
 
     /// Exit factor of entry `k` (posts, then bare) for light leaving at `s = (sx, sy)`: the s-
     /// and p-factors mixed by the azimuth of `s` against the plane of incidence (the co-
-    /// polarised part; the cross-polarised part, `(X_p - X_s) sin cos`, is dropped).
+    /// polarised part; the cross-polarised part, `(X_p - X_s) sin cos`, is dropped), for TE
+    /// or TM (`tm`) incidence.
     #[inline]
-    fn exit(&self, k: usize, sx: f64, sy: f64) -> Complex64 {
+    fn exit(&self, k: usize, sx: f64, sy: f64, tm: bool) -> Complex64 {
         let s2 = sx * sx + sy * sy;
         let s = s2.sqrt();
         let x = s * EXIT_BINS as f64;
@@ -228,7 +221,7 @@ impl LeavingTables {
         let (xs, xp) = (lerp(&self.exit_s[k]), lerp(&self.exit_p[k]));
         let c2 = if s2 > 0.0 { sx * sx / s2 } else { 1.0 };
         // TE incidence (E along y): E.s_hat = cos, E.p_hat = sin of the azimuth; TM swaps.
-        if self.tm {
+        if tm {
             xs * (1.0 - c2) + xp * c2
         } else {
             xs * c2 + xp * (1.0 - c2)
@@ -254,13 +247,16 @@ pub struct WindowGeometry<'a> {
 }
 
 /// Multiply `field` by each site's transmission with the exit at the direction the light
-/// leaves there ([`LeavingTables`]); sites where the field is zero are skipped.
+/// leaves there ([`LeavingTables`]) for incident polarisation `pol`; sites where the field is
+/// zero are skipped.
 pub fn apply_leaving(
     field: &mut [Complex64],
     posts: &[u8],
     tables: &LeavingTables,
+    pol: Polarisation,
     g: &WindowGeometry,
 ) -> Result<()> {
+    let tm = pol == Polarisation::Tm;
     let last = tables.incoming.len() - 1;
     if posts
         .par_iter()
@@ -293,7 +289,7 @@ pub fn apply_leaving(
                     (0.0, 0.0)
                 };
                 let idx = if k == NO_POST { last } else { k as usize };
-                *f *= tables.incoming[idx] * tables.exit(idx, g.sin_t + gx, gy);
+                *f *= tables.incoming[idx][tm as usize] * tables.exit(idx, g.sin_t + gx, gy, tm);
             }
         });
     Ok(())
@@ -350,10 +346,10 @@ mod tests {
             wavelength_um: wl,
             phase: &phase,
         };
-        let tables = LeavingTables::new(&lib, wl, 0.0, Polarisation::Te).unwrap();
+        let tables = LeavingTables::new(&lib, wl, 0.0).unwrap();
         let mut field = vec![Complex64::new(1.0, 0.0); nside * nside];
         let posts = vec![3u8; nside * nside];
-        apply_leaving(&mut field, &posts, &tables, &g).unwrap();
+        apply_leaving(&mut field, &posts, &tables, Polarisation::Te, &g).unwrap();
         let at = |i: i64, j: i64| field[((j + 500) as usize) * nside + (i + 500) as usize];
         let want = |s: f64, tm: bool| {
             incoming(Complex64::new(1.0, 0.0), n, 0.0, tm)

@@ -282,6 +282,17 @@ impl DesignFile {
             .ok_or_else(|| Error::input(path, "air_gap_um", "missing (the design stage writes it)"))
     }
 
+    /// Where the light meets and leaves the metasurface at radius `r_um`, meridionally: the
+    /// mean local incidence (deg, substrate) and the transverse direction it leaves in,
+    /// `s_out = n sin(theta_in) + (lambda / 2 pi) dphi/dr` (over k0; `n` the index the
+    /// incidence is measured in). Layout's per-radius lookup and verify's phase error share it.
+    pub fn incidence_and_leaving(&self, r_um: f64, n: f64, wavelength_um: f64) -> (f64, f64) {
+        let a = self.mean_angle_deg(r_um);
+        let s_out = n * a.to_radians().sin()
+            + wavelength_um / std::f64::consts::TAU * self.phase.dphase_dr(r_um);
+        (a, s_out)
+    }
+
     /// Mean local incidence (deg) at radius `r_um`, linear between samples, clamped at the ends.
     pub fn mean_angle_deg(&self, r_um: f64) -> f64 {
         let t = &self.local_incidence;

@@ -198,9 +198,7 @@ impl LookupPlan {
             let rows = (r_max / step_r).ceil() as usize + 1;
             for i in 0..rows {
                 let r = i as f64 * step_r;
-                let a = design.mean_angle_deg(r);
-                let s_out = n_cover * a.to_radians().sin()
-                    + wavelength_um / TAU * design.phase.dphase_dr(r);
+                let (a, s_out) = design.incidence_and_leaving(r, n_cover, wavelength_um);
                 let t: Vec<[num_complex::Complex64; 2]> = (0..n)
                     .map(|k| resp_leaving(k, a, s_out).expect("layer tables"))
                     .collect();

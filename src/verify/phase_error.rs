@@ -90,27 +90,27 @@ const ANGLE_BINS: usize = 2048;
 /// Per post, the phase arg(t_TE + t_TM) at the local incidence of each radial bin (or the
 /// normal-incidence library phase in a single bin when no angles are given).
 fn post_phase_tables(inp: &PhaseInputs) -> Vec<Vec<f64>> {
+    use crate::pdk::Polarisation::{Te, Tm};
     let lib = inp.library;
+    let w = inp.wavelength_um;
+    // With post-layer tables, the exit at the direction the design sends the light there (as
+    // layout's per-radius lookup); else the plane wave's.
+    let film = lib.exit_film(w);
     (0..lib.posts.len())
         .map(|k| match inp.incidence {
             None => vec![lib.posts[k].phase_rad],
             Some(d) => (0..ANGLE_BINS)
                 .map(|b| {
                     let r = (b as f64 + 0.5) * inp.radius_um / ANGLE_BINS as f64;
-                    let a = d.mean_angle_deg(r);
-                    let w = inp.wavelength_um;
-                    use crate::pdk::Polarisation::{Te, Tm};
-                    // With post-layer tables, the exit at the direction the design sends the
-                    // light there (as layout's per-radius lookup); else the plane wave's.
-                    match lib.exit_film(w) {
+                    match &film {
                         Some(f) => {
-                            let s_out =
-                                f.n_cover * a.to_radians().sin() + w / TAU * inp.phase.dphase_dr(r);
+                            let (a, s_out) = d.incidence_and_leaving(r, f.n_cover, w);
                             let te = lib.leaving(k, w, a, s_out, Te).expect("layer tables");
                             let tm = lib.leaving(k, w, a, s_out, Tm).expect("layer tables");
                             (te + tm).arg()
                         }
                         None => {
+                            let a = d.mean_angle_deg(r);
                             (lib.transmission(k, w, a, Te) + lib.transmission(k, w, a, Tm)).arg()
                         }
                     }

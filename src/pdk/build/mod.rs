@@ -274,22 +274,6 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
                 .collect()
         })
         .collect();
-    let conv = |t: &Vec<Vec<Vec<c64>>>| -> Vec<Vec<Vec<[f64; 2]>>> {
-        t.iter()
-            .map(|w| {
-                w.iter()
-                    .map(|a| {
-                        a.iter()
-                            .map(|&v| {
-                                let z = v * rot;
-                                [z.re, z.im]
-                            })
-                            .collect()
-                    })
-                    .collect()
-            })
-            .collect()
-    };
     let posts: Vec<PostEntry> = chosen
         .iter()
         .enumerate()
@@ -317,33 +301,31 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
         let key = |i: usize| if i == 0 { -1.0 } else { posts[i].phase_rad };
         key(a).total_cmp(&key(b))
     });
-    let (te, tm) = (conv(&raw.te), conv(&raw.tm));
-    let unrotated = |t: &tables::Raw| -> Vec<Vec<Vec<[f64; 2]>>> {
-        t.iter()
-            .map(|w| {
-                w.iter()
-                    .map(|a| a.iter().map(|v| [v.re, v.im]).collect())
+    // A raw table as the file holds it: rotated by `r`, `[re, im]`, posts in `order`.
+    let put = |t: &tables::Raw, r: c64| -> Vec<Vec<Vec<[f64; 2]>>> {
+        order
+            .iter()
+            .map(|&i| {
+                t[i].iter()
+                    .map(|a| {
+                        a.iter()
+                            .map(|&v| {
+                                let z = v * r;
+                                [z.re, z.im]
+                            })
+                            .collect()
+                    })
                     .collect()
             })
             .collect()
     };
+    let one = c64::new(1.0, 0.0);
+    // t is referenced like the table; r is the layer's own reflection, unrotated.
     let layer_tables = super::LayerTables {
-        t_te: order
-            .iter()
-            .map(|&i| conv(&layer.t_te)[i].clone())
-            .collect(),
-        t_tm: order
-            .iter()
-            .map(|&i| conv(&layer.t_tm)[i].clone())
-            .collect(),
-        r_te: order
-            .iter()
-            .map(|&i| unrotated(&layer.r_te)[i].clone())
-            .collect(),
-        r_tm: order
-            .iter()
-            .map(|&i| unrotated(&layer.r_tm)[i].clone())
-            .collect(),
+        t_te: put(&layer.t_te, rot),
+        t_tm: put(&layer.t_tm, rot),
+        r_te: put(&layer.r_te, one),
+        r_tm: put(&layer.r_tm, one),
     };
     let library = Library {
         schema_version: LIBRARY_SCHEMA_VERSION,
@@ -356,8 +338,8 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
         table: ResponseTable {
             wavelengths_um: wavelengths.clone(),
             angles_deg: options.angles_deg.clone(),
-            te: order.iter().map(|&i| te[i].clone()).collect(),
-            tm: order.iter().map(|&i| tm[i].clone()).collect(),
+            te: put(&raw.te, rot),
+            tm: put(&raw.tm, rot),
         },
         layer: Some(layer_tables),
     };

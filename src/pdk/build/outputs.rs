@@ -119,24 +119,11 @@ pub fn write_outputs(
             "errors": built.composition,
         }),
     )?;
-    let mut comp_series = Vec::new();
-    for (wi, w) in built.check_wavelengths_um.iter().enumerate() {
-        comp_series.push(Series::line(
-            format!("{:.0} nm", w * 1000.0),
-            lib.table
-                .angles_deg
-                .iter()
-                .enumerate()
-                .map(|(ai, &a)| {
-                    let e = built.composition[wi]
-                        .iter()
-                        .map(|p| p[ai][0][0].max(p[ai][1][0]))
-                        .fold(0.0, f64::max);
-                    (a, e)
-                })
-                .collect(),
-        ));
-    }
+    let comp_series = worst_phase_series(
+        &built.composition,
+        &built.check_wavelengths_um,
+        &lib.table.angles_deg,
+    );
     figures.extend(line_chart(
         dir.join("composition_phase"),
         &format!(
@@ -279,23 +266,7 @@ pub fn write_accuracy(
         }),
     )?;
     let mut files = vec![json];
-    let mut series = Vec::new();
-    for (wi, w) in acc.wavelengths_um.iter().enumerate() {
-        series.push(Series::line(
-            format!("{:.0} nm", w * 1000.0),
-            acc.angles_deg
-                .iter()
-                .enumerate()
-                .map(|(ai, &a)| {
-                    let e = acc.errors[wi]
-                        .iter()
-                        .map(|p| p[ai][0][0].max(p[ai][1][0]))
-                        .fold(0.0, f64::max);
-                    (a, e)
-                })
-                .collect(),
-        ));
-    }
+    let mut series = worst_phase_series(&acc.errors, &acc.wavelengths_um, &acc.angles_deg);
     series.push(Series::dashed(
         "0.02 rad",
         vec![(0.0, 0.02), (*acc.angles_deg.last().unwrap_or(&45.0), 0.02)],
@@ -311,4 +282,33 @@ pub fn write_accuracy(
         &series,
     )?);
     Ok(files)
+}
+
+/// One line per wavelength of an error map `[wavelength][post][angle]` of `[TE, TM]` of
+/// `[|dphase|, |dT|]`: the worst phase difference over the posts and polarisations against angle.
+fn worst_phase_series(
+    errors: &[Vec<Vec<[[f64; 2]; 2]>>],
+    wavelengths_um: &[f64],
+    angles_deg: &[f64],
+) -> Vec<Series> {
+    wavelengths_um
+        .iter()
+        .zip(errors)
+        .map(|(w, per_post)| {
+            Series::line(
+                format!("{:.0} nm", w * 1000.0),
+                angles_deg
+                    .iter()
+                    .enumerate()
+                    .map(|(ai, &a)| {
+                        let e = per_post
+                            .iter()
+                            .map(|p| p[ai][0][0].max(p[ai][1][0]))
+                            .fold(0.0, f64::max);
+                        (a, e)
+                    })
+                    .collect(),
+            )
+        })
+        .collect()
 }
