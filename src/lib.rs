@@ -42,6 +42,7 @@ pub mod io;
 pub mod layout;
 pub mod mask;
 pub mod material;
+pub mod npy;
 pub mod pdk;
 pub mod pipeline;
 pub mod plot;
@@ -49,6 +50,7 @@ pub mod progress;
 pub mod rcwa;
 pub mod recipe;
 pub mod regress;
+pub mod render;
 pub mod system;
 pub mod verify;
 

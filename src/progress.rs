@@ -43,6 +43,12 @@ impl Progress {
         self.bar.set_length(len);
     }
 
+    /// Add `n` steps to the total (work found along the way, such as table entries that need
+    /// a higher harmonic count).
+    pub fn inc_len(&self, n: u64) {
+        self.bar.inc_length(n);
+    }
+
     /// Change the label.
     pub fn set_message(&self, message: &str) {
         self.bar.set_message(message.to_string());

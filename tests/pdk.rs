@@ -10,6 +10,7 @@ fn tiny(material: &str) -> BuildOptions {
     BuildOptions {
         material: material.into(),
         harmonics: 1,
+        refine: vec![],
         wavelengths_um: vec![0.5, 0.6],
         angles_deg: vec![0.0, 20.0],
         ..BuildOptions::default()
@@ -179,7 +180,7 @@ fn committed_libraries_load_for_layout() {
         // Mean normal-incidence transmission as quoted in reports/pdk/README.md.
         let mean_t = lib.posts.iter().map(|p| p.transmission).sum::<f64>() / 7.0;
         let quoted = if name == "si_lowloss" {
-            0.8799
+            0.8844
         } else {
             MEAN_T_GREEN
         };
@@ -561,5 +562,147 @@ fn stack_and_selection_rules_are_required_and_checked() {
     assert_eq!(
         a.chosen.iter().map(|c| c.diameter_um).collect::<Vec<_>>(),
         b.chosen.iter().map(|c| c.diameter_um).collect::<Vec<_>>()
+    );
+}
+
+/// Harmonics per entry: every entry climbs the ladder until two successive counts agree, and
+/// keeps the higher count's solve. Checked against direct solves at each count (N = 2, 3, 4
+/// keep it fast): the stored numbers are those of the count the map names, the map's
+/// differences are those between that count and the one below, and an entry stops exactly when
+/// its difference is within 0.02 rad and 0.01 in T.
+#[test]
+fn table_entries_climb_the_harmonic_ladder_until_two_counts_agree() {
+    use build::refine::{climb, difference, within};
+    use build::tables::{compose, film, tabulate_layer, LayerRaw};
+    use metafab::rcwa::{Factorisation, RcwaOptions};
+    let (_, si) =
+        materials::load("si_lowloss", &crate::util::repo().join("pdk/materials")).unwrap();
+    let model = build::cell::CellModel::reference("si_lowloss", si, 1.0);
+    let ds = [0.061, 0.1];
+    let (wl, ang) = ([0.532, 0.6], [0.0, 45.0]);
+    let solve = |n| {
+        let o = RcwaOptions {
+            harmonics: n,
+            factorisation: Factorisation::NormalVector,
+        };
+        tabulate_layer(&model, &ds, &wl, &ang, o, &Progress::hidden()).unwrap()
+    };
+    let direct = [solve(2), solve(3), solve(4)];
+    let (table, conv) = climb(
+        &model,
+        &ds,
+        &wl,
+        &ang,
+        direct[0].clone(),
+        2,
+        &[3, 4],
+        &Progress::hidden(),
+    )
+    .unwrap();
+    assert_eq!(conv.ladder, vec![2, 3, 4]);
+    assert_eq!(conv.entries, 8);
+    let composed = |t: &LayerRaw, p: usize, w: usize, a: usize| {
+        let f = film(&model, wl[w]).unwrap();
+        let s = f.n_cover * ang[a].to_radians().sin();
+        [
+            compose(&f, t.t_te[p][w][a], ang[a], t.r_te[p][w][a], s, false),
+            compose(&f, t.t_tm[p][w][a], ang[a], t.r_tm[p][w][a], s, true),
+        ]
+    };
+    let (mut at3, mut open) = (0, 0);
+    for p in 0..ds.len() {
+        for w in 0..wl.len() {
+            for a in 0..ang.len() {
+                let n = conv.harmonics[p][w][a];
+                assert!(n == 3 || n == 4, "{n}");
+                let d = &direct[n - 2];
+                for (x, y) in [
+                    (table.t_te[p][w][a], d.t_te[p][w][a]),
+                    (table.t_tm[p][w][a], d.t_tm[p][w][a]),
+                    (table.r_te[p][w][a], d.r_te[p][w][a]),
+                    (table.r_tm[p][w][a], d.r_tm[p][w][a]),
+                ] {
+                    assert!((x - y).norm() < 1e-12, "entry {p} {w} {a}: {x} vs {y}");
+                }
+                let (lo, hi) = (composed(&direct[n - 3], p, w, a), composed(d, p, w, a));
+                let e = [difference(lo[0], hi[0]), difference(lo[1], hi[1])];
+                assert_eq!(e, conv.cauchy[p][w][a]);
+                // It climbed to 4 exactly when N = 2 and 3 disagreed.
+                let e12 = {
+                    let (x, y) = (composed(&direct[0], p, w, a), composed(&direct[1], p, w, a));
+                    [difference(x[0], y[0]), difference(x[1], y[1])]
+                };
+                assert_eq!(n == 4, !within(&e12), "entry {p} {w} {a}: {e12:?}");
+                at3 += (n == 3) as usize;
+                open += (n == 4 && !within(&e)) as usize;
+            }
+        }
+    }
+    assert_eq!(conv.converged, 8 - open);
+    // Both outcomes occur on this table, so the test exercises the climb.
+    assert!(at3 > 0 && at3 < 8, "{at3} entries at N = 3");
+}
+
+/// A library's per-entry harmonic map is read back as written, and a hand-edited one (a count
+/// off the ladder, a ladder that does not ascend, a wrong shape) is a one-line error naming
+/// `convergence`; `--harmonics` that does not ascend is refused before any solve.
+#[test]
+fn per_entry_harmonics_round_trip_and_tampering_is_refused() {
+    let pdk = crate::util::repo().join("pdk");
+    let mut o = tiny("si_lowloss");
+    o.refine = vec![2];
+    let b = build::build(&pdk, &o, &Progress::hidden()).unwrap();
+    let c = b
+        .library
+        .convergence
+        .as_ref()
+        .expect("a refined build has the map");
+    assert_eq!(c.ladder, vec![1, 2]);
+    assert_eq!(c.entries, 7 * 3 * 2);
+    let text = serde_json::to_string(&b.library).unwrap();
+    let path = std::path::Path::new("library_si_lowloss.json");
+    let back = Library::parse(&text, path).unwrap();
+    assert!(build::compare(&back, &b.library, 1e-12).is_empty());
+    assert_eq!(back.convergence.as_ref().unwrap().harmonics, c.harmonics);
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let tamper = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut w = v.clone();
+        f(&mut w);
+        Library::parse(&w.to_string(), path)
+            .unwrap_err()
+            .to_string()
+    };
+    for e in [
+        tamper(&|w| w["convergence"]["harmonics"][0][0][0] = 4.into()),
+        tamper(&|w| w["convergence"]["ladder"] = serde_json::json!([1, 1])),
+        tamper(&|w| {
+            w["convergence"]["cauchy"][0].as_array_mut().unwrap().pop();
+        }),
+        tamper(&|w| w["convergence"]["cauchy"][0][0][0][0][0] = (-1.0).into()),
+    ] {
+        assert!(
+            e.contains("library_si_lowloss.json") && e.contains("convergence"),
+            "{e}"
+        );
+        assert_eq!(e.lines().count(), 1, "{e}");
+    }
+    let dir = util::tempdir();
+    let out = util::metafab(
+        &util::repo(),
+        &[
+            "--quiet",
+            "pdk",
+            "build",
+            "--harmonics",
+            "5,3",
+            "--out",
+            dir.path().to_str().unwrap(),
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--harmonics") && err.contains("ascending"),
+        "{err}"
     );
 }

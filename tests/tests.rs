@@ -27,6 +27,9 @@ mod verify;
 // Back-simulation: propagation against exact answers, ideal lens, the stage end to end.
 mod backsim;
 
+// The Eq. 1 image simulator against exact answers on synthetic PSF banks.
+mod render;
+
 // One PDK for every command: resolution order, the recipe's library in every report, a copied
 // binary with the built-in PDK.
 mod resolve;

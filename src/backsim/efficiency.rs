@@ -185,7 +185,8 @@ pub struct LandingMap {
 
 /// Accumulate the transposed spectrum `spec_t` of a field on `grid` into a landing map: the
 /// component (fx, fy) lands at (cx + x_G, cy + y_G). Components evanescent in a layer are
-/// skipped. `w` weights the power (polarisation average).
+/// skipped; so are the bins `include` refuses. `w` weights the power (polarisation average).
+#[allow(clippy::too_many_arguments)]
 pub fn accumulate_landing(
     grid: &Grid,
     spec_t: &[Complex64],
@@ -193,6 +194,7 @@ pub fn accumulate_landing(
     wavelength_um: f64,
     w: f64,
     cells: Option<(&[f64], &[f64])>,
+    include: &dyn Fn(usize, usize) -> bool,
     map: &mut LandingMap,
 ) {
     let n = grid.n;
@@ -201,6 +203,9 @@ pub fn accumulate_landing(
         let fx = grid.freq(kx);
         for ky in 0..n {
             let fy = grid.freq(ky);
+            if !include(kx, ky) {
+                continue;
+            }
             let mut p = spec_t[kx * n + ky].norm_sqr();
             if let Some((cx, cy)) = cells {
                 p *= (cx[kx] * cy[ky]).powi(2);

@@ -198,6 +198,9 @@ pub struct CaseResult {
     pub mtf50_sagittal: Option<f64>,
     pub budget: PowerBudget,
     pub landing: LandingMap,
+    /// The same for the aliased components only: the light beyond the PSF window's reach
+    /// (`power.sensor_cut`), each component where its direction carries the beam.
+    pub stray: LandingMap,
     pub warnings: Vec<String>,
 }
 
@@ -394,6 +397,7 @@ pub fn simulate(
         ny: nx / 2,
         power: vec![0.0; nx * (nx / 2)],
     };
+    let mut stray = landing.clone();
     let mut psf: Option<Psf> = None;
     let (mut p_t, mut p_zero, mut p_scut, mut p_ev, mut p_cell) = (0.0, 0.0, 0.0, 0.0, 0.0);
     let leaving = match opts.exit_model {
@@ -444,7 +448,18 @@ pub fn simulate(
             wl,
             w,
             sens.plan.cell_axes(),
+            &|_, _| true,
             &mut landing,
+        );
+        accumulate_landing(
+            &out,
+            &buf.tmp,
+            &layers,
+            wl,
+            w,
+            sens.plan.cell_axes(),
+            &|kx, ky| sens.plan.is_aliased(kx, ky),
+            &mut stray,
         );
         let a = sens.plan.account(&buf.tmp);
         p_scut += w * a.power_aliased;
@@ -515,6 +530,7 @@ pub fn simulate(
         dl_sagittal: dl(vc_s),
         budget,
         landing,
+        stray,
         psf,
         warnings,
     })

@@ -7,7 +7,6 @@ pub mod efficiency;
 pub mod engine;
 pub mod metasurface;
 pub mod mtf;
-pub mod npy;
 pub mod options;
 pub mod plots;
 pub mod propagate;
@@ -21,6 +20,7 @@ pub use options::BacksimOptions;
 
 use crate::design::DesignFile;
 use crate::error::{Error, Result};
+use crate::npy;
 use crate::pdk::{Library, Pdk, PdkRecord};
 use crate::progress::Progress;
 use crate::system::{Origin, System};
@@ -152,6 +152,12 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
         let png = format!("psf/psf_{tag}.png");
         plots::grey_png(&out.join(&png), c.psf.m, c.psf.m, &c.psf.intensity, false)?;
         files.push(png);
+        // Every case's map of the light beyond the PSF window (the render places its stray
+        // light with it); the landing map and its PNG at the first wavelength.
+        let l = &c.stray;
+        let npy = format!("psf/stray_{tag}.npy");
+        npy::write_npy(out.join(&npy), &[l.ny, l.nx], &l.power)?;
+        files.push(npy);
         if c.wavelength_um == first {
             let l = &c.landing;
             let npy = format!("psf/landing_{tag}.npy");
@@ -193,6 +199,20 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
             predicted_image_um: c.predicted_image_um,
             power: c.budget,
             files,
+            psf_window: Some(report::PsfWindow {
+                m: c.psf.m,
+                pitch_um: c.psf.pitch_um,
+                centre_um: [c.psf.cx_um, c.psf.cy_um],
+                power: c.psf.power(),
+            }),
+            stray: Some(report::LandingGeometry {
+                bin_um: c.stray.bin_um,
+                x0_um: c.stray.x0_um,
+                y0_um: c.stray.y0_um,
+                nx: c.stray.nx,
+                ny: c.stray.ny,
+                power: c.stray.power.iter().sum(),
+            }),
         });
     }
     plots::efficiency_chart(

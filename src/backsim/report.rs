@@ -78,6 +78,43 @@ pub struct FieldResult {
     pub power: PowerBudget,
     /// Files written for this case (relative to the output folder).
     pub files: Vec<String>,
+    /// Where the PSF file's samples lie on the pixel plane (absent in reports written before
+    /// it was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub psf_window: Option<PsfWindow>,
+    /// The map of the light beyond the PSF window's reach (`psf/stray_*.npy`): where its bins
+    /// lie and its total (absent in reports written before it was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stray: Option<LandingGeometry>,
+}
+
+/// The PSF file's grid: `m` x `m` samples (row-major `[y][x]`) at `pitch_um`, sample
+/// `(m / 2, m / 2)` at `centre_um` (x, y on the pixel plane, um); x is tangential (the plane
+/// of the field tilt). `power` = sum of the samples x pitch^2 (`power.psf_window` x
+/// `power.aperture`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PsfWindow {
+    pub m: usize,
+    pub pitch_um: f64,
+    pub centre_um: [f64; 2],
+    pub power: f64,
+}
+
+/// A landing map's bins: `nx` x `ny` (row-major `[y][x]`) of `bin_um`, bin (0, 0) from
+/// (`x0_um`, `y0_um`); power per bin in the PSF's units x um^2, each plane-wave component of the
+/// field after the metasurface placed where its direction carries the beam's centre (the
+/// metasurface window's centre plus its walk through the gap and the cover): right for light
+/// that leaves unfocused (the zero order, wide scattering), a directional histogram for
+/// focused light. The stray map holds only the components the band limit drops (beyond the
+/// PSF window's reach: `power.sensor_cut` x `power.aperture`); `power` = the map's sum.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LandingGeometry {
+    pub bin_um: f64,
+    pub x0_um: f64,
+    pub y0_um: f64,
+    pub nx: usize,
+    pub ny: usize,
+    pub power: f64,
 }
 
 /// The diffraction limit of the field's effective pupil.

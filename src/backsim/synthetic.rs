@@ -65,6 +65,7 @@ pub fn synthetic_library() -> Library {
             tm: table(true),
         },
         layer: None,
+        convergence: None,
     }
 }
 
@@ -104,5 +105,6 @@ pub fn ideal_library(levels: usize, like: &Library) -> Library {
             tm: table,
         },
         layer: None,
+        convergence: None,
     }
 }

@@ -19,6 +19,7 @@ mod compare_mtf;
 mod design;
 mod layout;
 mod pdk;
+mod render;
 mod run;
 mod verify;
 
@@ -111,6 +112,8 @@ enum Command {
     Backsim(backsim::Args),
     /// Compare an mtf.json against a baseline; exit 3 past the tolerance.
     CompareMtf(compare_mtf::Args),
+    /// The capture of a scene through the masks' PSF bank (the seed's Eq. 1).
+    Render(render::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -132,6 +135,7 @@ pub fn run() -> Result<()> {
         Command::Layout(a) => layout::run(&cli.global, a),
         Command::Verify(a) => verify::run(&cli.global, a),
         Command::Backsim(a) => backsim::run(&cli.global, a),
+        Command::Render(a) => render::run(&cli.global, a),
         Command::CompareMtf(a) => compare_mtf::run(&cli.global, a),
     }
 }

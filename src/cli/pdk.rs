@@ -66,9 +66,11 @@ struct BuildArgs {
     /// Folder for figures and the summary.
     #[arg(long, default_value = "reports/pdk")]
     reports: PathBuf,
-    /// Harmonics per direction.
-    #[arg(long, default_value_t = build::LIBRARY_HARMONICS)]
-    harmonics: usize,
+    /// Harmonic counts per direction, comma-separated and ascending: the sweep and the
+    /// selection at the first; every table entry climbs the rest until two successive counts
+    /// agree within 0.02 rad and 0.01 in T. One count: every entry at it.
+    #[arg(long, value_delimiter = ',', default_value = "5,7,9")]
+    harmonics: Vec<usize>,
     /// Choose the posts at normal incidence only (ignore rules.toml [selection]).
     #[arg(long)]
     normal_only: bool,
@@ -146,11 +148,22 @@ fn run_build(global: &Global, a: BuildArgs) -> Result<()> {
     materials::choice(&a.material)?;
     let options = BuildOptions {
         material: a.material.clone(),
-        harmonics: a.harmonics,
+        harmonics: a.harmonics.first().copied().unwrap_or(0),
+        refine: a.harmonics.get(1..).unwrap_or_default().to_vec(),
         normal_only: a.normal_only,
         ..BuildOptions::default()
     };
     let mut options = options;
+    if a.harmonics.is_empty()
+        || a.harmonics.iter().any(|&n| !(1..=15).contains(&n))
+        || a.harmonics.windows(2).any(|p| p[1] <= p[0])
+    {
+        return Err(Error::input(
+            "--harmonics",
+            format!("{:?}", a.harmonics),
+            "allowed: harmonic counts from 1 to 15, strictly ascending",
+        ));
+    }
     if let Some(w) = a.wavelengths.clone() {
         if w.is_empty()
             || w.iter().any(|x| !(x.is_finite() && *x > 0.0))
@@ -200,6 +213,28 @@ fn run_build(global: &Global, a: BuildArgs) -> Result<()> {
             lib.posts.len(),
             lib.harmonics
         );
+        if let Some(c) = &lib.convergence {
+            let at = |n: usize| {
+                c.harmonics
+                    .iter()
+                    .flatten()
+                    .flatten()
+                    .filter(|&&m| m == n)
+                    .count()
+            };
+            let per: Vec<String> = c.ladder[1..]
+                .iter()
+                .map(|&n| format!("{} at N = {n}", at(n)))
+                .collect();
+            outln!(
+                "  table entries: {} of {} converged within {} rad and {} in T; {}",
+                c.converged,
+                c.entries,
+                c.tolerance_phase_rad,
+                c.tolerance_transmission,
+                per.join(", ")
+            );
+        }
         outln!("  post  d (nm)  phase (rad)  T       phase err  dphi/dd (rad/nm)");
         for (i, (c, p)) in built.chosen.iter().zip(&lib.posts).enumerate() {
             outln!(

@@ -109,6 +109,30 @@ pub struct Library {
     /// fall back to `table` (the plane wave's exit).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub layer: Option<LayerTables>,
+    /// The harmonic count of every table entry and its Cauchy difference (see
+    /// `pdk::build::refine`). Absent in libraries built at one count for every entry
+    /// (`harmonics`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub convergence: Option<TableConvergence>,
+}
+
+/// How each entry of the tables was converged: index `[post][wavelength][angle]` on the axes of
+/// [`ResponseTable`]. `harmonics` is the count of the stored solve (`table` and `layer` come
+/// from it); `cauchy` is `[TE, TM]` of `[|phase difference| rad, |T difference|]` of the
+/// composed entry between that count and the rung below it on `ladder` (the phase compared only
+/// where both `|t| > 0.05`). An entry meets the tolerances when its `cauchy` is within them;
+/// `converged` counts those. The library's top-level `harmonics` is the ladder's first rung (the
+/// count of the diameter sweep and the selection).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableConvergence {
+    pub tolerance_phase_rad: f64,
+    pub tolerance_transmission: f64,
+    pub ladder: Vec<usize>,
+    pub entries: usize,
+    pub converged: usize,
+    pub harmonics: Vec<Vec<Vec<usize>>>,
+    pub cauchy: Vec<Vec<Vec<[[f64; 2]; 2]>>>,
 }
 
 /// The post layer's zero-order response between silica half-spaces, tangential-field basis
@@ -200,6 +224,53 @@ impl Library {
                     path,
                     name,
                     format!("shape must be [{np}][{nw}][{na}]"),
+                ));
+            }
+        }
+        if let Some(c) = &self.convergence {
+            let bad_shape =
+                |v: usize, w: &dyn Fn(usize) -> usize, a: &dyn Fn(usize, usize) -> usize| {
+                    v != np || (0..np).any(|p| w(p) != nw || (0..nw).any(|i| a(p, i) != na))
+                };
+            if bad_shape(c.harmonics.len(), &|p| c.harmonics[p].len(), &|p, i| {
+                c.harmonics[p][i].len()
+            }) || bad_shape(c.cauchy.len(), &|p| c.cauchy[p].len(), &|p, i| {
+                c.cauchy[p][i].len()
+            }) || c.entries != np * nw * na
+                || c.converged > c.entries
+            {
+                return Err(Error::input(
+                    path,
+                    "convergence",
+                    format!(
+                        "harmonics and cauchy must be [{np}][{nw}][{na}], entries {} and converged <= entries",
+                        np * nw * na
+                    ),
+                ));
+            }
+            let on_ladder = c
+                .harmonics
+                .iter()
+                .flatten()
+                .flatten()
+                .all(|n| c.ladder.contains(n));
+            let finite = c
+                .cauchy
+                .iter()
+                .flatten()
+                .flatten()
+                .flatten()
+                .flatten()
+                .all(|v| v.is_finite() && *v >= 0.0);
+            if c.ladder.first() != Some(&self.harmonics)
+                || c.ladder.windows(2).any(|w| w[1] <= w[0])
+                || !on_ladder
+                || !finite
+            {
+                return Err(Error::input(
+                    path,
+                    "convergence",
+                    "ladder must ascend strictly from `harmonics`, every entry's count must be on it and every difference finite and >= 0",
                 ));
             }
         }

@@ -12,7 +12,8 @@ pub mod resolve;
 mod rules;
 
 pub use library::{
-    LayerTables, Library, Polarisation, PostEntry, ResponseTable, UnitCell, LIBRARY_SCHEMA_VERSION,
+    LayerTables, Library, Polarisation, PostEntry, ResponseTable, TableConvergence, UnitCell,
+    LIBRARY_SCHEMA_VERSION,
 };
 pub use resolve::{resolve, PdkRequest, PdkSource, PDK_ENV};
 pub use rules::{

@@ -240,6 +240,12 @@ impl AsmPlan {
         }
     }
 
+    /// Whether bin (kx, ky) is aliased: dropped by the band limit because its walk carries it
+    /// beyond the output window's reach (the light `power_aliased` counts).
+    pub fn is_aliased(&self, kx: usize, ky: usize) -> bool {
+        self.class[kx * self.n() + ky] == ALIASED
+    }
+
     /// Multiply a transposed spectrum by the transfer function.
     pub fn apply(&self, spec_t: &mut [Complex64]) {
         spec_t

@@ -5,7 +5,7 @@
 //! `|t| > 0.05`) and the power-transmission difference, TE and TM.
 
 use super::cell::CellModel;
-use super::select::wrap;
+use super::refine::{difference, TOL_PHASE_RAD, TOL_TRANSMISSION};
 use super::tables::{compose, film, tabulate_layer};
 use crate::error::Result;
 use crate::progress::Progress;
@@ -80,16 +80,10 @@ pub fn run(
                 };
                 let mut pair = [[0.0; 2]; 2];
                 for (i, tm) in [false, true].into_iter().enumerate() {
-                    let (x, y) = (e(&lo, tm), e(&hi, tm));
-                    let dt = (x.norm_sqr() - y.norm_sqr()).abs();
-                    let dp = if x.norm() > 0.05 && y.norm() > 0.05 {
-                        wrap((x * y.conj()).arg()).abs()
-                    } else {
-                        0.0
-                    };
+                    let [dp, dt] = difference(e(&lo, tm), e(&hi, tm));
                     pair[i] = [dp, dt];
                     n += 1;
-                    if dp <= 0.02 && dt <= 0.01 {
+                    if dp <= TOL_PHASE_RAD && dt <= TOL_TRANSMISSION {
                         ok += 1;
                     }
                     wp = wp.max(dp);

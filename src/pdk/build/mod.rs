@@ -9,6 +9,7 @@ pub mod cover;
 pub mod materials;
 pub mod outputs;
 pub mod plots;
+pub mod refine;
 pub mod select;
 pub mod sweep;
 pub mod tables;
@@ -27,12 +28,20 @@ use sweep::SweepPoint;
 /// every tested post changes by < 0.02 rad from N = 5 to the N = 11 reference).
 pub const LIBRARY_HARMONICS: usize = 5;
 
+/// The harmonic counts each table entry may climb to above [`LIBRARY_HARMONICS`] (see
+/// [`refine`]): measured on the committed si_lowloss library, N = 5 against N = 7 leaves 603 of
+/// 840 entries within 0.02 rad and 0.01 in T at six wavelengths (`reports/pdk/si_lowloss/`).
+pub const LIBRARY_REFINE: [usize; 2] = [7, 9];
+
 /// Options of a build.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BuildOptions {
     /// Post material key (see [`materials::MATERIALS`]).
     pub material: String,
     pub harmonics: usize,
+    /// Higher counts each table entry climbs until two successive counts agree (see
+    /// [`refine`]); empty: every entry at `harmonics`.
+    pub refine: Vec<usize>,
     pub design_wavelength_um: f64,
     /// Diameter sweep step (nm, integer).
     pub step_nm: u32,
@@ -56,6 +65,7 @@ impl Default for BuildOptions {
         BuildOptions {
             material: "si_lowloss".into(),
             harmonics: LIBRARY_HARMONICS,
+            refine: LIBRARY_REFINE.to_vec(),
             design_wavelength_um: 0.532,
             step_nm: 1,
             fab_error_nm: 2,
@@ -195,7 +205,7 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
     )?;
     progress.set_message(&format!("{} tables", choice.key));
     let ds: Vec<f64> = chosen.iter().map(|c| c.diameter_um).collect();
-    let layer = tables::tabulate_layer(
+    let base = tables::tabulate_layer(
         &model,
         &ds,
         &wavelengths,
@@ -209,31 +219,46 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
         .iter()
         .map(|&w| tables::film(&model, w))
         .collect::<Result<_>>()?;
-    let composed = |t: &tables::Raw, r: &tables::Raw, tm: bool| -> tables::Raw {
-        t.iter()
-            .zip(r)
-            .map(|(tp, rp)| {
-                tp.iter()
-                    .zip(rp)
-                    .enumerate()
-                    .map(|(w, (tw, rw))| {
-                        tw.iter()
-                            .zip(rw)
-                            .zip(&options.angles_deg)
-                            .map(|((&t, &r), &a)| {
-                                let s_in = films[w].n_cover * a.to_radians().sin();
-                                tables::compose(&films[w], t, a, r, s_in, tm)
-                            })
-                            .collect()
-                    })
-                    .collect()
-            })
-            .collect()
+    let composed_of = |layer: &tables::LayerRaw| -> tables::RawTables {
+        let composed = |t: &tables::Raw, r: &tables::Raw, tm: bool| -> tables::Raw {
+            t.iter()
+                .zip(r)
+                .map(|(tp, rp)| {
+                    tp.iter()
+                        .zip(rp)
+                        .enumerate()
+                        .map(|(w, (tw, rw))| {
+                            tw.iter()
+                                .zip(rw)
+                                .zip(&options.angles_deg)
+                                .map(|((&t, &r), &a)| {
+                                    let s_in = films[w].n_cover * a.to_radians().sin();
+                                    tables::compose(&films[w], t, a, r, s_in, tm)
+                                })
+                                .collect()
+                        })
+                        .collect()
+                })
+                .collect()
+        };
+        tables::RawTables {
+            te: composed(&layer.t_te, &layer.r_te, false),
+            tm: composed(&layer.t_tm, &layer.r_tm, true),
+        }
     };
-    let raw = tables::RawTables {
-        te: composed(&layer.t_te, &layer.r_te, false),
-        tm: composed(&layer.t_tm, &layer.r_tm, true),
-    };
+    // The composition is checked at the base count, where the whole stack is solved too.
+    let raw_base = composed_of(&base);
+    let (layer, convergence) = refine::climb(
+        &model,
+        &ds,
+        &wavelengths,
+        &options.angles_deg,
+        base,
+        options.harmonics,
+        &options.refine,
+        progress,
+    )?;
+    let raw = composed_of(&layer);
     let iw = wavelengths
         .iter()
         .position(|&w| (w - options.design_wavelength_um).abs() < 1e-12)
@@ -255,18 +280,10 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
                 .map(|p| {
                     (0..n_angles)
                         .map(|a| {
-                            let d = |x: c64, y: c64| {
-                                let dt = (x.norm_sqr() - y.norm_sqr()).abs();
-                                let dp = if x.norm() > 0.05 && y.norm() > 0.05 {
-                                    select::wrap((x * y.conj()).arg()).abs()
-                                } else {
-                                    0.0
-                                };
-                                [dp, dt]
-                            };
+                            let d = refine::difference;
                             [
-                                d(raw.te[p][w][a], full.te[p][ci][a]),
-                                d(raw.tm[p][w][a], full.tm[p][ci][a]),
+                                d(raw_base.te[p][w][a], full.te[p][ci][a]),
+                                d(raw_base.tm[p][w][a], full.tm[p][ci][a]),
                             ]
                         })
                         .collect()
@@ -342,6 +359,17 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
             tm: put(&raw.tm, rot),
         },
         layer: Some(layer_tables),
+        convergence: (!options.refine.is_empty()).then(|| crate::pdk::TableConvergence {
+            harmonics: order
+                .iter()
+                .map(|&i| convergence.harmonics[i].clone())
+                .collect(),
+            cauchy: order
+                .iter()
+                .map(|&i| convergence.cauchy[i].clone())
+                .collect(),
+            ..convergence.clone()
+        }),
     };
     let chosen: Vec<Chosen> = order.iter().map(|&i| chosen[i].clone()).collect();
     let mean_transmission =
@@ -353,7 +381,15 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
         chosen,
         phi0_rad: phi0,
         mean_transmission,
-        solves: n_sweep + n_table,
+        solves: n_sweep
+            + n_table
+            + convergence
+                .harmonics
+                .iter()
+                .flatten()
+                .flatten()
+                .map(|n| options.refine.iter().filter(|&&r| r <= *n).count())
+                .sum::<usize>(),
         angle_sweep,
         weights,
         check_wavelengths_um: checks,
@@ -385,6 +421,13 @@ pub fn compare(a: &Library, b: &Library, tol: f64) -> Vec<String> {
         && a.cell.exit_medium == b.cell.exit_medium;
     if a.material != b.material || !same_cell || a.harmonics != b.harmonics {
         out.push("material, cell or harmonic count differ".to_string());
+    }
+    type Counts<'a> = (&'a Vec<usize>, &'a Vec<Vec<Vec<usize>>>);
+    fn counts(l: &Library) -> Option<Counts<'_>> {
+        l.convergence.as_ref().map(|c| (&c.ladder, &c.harmonics))
+    }
+    if counts(a) != counts(b) {
+        out.push("the per-entry harmonic counts differ".to_string());
     }
     if a.layer.is_some() != b.layer.is_some() {
         out.push("one library has post-layer tables, the other not".to_string());

@@ -134,10 +134,16 @@ pub fn write_outputs(
         "|phase difference| (rad)",
         &comp_series,
     )?);
+    if let Some(c) = &lib.convergence {
+        figures.extend(write_table_convergence(lib, c, dir)?);
+    }
     let summary = serde_json::json!({
         "material": lib.material,
         "material_source": lib.material_source,
         "harmonics": lib.harmonics,
+        "harmonic_ladder": lib.convergence.as_ref().map(|c| &c.ladder),
+        "table_entries": lib.convergence.as_ref().map(|c| c.entries),
+        "table_entries_converged": lib.convergence.as_ref().map(|c| c.converged),
         "library": library_path,
         "phi0_rad": built.phi0_rad,
         "selection_cost": "sum over table angles a of w_a * mean over delta in {-2,0,+2} nm of mean over TE, TM of |a_a(d+delta) exp(-i c_a) - exp(i target)|^2, a = zero-order amplitude with |a|^2 = T (post layer composed with the cover film, leaving at normal), c_a = that angle's common phase",
@@ -280,6 +286,121 @@ pub fn write_accuracy(
         "incidence angle in the substrate (deg)",
         "|phase difference| (rad)",
         &series,
+    )?);
+    Ok(files)
+}
+
+/// The whole table's convergence map (`harmonics.json`) and two charts against wavelength:
+/// the worst Cauchy phase difference over posts and polarisations, one line per angle, and the
+/// number of entries stored at each harmonic count.
+fn write_table_convergence(
+    lib: &crate::pdk::Library,
+    c: &crate::pdk::TableConvergence,
+    dir: &Path,
+) -> Result<Vec<std::path::PathBuf>> {
+    let t = &lib.table;
+    let not_converged: Vec<serde_json::Value> = (0..lib.posts.len())
+        .flat_map(|p| {
+            (0..t.wavelengths_um.len())
+                .flat_map(move |w| (0..t.angles_deg.len()).map(move |a| (p, w, a)))
+        })
+        .filter(|&(p, w, a)| !super::refine::within(&c.cauchy[p][w][a]))
+        .map(|(p, w, a)| {
+            serde_json::json!({
+                "post": p, "diameter_nm": (lib.posts[p].diameter_um * 1000.0).round(),
+                "wavelength_um": t.wavelengths_um[w], "angle_deg": t.angles_deg[a],
+                "harmonics": c.harmonics[p][w][a], "cauchy": c.cauchy[p][w][a],
+            })
+        })
+        .collect();
+    let json = dir.join("harmonics.json");
+    crate::io::write_json(
+        &json,
+        &serde_json::json!({
+            "definition": "harmonics chosen per table entry: each (post, wavelength, angle) entry climbs `ladder` until the composed response (post layer + cover film, leaving at the incident direction) at two successive counts agrees within tolerance_phase_rad (where both |t| > 0.05) and tolerance_transmission, TE and TM; it keeps the higher count's solve. harmonics[post][wavelength][angle] = count stored; cauchy[post][wavelength][angle] = [TE, TM] of [|phase difference| rad, |T difference|] between it and the rung below; not_converged lists the entries still apart at the top of the ladder",
+            "material": lib.material,
+            "wavelengths_um": t.wavelengths_um,
+            "angles_deg": t.angles_deg,
+            "diameters_nm": lib.posts.iter().map(|p| (p.diameter_um * 1000.0).round()).collect::<Vec<_>>(),
+            "convergence": c,
+            "not_converged": not_converged,
+        }),
+    )?;
+    let mut files = vec![json];
+    let worst = |w: usize, a: usize| {
+        c.cauchy
+            .iter()
+            .map(|p| p[w][a][0][0].max(p[w][a][1][0]))
+            .fold(0.0, f64::max)
+            .max(1e-6)
+    };
+    let mut series: Vec<Series> = t
+        .angles_deg
+        .iter()
+        .enumerate()
+        .map(|(a, ang)| {
+            Series::line(
+                format!("{ang:.0} deg"),
+                t.wavelengths_um
+                    .iter()
+                    .enumerate()
+                    .map(|(w, &wl)| (wl * 1000.0, worst(w, a).log10()))
+                    .collect(),
+            )
+        })
+        .collect();
+    let (w0, w1) = (
+        t.wavelengths_um[0] * 1000.0,
+        t.wavelengths_um[t.wavelengths_um.len() - 1] * 1000.0,
+    );
+    series.push(Series::dashed(
+        "0.02 rad",
+        vec![
+            (w0, c.tolerance_phase_rad.log10()),
+            (w1, c.tolerance_phase_rad.log10()),
+        ],
+    ));
+    files.extend(line_chart(
+        dir.join("harmonics_cauchy"),
+        &format!(
+            "{}: stored entry vs the count below it (ladder {:?}), worst post and polarisation",
+            lib.material, c.ladder
+        ),
+        "wavelength (nm)",
+        "log10 |phase difference| (rad)",
+        &series,
+    )?);
+    let counts: Vec<Series> = c
+        .ladder
+        .iter()
+        .map(|&n| {
+            Series::line(
+                format!("N = {n}"),
+                t.wavelengths_um
+                    .iter()
+                    .enumerate()
+                    .map(|(w, &wl)| {
+                        let k = c
+                            .harmonics
+                            .iter()
+                            .flat_map(|p| &p[w])
+                            .filter(|&&m| m == n)
+                            .count();
+                        (wl * 1000.0, k as f64)
+                    })
+                    .collect(),
+            )
+        })
+        .collect();
+    files.extend(line_chart(
+        dir.join("harmonics_count"),
+        &format!(
+            "{}: table entries stored at each harmonic count",
+            lib.material
+        ),
+        "wavelength (nm)",
+        "entries (posts x angles)",
+        &counts,
     )?);
     Ok(files)
 }

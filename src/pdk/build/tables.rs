@@ -22,6 +22,7 @@ pub struct RawTables {
 }
 
 /// The post layer's tangential transmission and back reflection, TE and TM.
+#[derive(Clone)]
 pub struct LayerRaw {
     pub t_te: Raw,
     pub t_tm: Raw,
@@ -141,6 +142,53 @@ pub fn tabulate_layer(
         r_te,
         r_tm,
     })
+}
+
+/// The post layer's four numbers (`t_te`, `t_tm`, `r_te`, `r_tm`) for a list of
+/// `(post, wavelength, angle)` entries, in the list's order: one plan per (wavelength, angle)
+/// that the list touches, in parallel over those pairs.
+pub fn solve_layer_entries(
+    model: &CellModel,
+    diameters: &[f64],
+    wavelengths_um: &[f64],
+    angles_deg: &[f64],
+    entries: &[(usize, usize, usize)],
+    options: RcwaOptions,
+    progress: &Progress,
+) -> Result<Vec<[c64; 4]>> {
+    let mut groups: Vec<((usize, usize), Vec<usize>)> = Vec::new();
+    for (k, &(_, w, a)) in entries.iter().enumerate() {
+        match groups.iter_mut().find(|g| g.0 == (w, a)) {
+            Some(g) => g.1.push(k),
+            None => groups.push(((w, a), vec![k])),
+        }
+    }
+    let solved: Vec<Vec<[c64; 4]>> = groups
+        .par_iter()
+        .map(|((w, a), ks)| {
+            let plan = model.layer_plan(wavelengths_um[*w], angles_deg[*a], options)?;
+            ks.iter()
+                .map(|&k| {
+                    let d = diameters[entries[k].0];
+                    let r = plan.solve(Pattern::Disc { diameter_um: d })?;
+                    progress.inc(1);
+                    Ok([
+                        r.te.t0_tangential,
+                        r.tm.t0_tangential,
+                        r.te.r0_exit_tangential,
+                        r.tm.r0_exit_tangential,
+                    ])
+                })
+                .collect()
+        })
+        .collect::<Result<_>>()?;
+    let mut out = vec![[c64::new(0.0, 0.0); 4]; entries.len()];
+    for (g, row) in groups.iter().zip(solved) {
+        for (&k, v) in g.1.iter().zip(row) {
+            out[k] = v;
+        }
+    }
+    Ok(out)
 }
 
 /// The cover film of `model` at `wavelength_um`.

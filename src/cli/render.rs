@@ -1,0 +1,219 @@
+//! `metafab render RECIPE --scene FILE|builtin:NAME`: the capture of a scene through the
+//! masks' PSF bank (`DIR/backsim/`), written to `DIR/render/<scene>/` (capture.png,
+//! capture.npy, render.json); `--compare-exact` also renders by exact superposition and
+//! records the method's relative L2 error.
+
+use super::Global;
+use metafab::progress::Progress;
+use metafab::render::{self, bank::Bank, scene::Extent, scene::Scene, Method, RenderOptions};
+use metafab::{Error, Result};
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Recipe file.
+    #[arg(default_value = "layouts/fisheye140.toml")]
+    recipe: PathBuf,
+    /// A PNG or JPEG, or builtin:NAME (bars, star, edge, colour-bars).
+    #[arg(long)]
+    scene: String,
+    /// Side of a builtin scene (pixels).
+    #[arg(long, default_value_t = 512)]
+    scene_pixels: usize,
+    /// Full width of the scene in field angle (deg; equidistant mapping). Default: the whole
+    /// field of view fits the scene's corners.
+    #[arg(long, conflicts_with_all = ["size_mm"])]
+    extent_deg: Option<f64>,
+    /// Width of a flat scene (mm), with --distance-mm.
+    #[arg(long, requires = "distance_mm")]
+    size_mm: Option<f64>,
+    /// Distance of a flat scene from the lens (mm).
+    #[arg(long, requires = "size_mm")]
+    distance_mm: Option<f64>,
+    /// exact, blended or sectors.
+    #[arg(long, default_value = "blended")]
+    method: String,
+    /// Sector rings and azimuth steps (blended and sectors).
+    #[arg(long, value_delimiter = ',', default_values_t = [14usize, 36])]
+    sectors: Vec<usize>,
+    /// Render cells per pixel and axis.
+    #[arg(long, default_value_t = 1)]
+    oversample: usize,
+    /// Output bits (8 or 16).
+    #[arg(long, default_value_t = 8)]
+    bits: u32,
+    /// Noise seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// No shot or read noise.
+    #[arg(long)]
+    no_noise: bool,
+    /// Leave out the light outside the PSF windows.
+    #[arg(long)]
+    no_stray: bool,
+    /// Also render by exact superposition and record the relative L2 error.
+    #[arg(long)]
+    compare_exact: bool,
+    /// Output folder (default `out/<recipe stem>/`); reads `DIR/backsim/`.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn run(global: &Global, a: Args) -> Result<()> {
+    let loaded = metafab::recipe::load(&a.recipe)?;
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| super::default_out_dir(&loaded));
+    if !(a.bits == 8 || a.bits == 16) {
+        return Err(Error::input(
+            "--bits",
+            a.bits.to_string(),
+            "allowed: 8 or 16",
+        ));
+    }
+    if a.sectors.len() != 2 || a.sectors.iter().any(|&s| !(1..=720).contains(&s)) {
+        return Err(Error::input(
+            "--sectors",
+            format!("{:?}", a.sectors),
+            "allowed: two counts from 1 to 720 (rings, azimuth steps)",
+        ));
+    }
+    let method = Method::parse(&a.method)?;
+    let half_fov = loaded.recipe.system.optics.half_fov_deg;
+    let extent = match (a.extent_deg, a.size_mm, a.distance_mm) {
+        (Some(e), _, _) => {
+            if !(e.is_finite() && e > 0.0) {
+                return Err(Error::input(
+                    "--extent-deg",
+                    e.to_string(),
+                    "allowed: a positive angle",
+                ));
+            }
+            Extent::Angular { full_width_deg: e }
+        }
+        (None, Some(s), Some(d)) => {
+            if !(s.is_finite() && s > 0.0) {
+                return Err(Error::input(
+                    "--size-mm",
+                    s.to_string(),
+                    "allowed: a positive width",
+                ));
+            }
+            // Inside the lens (or behind it) no flat object can stand.
+            let t = loaded.recipe.system.substrate.thickness_um * 1e-3;
+            if !(d.is_finite() && d > 0.0) {
+                return Err(Error::input(
+                    "--distance-mm",
+                    d.to_string(),
+                    format!("allowed: a distance in front of the lens (> 0 mm; the lens itself is {t} mm thick)"),
+                ));
+            }
+            Extent::Planar {
+                width_mm: s,
+                distance_mm: d,
+            }
+        }
+        _ => Extent::Angular {
+            full_width_deg: 0.0,
+        },
+    };
+    let mut scene = if let Some(name) = a.scene.strip_prefix("builtin:") {
+        Scene::builtin(name, a.scene_pixels, extent)?
+    } else {
+        Scene::load(std::path::Path::new(&a.scene), extent)?
+    };
+    if let Extent::Angular { full_width_deg } = scene.extent {
+        if full_width_deg == 0.0 {
+            // The whole field of view to the scene's corners.
+            let diag = ((scene.width.pow(2) + scene.height.pow(2)) as f64).sqrt();
+            scene.extent = Extent::Angular {
+                full_width_deg: 2.0 * half_fov * scene.width as f64 / diag,
+            };
+        }
+    }
+    let bank = Bank::load(&out.join("backsim"))?;
+    let opts = RenderOptions {
+        method,
+        pixel_um: loaded.recipe.system.sensor.pixel_pitch_um,
+        oversample: a.oversample,
+        n_theta: a.sectors[0],
+        n_phi: a.sectors[1],
+        stray: !a.no_stray,
+        sensor: render::sensor::SensorOptions {
+            bits: a.bits,
+            noise: !a.no_noise,
+            seed: a.seed,
+            ..Default::default()
+        },
+        ..RenderOptions::default()
+    };
+    let _lock = metafab::io::DirLock::acquire(&out)?;
+    let progress = Progress::bar(0, "render", global.quiet);
+    let mut cap = render::render(&bank, &scene, &opts, &progress)?;
+    if let Extent::Planar { distance_mm, .. } = scene.extent {
+        cap.report
+            .warnings
+            .push(render::defocus_warning(&bank, distance_mm));
+    }
+    if a.compare_exact && opts.method != Method::Exact {
+        let ex = render::render(
+            &bank,
+            &scene,
+            &RenderOptions {
+                method: Method::Exact,
+                ..opts.clone()
+            },
+            &progress,
+        )?;
+        cap.report.estimated_error = Some(render::relative_l2(&cap.linear, &ex.linear));
+    }
+    progress.finish();
+    let stem: String = scene
+        .name
+        .trim_start_matches("builtin:")
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    let dir = out.join("render").join(stem);
+    let files = render::write(&cap, a.bits, &dir)?;
+    if global.json {
+        outln!(
+            "{}",
+            serde_json::to_string_pretty(&cap.report).expect("json")
+        );
+    } else {
+        let r = &cap.report;
+        outln!(
+            "{}: {} x {} pixels at {} um, {:?}, fields to {:.1} deg, {} wavelengths, {} nodes, {:.1} s{}",
+            dir.display(),
+            r.pixels,
+            r.pixels,
+            r.pixel_um,
+            r.method,
+            r.scene_max_field_deg,
+            r.wavelengths_used.len(),
+            r.rank_or_sectors,
+            r.seconds,
+            r.estimated_error.map_or(String::new(), |e| format!(", relative L2 error vs exact {e:.4}"))
+        );
+        for w in &r.warnings {
+            eprintln!("warning: {w}");
+        }
+        outln!(
+            "  {}",
+            files
+                .iter()
+                .map(|f| f.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,431 @@
+//! `metafab render`: the seed's Eq. 1, the image the masks give of a scene. The sources of the
+//! scene sit on a render grid where their chief rays land ([`ideal`]), each spread by its
+//! field's PSF from the back-simulation of the masks as written ([`bank`]), interpolated in
+//! registered coordinates between the simulated fields and turned to its azimuth ([`field`],
+//! [`kernel`]); the light beyond the PSF window is added where the stray map puts it
+//! ([`stray`]); wavelengths are weighted into R, G, B ([`colour`]) and the sensor bins,
+//! exposes and digitises ([`sensor`]).
+//!
+//! Methods ([`Method`]): `exact` superposition (each source its own kernel; the reference),
+//! `blended` sectors (Nagy and O'Leary 1998) and `sectors` (the seed's Eq. 1 as written, hard
+//! sector masks). Units: lengths um, angles rad inside (deg in files), power in the PSF's
+//! units (|u|^2 um^2 of a unit-amplitude wave, i.e. per unit aperture-plane irradiance) times
+//! the scene's radiance (linear, display units) times sr.
+
+pub mod bank;
+pub mod colour;
+pub mod exact;
+pub mod fft2;
+pub mod field;
+pub mod ideal;
+pub mod kernel;
+pub mod scene;
+pub mod sectors;
+pub mod sensor;
+pub mod stray;
+
+use crate::error::{Error, Result};
+use crate::progress::Progress;
+use bank::Bank;
+use field::HeightCurve;
+use kernel::KernelGrid;
+use scene::Scene;
+use serde::Serialize;
+use std::time::Instant;
+
+/// How the space-variant blur is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    Exact,
+    Blended,
+    Sectors,
+}
+
+impl Method {
+    pub fn parse(s: &str) -> Result<Method> {
+        match s {
+            "exact" => Ok(Method::Exact),
+            "blended" => Ok(Method::Blended),
+            "sectors" => Ok(Method::Sectors),
+            _ => Err(Error::input(
+                "--method",
+                s,
+                "allowed: exact (superposition, the reference), blended (Nagy-O'Leary sectors), sectors (the seed's Eq. 1, hard masks)",
+            )),
+        }
+    }
+}
+
+/// Options of a render.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderOptions {
+    pub method: Method,
+    /// Sensor pixel pitch (um).
+    pub pixel_um: f64,
+    /// Render cells per pixel and axis.
+    pub oversample: usize,
+    /// Sector rings from the axis to the scene's largest field, and azimuth steps.
+    pub n_theta: usize,
+    pub n_phi: usize,
+    /// Add the light outside the PSF windows.
+    pub stray: bool,
+    pub spectra: colour::Spectra,
+    pub sensor: sensor::SensorOptions,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            method: Method::Blended,
+            pixel_um: 2.0,
+            oversample: 1,
+            n_theta: 14,
+            n_phi: 36,
+            stray: true,
+            spectra: colour::Spectra::default(),
+            sensor: sensor::SensorOptions::default(),
+        }
+    }
+}
+
+/// Where the light went, summed over wavelengths with the channels' weights left out (power
+/// for the scene's radiance, per wavelength: index as `wavelengths_nm`).
+#[derive(Debug, Clone, Serialize)]
+pub struct PowerBudget {
+    pub wavelengths_nm: Vec<f64>,
+    /// Through the front aperture.
+    pub aperture: Vec<f64>,
+    /// Reaching the pixel plane where the back-simulation places it: the PSF windows plus the
+    /// stray maps (light the sensor step kept but could not place inside the window, about
+    /// 0.03 of the aperture's on axis at 532 nm, is in neither; backsim's budget says so).
+    pub reaching_pixel_plane: Vec<f64>,
+    /// In the PSF windows (kernels before any cut).
+    pub psf_windows: Vec<f64>,
+    /// Stray light laid on the grid, and what of it fell off the grid.
+    pub stray_on_grid: Vec<f64>,
+    pub stray_off_grid: Vec<f64>,
+    /// The rendered image's total.
+    pub rendered: Vec<f64>,
+    /// rendered / (psf_windows + stray_on_grid) - 1: what the method and the grid's edge lost
+    /// or added.
+    pub closure: Vec<f64>,
+}
+
+/// `render.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct RenderReport {
+    pub scene: String,
+    pub method: Method,
+    pub field_angles_used: Vec<f64>,
+    pub wavelengths_used: Vec<f64>,
+    /// Sector nodes used (rings x azimuths that a source falls under; 0 for exact).
+    pub rank_or_sectors: usize,
+    pub sectors: Option<[usize; 2]>,
+    pub scene_max_field_deg: f64,
+    pub pixels: usize,
+    pub pixel_um: f64,
+    pub oversample: usize,
+    pub kernel_half_cells: usize,
+    pub kernel_subsamples: usize,
+    pub seconds: f64,
+    /// Relative L2 error against exact superposition, where measured (`metafab render
+    /// --compare-exact` or the benchmark); null otherwise.
+    pub estimated_error: Option<f64>,
+    pub power_budget: PowerBudget,
+    pub electrons_per_unit_power: f64,
+    pub warnings: Vec<String>,
+    pub definitions: serde_json::Value,
+}
+
+/// A capture: three channels of `pixels x pixels`, linear irradiance (power per um^2) and
+/// the sensor's digital numbers.
+#[derive(Debug, Clone)]
+pub struct Capture {
+    pub pixels: usize,
+    pub linear: [Vec<f64>; 3],
+    pub dn: [Vec<u16>; 3],
+    pub report: RenderReport,
+}
+
+/// The render grid for `scene` through `bank` at `opts`: cells over the image circle the scene
+/// lights, plus a kernel's reach.
+fn plan(
+    bank: &Bank,
+    scene: &Scene,
+    opts: &RenderOptions,
+) -> Result<(ideal::Grid, KernelGrid, f64)> {
+    if !(opts.pixel_um.is_finite() && opts.pixel_um > 0.0 && (1..=8).contains(&opts.oversample)) {
+        return Err(Error::input(
+            "render options",
+            "pixel_um/oversample",
+            "allowed: a positive pixel pitch and 1 to 8 cells per pixel",
+        ));
+    }
+    let theta_max_bank = bank.fields_deg.last().copied().unwrap_or(0.0);
+    let ts = scene.theta_max().to_degrees();
+    if !(ts.is_finite()) || ts > theta_max_bank + 1e-9 {
+        return Err(Error::input(
+            "--scene",
+            scene.name.clone(),
+            format!(
+                "reaches {ts:.1} deg at its corners, beyond the bank's last field {theta_max_bank} deg (allowed: a scene within the field of view; give a smaller extent)"
+            ),
+        ));
+    }
+    let cell = opts.pixel_um / opts.oversample as f64;
+    let hw = bank
+        .psfs
+        .iter()
+        .flatten()
+        .map(|p| (p.m / 2) as f64 * p.pitch_um)
+        .fold(0.0, f64::max);
+    let kg = KernelGrid::covering(cell, hw);
+    let mut r_max = 0.0f64;
+    for row in &bank.psfs {
+        let c = HeightCurve::new(row).ok_or_else(|| {
+            Error::input(
+                bank.dir.join("mtf.json"),
+                "predicted_image_um",
+                "chief-ray heights must rise strictly with the field angle",
+            )
+        })?;
+        r_max = r_max.max(c.eval(ts.to_radians()).0);
+    }
+    let half_px = ((r_max + kg.half as f64 * cell) / opts.pixel_um).ceil() as usize + 1;
+    let n = 2 * half_px * opts.oversample;
+    Ok((ideal::Grid { n, cell_um: cell }, kg, ts))
+}
+
+/// Render `scene` through `bank`.
+pub fn render(
+    bank: &Bank,
+    scene: &Scene,
+    opts: &RenderOptions,
+    progress: &Progress,
+) -> Result<Capture> {
+    let t0 = Instant::now();
+    let (grid, kg, ts) = plan(bank, scene, opts)?;
+    let quad = opts.spectra.quadrature(&bank.wavelengths_nm);
+    let n = grid.n;
+    let mut channels = [vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n * n]];
+    let mut budget = PowerBudget {
+        wavelengths_nm: Vec::new(),
+        aperture: Vec::new(),
+        reaching_pixel_plane: Vec::new(),
+        psf_windows: Vec::new(),
+        stray_on_grid: Vec::new(),
+        stray_off_grid: Vec::new(),
+        rendered: Vec::new(),
+        closure: Vec::new(),
+    };
+    let nodes = sectors::Nodes {
+        n_theta: opts.n_theta.max(1),
+        n_phi: opts.n_phi.max(1),
+        theta_max: ts.to_radians(),
+    };
+    let mut used_nodes = 0;
+    let mut wl_used = Vec::new();
+    progress.set_len(0);
+    for (qi, &wl) in quad.wavelengths_nm.iter().enumerate() {
+        let resp = quad.resp[qi];
+        if resp.iter().all(|&r| r < 1e-6) {
+            continue;
+        }
+        wl_used.push(wl);
+        let wi = bank
+            .wavelength(wl)
+            .expect("quadrature on the bank's wavelengths");
+        let row = &bank.psfs[wi];
+        let curve = HeightCurve::new(row).expect("checked in plan");
+        let mix = quad.mix[qi];
+        let src: Vec<Option<(f64, f64, f64)>> = ideal::sources(scene, &grid, &curve)
+            .into_iter()
+            .map(|s| {
+                s.map(|s| {
+                    let l: f64 = (0..3).map(|c| mix[c] * s.rgb[c]).sum();
+                    (s.theta, s.phi, s.weight * l)
+                })
+                .filter(|s| s.2 > 0.0)
+            })
+            .collect();
+        progress.set_message(&format!("{wl:.0} nm"));
+        let mut img = match opts.method {
+            Method::Exact => {
+                progress.inc_len(n as u64);
+                exact::render(row, &grid, &kg, &src, progress)
+            }
+            Method::Blended | Method::Sectors => {
+                let w = if opts.method == Method::Blended {
+                    sectors::Weights::Blended
+                } else {
+                    sectors::Weights::Hard
+                };
+                let (img, used) = sectors::render(row, &grid, &kg, &src, &nodes, w, progress);
+                used_nodes = used_nodes.max(used);
+                img
+            }
+        };
+        // The budget of this wavelength.
+        // Per simulated field: [aperture, reaching the pixel plane, PSF window] power.
+        let totals: Vec<[f64; 3]> = row
+            .iter()
+            .map(|p| {
+                [
+                    p.aperture_power,
+                    p.power() + p.stray.power.iter().sum::<f64>(),
+                    p.power(),
+                ]
+            })
+            .collect();
+        let (mut ap, mut reach, mut win) = (0.0, 0.0, 0.0);
+        for &(theta, _, e) in src.iter().flatten() {
+            let f = field::FieldPsf::new(row, theta.to_degrees()).expect("within the bank");
+            let (ka, kb) = (f.index_a(row), f.index_b(row));
+            let lerp = |q: usize| (1.0 - f.t) * totals[ka][q] + f.t * totals[kb][q];
+            ap += e * lerp(0);
+            reach += e * lerp(1);
+            win += e * lerp(2);
+        }
+        let (on, off) = if opts.stray {
+            stray::add(row, &grid, &src, &mut img)
+        } else {
+            (0.0, 0.0)
+        };
+        let total: f64 = img.iter().sum();
+        budget.wavelengths_nm.push(wl);
+        budget.aperture.push(ap);
+        budget.reaching_pixel_plane.push(reach);
+        budget.psf_windows.push(win);
+        budget.stray_on_grid.push(on);
+        budget.stray_off_grid.push(off);
+        budget.rendered.push(total);
+        budget.closure.push(if win + on > 0.0 {
+            total / (win + on) - 1.0
+        } else {
+            0.0
+        });
+        for k in 0..3 {
+            if resp[k] > 0.0 {
+                for (o, v) in channels[k].iter_mut().zip(&img) {
+                    *o += resp[k] * v;
+                }
+            }
+        }
+    }
+    let m = n / opts.oversample;
+    let area = opts.pixel_um * opts.pixel_um;
+    let binned = channels.map(|c| sensor::bin(&c, n, opts.oversample));
+    let (dn, gain) = sensor::expose(&binned, &opts.sensor);
+    let linear = binned.map(|c| c.into_iter().map(|v| v / area).collect());
+    let lo = bank
+        .fields_deg
+        .iter()
+        .rposition(|&a| a <= ts)
+        .map_or(0, |i| i + 1);
+    let report = RenderReport {
+        scene: scene.name.clone(),
+        method: opts.method,
+        field_angles_used: bank.fields_deg[..(lo + 1).min(bank.fields_deg.len())].to_vec(),
+        wavelengths_used: wl_used,
+        rank_or_sectors: used_nodes,
+        sectors: (opts.method != Method::Exact).then_some([nodes.n_theta, nodes.n_phi]),
+        scene_max_field_deg: ts,
+        pixels: m,
+        pixel_um: opts.pixel_um,
+        oversample: opts.oversample,
+        kernel_half_cells: kg.half,
+        kernel_subsamples: kg.sub,
+        seconds: t0.elapsed().as_secs_f64(),
+        estimated_error: None,
+        power_budget: budget,
+        electrons_per_unit_power: gain,
+        warnings: Vec::new(),
+        definitions: serde_json::json!({
+            "capture.npy": "linear irradiance per channel [pixels, pixels, 3] (R, G, B), power per um^2 in the PSF's units x the scene's radiance x sr; the sensor's channel responses weighted so a white scene through a perfect lens gives equal channels",
+            "capture.png": "the sensor's digital numbers (linear, not gamma-encoded) after exposure, shot and read noise and quantisation",
+            "upright": "the capture is shown upright: the sensor's 180 degree image rotation undone, as a camera's readout does",
+            "power_budget": "per wavelength: power for the scene (sum over sources of L cos(theta) dOmega x the field's figure), before channel weights; closure = rendered / (psf_windows + stray_on_grid) - 1",
+            "spectra": "assumptions, not measured: display primaries and sensor responses are Gaussians (render::colour)",
+        }),
+    };
+    Ok(Capture {
+        pixels: m,
+        linear,
+        dn,
+        report,
+    })
+}
+
+/// Write `capture.png`, `capture.npy` and `render.json` into `dir` (each atomically).
+pub fn write(
+    capture: &Capture,
+    bits: u32,
+    dir: &std::path::Path,
+) -> Result<Vec<std::path::PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let m = capture.pixels as u32;
+    let mut png = Vec::new();
+    let px = |i: usize| [capture.dn[0][i], capture.dn[1][i], capture.dn[2][i]];
+    let encoded = if bits == 16 {
+        let buf: Vec<u16> = (0..capture.pixels * capture.pixels).flat_map(px).collect();
+        image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(m, m, buf)
+            .expect("sized")
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+    } else {
+        let buf: Vec<u8> = (0..capture.pixels * capture.pixels)
+            .flat_map(|i| px(i).map(|v| v.min(255) as u8))
+            .collect();
+        image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(m, m, buf)
+            .expect("sized")
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+    };
+    encoded.map_err(|e| Error::numerical("render", format!("PNG encoding: {e}")))?;
+    let png_path = dir.join("capture.png");
+    crate::io::write_atomic(&png_path, &png)?;
+    let n = capture.pixels;
+    let data: Vec<f64> = (0..n * n)
+        .flat_map(|i| {
+            [
+                capture.linear[0][i],
+                capture.linear[1][i],
+                capture.linear[2][i],
+            ]
+        })
+        .collect();
+    let npy_path = dir.join("capture.npy");
+    crate::npy::write_npy(&npy_path, &[n, n, 3], &data)?;
+    let json = dir.join("render.json");
+    crate::io::write_json(&json, &capture.report)?;
+    Ok(vec![png_path, npy_path, json])
+}
+
+/// Relative L2 difference of two captures over all channels: ||a - b|| / ||b||.
+pub fn relative_l2(a: &[Vec<f64>; 3], b: &[Vec<f64>; 3]) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        for (u, v) in x.iter().zip(y) {
+            num += (u - v) * (u - v);
+            den += v * v;
+        }
+    }
+    if den > 0.0 {
+        (num / den).sqrt()
+    } else {
+        0.0
+    }
+}
+
+/// The bank is for an object at infinity; a flat scene at `distance_mm` images behind that
+/// focus by Newton's dz = f^2 / D (f = dr/dtheta on the axis at the design wavelength, the
+/// image-side focal length in the cover's medium): stated, with the depth of focus
+/// lambda / (2 NA^2) it is compared against.
+pub fn defocus_warning(bank: &Bank, distance_mm: f64) -> String {
+    let i = bank.wavelength(532.0).unwrap_or(0);
+    let f_um = HeightCurve::new(&bank.psfs[i]).map_or(f64::NAN, |c| c.eval(0.0).1);
+    let dz = f_um * f_um / (distance_mm * 1000.0);
+    format!(
+        "the PSF bank is for an object at infinity; at {distance_mm} mm the image lies about {dz:.1} um behind that focus (Newton, f = {f_um:.0} um) against a depth of focus of about {:.1} um (0.532 um / (2 x 0.167^2)): finite-distance PSFs are not simulated yet",
+        0.532 / (2.0 * 0.167f64.powi(2))
+    )
+}

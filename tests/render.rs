@@ -1,0 +1,483 @@
+//! The Eq. 1 image simulator against exact answers on synthetic PSF banks: a point source
+//! lands where its chief ray does with its PSF's power; a uniform scene gives the relative
+//! illumination cos(theta) dOmega/dA x PSF power; blended weights sum to one; with one
+//! rotationally symmetric PSF everywhere every method is a plain convolution; interpolation
+//! at a simulated angle is that PSF; power closes; bad input is a one-line error.
+
+use metafab::progress::Progress;
+use metafab::render::bank::{BankPsf, Landing};
+use metafab::render::field::{FieldPsf, HeightCurve};
+use metafab::render::ideal::Grid;
+use metafab::render::kernel::{build, KernelGrid};
+use metafab::render::sectors::{Nodes, Weights};
+use metafab::render::{exact, sectors};
+
+/// f-theta focal length of the synthetic banks (um/rad).
+const F: f64 = 600.0;
+
+/// A Gaussian PSF of RMS width `sigma_um` (elongated along x by `stretch`), power `power`,
+/// at field `deg`, its window centred on the lattice point nearest the chief ray.
+fn gaussian(deg: f64, sigma_um: f64, stretch: f64, power: f64) -> BankPsf {
+    let (m, p) = (101usize, 0.22);
+    let chief = F * deg.to_radians();
+    let centre = (chief / p).round() * p;
+    let k = (m / 2) as f64;
+    let (sx, sy) = (sigma_um * stretch, sigma_um);
+    let norm = power / (std::f64::consts::TAU * sx * sy);
+    let intensity = (0..m * m)
+        .map(|i| {
+            let (x, y) = (
+                centre + ((i % m) as f64 - k) * p - chief,
+                ((i / m) as f64 - k) * p,
+            );
+            norm * (-0.5 * ((x / sx).powi(2) + (y / sy).powi(2))).exp()
+        })
+        .collect();
+    BankPsf {
+        field_deg: deg,
+        wavelength_nm: 532.0,
+        m,
+        pitch_um: p,
+        centre_um: centre,
+        chief_um: chief,
+        intensity,
+        aperture_power: 1.0,
+        zero_order: 0.0,
+        stray: Landing {
+            bin_um: 50.0,
+            x0_um: -1000.0,
+            y0_um: -500.0,
+            nx: 40,
+            ny: 20,
+            power: vec![0.0; 800],
+        },
+    }
+}
+
+fn row(stretch: f64) -> Vec<BankPsf> {
+    [0.0, 10.0, 20.0, 30.0]
+        .iter()
+        .map(|&d| {
+            gaussian(
+                d,
+                1.5 + 0.05 * d,
+                if d == 0.0 { 1.0 } else { stretch },
+                1.0 - 0.01 * d,
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn interpolation_at_a_simulated_angle_is_that_psf() {
+    let r = row(1.4);
+    for p in &r {
+        let f = FieldPsf::new(&r, p.field_deg).unwrap();
+        let k = (p.m / 2) as f64;
+        for j in 1..p.m - 1 {
+            for i in 1..p.m - 1 {
+                let u = p.centre_um + (i as f64 - k) * p.pitch_um - p.chief_um;
+                let v = (j as f64 - k) * p.pitch_um;
+                let want = p.intensity[j * p.m + i];
+                assert!(
+                    (f.at(u, v) - want).abs() <= 1e-12 * want.max(1.0),
+                    "{} deg ({i}, {j})",
+                    p.field_deg
+                );
+            }
+        }
+    }
+    // Between simulated angles the blend is registered: the peak stays on the chief ray.
+    let f = FieldPsf::new(&r, 15.0).unwrap();
+    assert!((f.t - 0.5).abs() < 1e-12);
+    let peak = f.at(0.0, 0.0);
+    assert!(peak > f.at(0.5, 0.0) && peak > f.at(-0.5, 0.0) && peak > f.at(0.0, 0.5));
+}
+
+#[test]
+fn height_curve_passes_its_knots_and_inverts() {
+    let r = row(1.0);
+    let c = HeightCurve::new(&r).unwrap();
+    for p in &r {
+        let t = p.field_deg.to_radians();
+        assert!((c.eval(t).0 - p.chief_um).abs() < 1e-9);
+        assert!(
+            (c.eval(t).1 - F).abs() < 1e-6,
+            "f-theta: slope F everywhere"
+        );
+        assert!((c.inverse(p.chief_um).unwrap() - t).abs() < 1e-9);
+    }
+    assert!(c.inverse(F * 31f64.to_radians()).is_none());
+    // f-theta: dOmega/dA = sin(theta) / (r F); on the axis 1 / F^2.
+    assert!((c.solid_angle_per_area(0.0) - 1.0 / (F * F)).abs() < 1e-15);
+    let t = 0.3;
+    assert!((c.solid_angle_per_area(t) - t.sin() / (F * t * F)).abs() < 1e-12);
+}
+
+fn grid(n: usize) -> Grid {
+    Grid { n, cell_um: 2.0 }
+}
+
+/// One source at a cell: the exact method lays its kernel there, the kernel's centroid is
+/// the chief ray's point (the cell's centre) and its power is the PSF's.
+#[test]
+fn a_point_source_lands_with_its_psf_at_its_image_height_and_azimuth() {
+    let r = row(1.6);
+    let g = grid(400);
+    let kg = KernelGrid::covering(2.0, 11.0);
+    let c = HeightCurve::new(&r).unwrap();
+    for (i, j) in [(330usize, 200usize), (200, 330), (100, 120), (200, 200)] {
+        let (x, y) = (g.pos(i), g.pos(j));
+        let theta = c.inverse(x.hypot(y)).unwrap();
+        let phi = y.atan2(x);
+        let mut src = vec![None; g.n * g.n];
+        src[j * g.n + i] = Some((theta, phi, 2.0));
+        let img = exact::render(&r, &g, &kg, &src, &Progress::hidden());
+        let total: f64 = img.iter().sum();
+        let f = FieldPsf::new(&r, theta.to_degrees()).unwrap();
+        let want = 2.0 * ((1.0 - f.t) * f.a.power() + f.t * f.b.power());
+        assert!((total / want - 1.0).abs() < 2e-3, "power {total} vs {want}");
+        let (mut mx, mut my, mut mxx, mut myy) = (0.0, 0.0, 0.0, 0.0);
+        for (k, v) in img.iter().enumerate() {
+            let (px, py) = (g.pos(k % g.n), g.pos(k / g.n));
+            mx += v * px;
+            my += v * py;
+            // Second moments along and across the radius.
+            let (ur, ut) = (px - x, py - y);
+            let (rr, rt) = (
+                ur * phi.cos() + ut * phi.sin(),
+                -ur * phi.sin() + ut * phi.cos(),
+            );
+            mxx += v * rr * rr;
+            myy += v * rt * rt;
+        }
+        assert!(
+            (mx / total - x).abs() < 0.05 && (my / total - y).abs() < 0.05,
+            "centroid at ({}, {}) vs ({x}, {y})",
+            mx / total,
+            my / total
+        );
+        if theta > 0.1 {
+            // The PSF's long axis (x 1.6) turns with the azimuth: radial variance / tangential.
+            let ratio = mxx / myy;
+            assert!(
+                ratio > 2.0,
+                "radial/tangential variance {ratio} at phi {phi}"
+            );
+        }
+    }
+}
+
+/// A uniform scene: the capture at a chief-ray point is the source irradiance cos(theta)
+/// dOmega (per cell) times the PSF's power (a slowly varying PSF, kernel inside the scene).
+#[test]
+fn a_uniform_scene_gives_the_relative_illumination() {
+    let r = row(1.0);
+    let g = grid(360);
+    let kg = KernelGrid::covering(2.0, 11.0);
+    let c = HeightCurve::new(&r).unwrap();
+    let area = g.cell_um * g.cell_um;
+    let src: Vec<Option<(f64, f64, f64)>> = (0..g.n * g.n)
+        .map(|k| {
+            let (x, y) = (g.pos(k % g.n), g.pos(k / g.n));
+            let t = c.inverse(x.hypot(y))?;
+            Some((t, y.atan2(x), t.cos() * c.solid_angle_per_area(t) * area))
+        })
+        .collect();
+    let img = exact::render(&r, &g, &kg, &src, &Progress::hidden());
+    for deg in [0.0f64, 5.0, 12.0, 20.0] {
+        let t = deg.to_radians();
+        let x = c.eval(t).0;
+        let i = ((x / g.cell_um) + 0.5 * g.n as f64).floor() as usize;
+        let j = g.n / 2;
+        let f = FieldPsf::new(&r, deg).unwrap();
+        let power = (1.0 - f.t) * f.a.power() + f.t * f.b.power();
+        let want = t.cos() * c.solid_angle_per_area(t) * area * power;
+        let got = img[j * g.n + i];
+        assert!(
+            (got / want - 1.0).abs() < 0.01,
+            "{deg} deg: {got} vs {want}"
+        );
+    }
+}
+
+#[test]
+fn blended_weights_sum_to_one_and_hard_weights_pick_one_node() {
+    let nodes = Nodes {
+        n_theta: 7,
+        n_phi: 12,
+        theta_max: 1.2,
+    };
+    let list = nodes.list();
+    for k in 0..2000 {
+        let theta = 1.2 * ((k * 7919) % 1000) as f64 / 999.0;
+        let phi = -4.0 + 8.0 * ((k * 104729) % 1000) as f64 / 999.0;
+        let b: f64 = list
+            .iter()
+            .map(|&nd| nodes.weight(Weights::Blended, nd, theta, phi))
+            .sum();
+        assert!((b - 1.0).abs() < 1e-12, "blended {b} at ({theta}, {phi})");
+        let h: Vec<f64> = list
+            .iter()
+            .map(|&nd| nodes.weight(Weights::Hard, nd, theta, phi))
+            .filter(|&w| w != 0.0)
+            .collect();
+        assert_eq!(h, vec![1.0], "hard at ({theta}, {phi})");
+    }
+}
+
+/// With one rotationally symmetric PSF at every field, every method is the plain convolution
+/// of the sources with its kernel (a direct sum here). The sector methods' machinery (weights,
+/// FFT, accumulation) is checked to 1e-6 against a direct sum with the same node kernels; the
+/// methods against the one unrotated kernel agree to the anisotropy of the PSF's bilinear
+/// interpolant under rotation (6.2e-4 of the peak for this 1.8 um Gaussian at 0.22 um), held
+/// here to 1e-3.
+#[test]
+fn with_one_psf_everywhere_every_method_is_a_plain_convolution() {
+    // The same samples about every chief ray (chief rays on the window's lattice points), so
+    // the PSFs are equal as interpolants too.
+    let one: Vec<BankPsf> = [0.0, 10.0, 20.0, 30.0]
+        .iter()
+        .map(|&d| {
+            let mut p = gaussian(d, 1.8, 1.0, 0.8);
+            p.chief_um = p.centre_um;
+            let k = (p.m / 2) as f64;
+            for (i, v) in p.intensity.iter_mut().enumerate() {
+                let (x, y) = (
+                    ((i % p.m) as f64 - k) * p.pitch_um,
+                    ((i / p.m) as f64 - k) * p.pitch_um,
+                );
+                let s = 1.8f64;
+                *v = 0.8 / (std::f64::consts::TAU * s * s)
+                    * (-0.5 * (x * x + y * y) / (s * s)).exp();
+            }
+            p
+        })
+        .collect();
+    let g = grid(96);
+    let kg = KernelGrid::covering(2.0, 11.0);
+    let c = HeightCurve::new(&one).unwrap();
+    let n = g.n;
+    let side = kg.side();
+    let src: Vec<Option<(f64, f64, f64)>> = (0..n * n)
+        .map(|k| {
+            let (x, y) = (g.pos(k % n), g.pos(k / n));
+            let t = c.inverse(x.hypot(y))?;
+            let e = 1.0 + ((k * 2654435761usize) % 97) as f64 / 97.0;
+            Some((t, y.atan2(x), e))
+        })
+        .collect();
+    let h = kg.half as isize;
+    // Direct sum: each source spread by kernel(s) with weights w.
+    let direct = |kernels: &dyn Fn(usize) -> Vec<(f64, Vec<f64>)>| {
+        let mut out = vec![0.0; n * n];
+        for (s, v) in src.iter().enumerate() {
+            let Some((_, _, e)) = v else { continue };
+            let (sx, sy) = ((s % n) as isize, (s / n) as isize);
+            for (w, k) in kernels(s) {
+                for dy in -h..=h {
+                    for dx in -h..=h {
+                        let (x, y) = (sx + dx, sy + dy);
+                        if x < 0 || y < 0 || x >= n as isize || y >= n as isize {
+                            continue;
+                        }
+                        out[y as usize * n + x as usize] +=
+                            w * e * k[((dy + h) as usize) * side + (dx + h) as usize];
+                    }
+                }
+            }
+        }
+        out
+    };
+    let mut k0 = vec![0.0; side * side];
+    build(&FieldPsf::new(&one, 0.0).unwrap(), 0.0, &kg, &mut k0);
+    let plain = direct(&|_| vec![(1.0, k0.clone())]);
+    let peak = plain.iter().fold(0.0f64, |a, &b| a.max(b));
+    let nodes = Nodes {
+        n_theta: 3,
+        n_phi: 8,
+        theta_max: 30f64.to_radians(),
+    };
+    let node_kernels: Vec<((usize, usize), Vec<f64>)> = nodes
+        .list()
+        .into_iter()
+        .map(|nd| {
+            let (t, p) = nodes.at(nd);
+            let mut k = vec![0.0; side * side];
+            build(
+                &FieldPsf::new(&one, t.to_degrees()).unwrap(),
+                p,
+                &kg,
+                &mut k,
+            );
+            (nd, k)
+        })
+        .collect();
+    let ex = exact::render(&one, &g, &kg, &src, &Progress::hidden());
+    for w in [Weights::Blended, Weights::Hard] {
+        let (img, _) = sectors::render(&one, &g, &kg, &src, &nodes, w, &Progress::hidden());
+        let same = direct(&|s| {
+            let (t, p, _) = src[s].unwrap();
+            node_kernels
+                .iter()
+                .map(|(nd, k)| (nodes.weight(w, *nd, t, p), k.clone()))
+                .filter(|(x, _)| *x > 0.0)
+                .collect()
+        });
+        let worst = img
+            .iter()
+            .zip(&same)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst <= 1e-6 * peak,
+            "{w:?} vs its direct sum: {worst:e} of peak {peak:e}"
+        );
+        let worst = img
+            .iter()
+            .zip(&plain)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst <= 1e-3 * peak, "{w:?} vs plain: {worst:e}");
+    }
+    let worst = ex
+        .iter()
+        .zip(&plain)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(worst <= 1e-3 * peak, "exact vs plain: {worst:e}");
+}
+
+/// Power: every method's image holds the sources' PSF power when no kernel leaves the grid.
+#[test]
+fn power_is_conserved_by_every_method() {
+    let r = row(1.5);
+    let g = grid(200);
+    let kg = KernelGrid::covering(2.0, 11.0);
+    let c = HeightCurve::new(&r).unwrap();
+    let n = g.n;
+    // Sources within 150 um of the axis, 50 um inside the grid's edge.
+    let src: Vec<Option<(f64, f64, f64)>> = (0..n * n)
+        .map(|k| {
+            let (x, y) = (g.pos(k % n), g.pos(k / n));
+            let r0 = x.hypot(y);
+            (r0 < 150.0).then(|| (c.inverse(r0).unwrap(), y.atan2(x), 1.0))
+        })
+        .collect();
+    let want: f64 = src
+        .iter()
+        .flatten()
+        .map(|&(t, _, e)| {
+            let f = FieldPsf::new(&r, t.to_degrees()).unwrap();
+            e * ((1.0 - f.t) * f.a.power() + f.t * f.b.power())
+        })
+        .sum();
+    let nodes = Nodes {
+        n_theta: 6,
+        n_phi: 16,
+        theta_max: c.inverse(150.0).unwrap(),
+    };
+    let ex: f64 = exact::render(&r, &g, &kg, &src, &Progress::hidden())
+        .iter()
+        .sum();
+    let bl: f64 = sectors::render(
+        &r,
+        &g,
+        &kg,
+        &src,
+        &nodes,
+        Weights::Blended,
+        &Progress::hidden(),
+    )
+    .0
+    .iter()
+    .sum();
+    for (name, got) in [("exact", ex), ("blended", bl)] {
+        assert!((got / want - 1.0).abs() < 2e-3, "{name}: {got} vs {want}");
+    }
+}
+
+#[test]
+fn a_missing_or_old_bank_and_bad_scenes_are_one_line_errors_that_write_nothing() {
+    let dir = crate::util::tempdir();
+    let d = dir.path();
+    let run = |extra: &[&str]| {
+        let mut a = vec![
+            "--quiet",
+            "render",
+            crate::util::default_recipe()
+                .to_str()
+                .unwrap()
+                .to_string()
+                .leak(),
+        ];
+        a.extend_from_slice(&["--out", d.to_str().unwrap()]);
+        a.extend_from_slice(extra);
+        crate::util::metafab(&crate::util::repo(), &a)
+    };
+    let check = |out: std::process::Output, needles: &[&str]| {
+        assert_eq!(out.status.code(), Some(2), "{out:?}");
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(e.trim().lines().count(), 1, "{e}");
+        for n in needles {
+            assert!(e.contains(n), "{e} lacks {n}");
+        }
+    };
+    check(run(&["--scene", "builtin:bars"]), &["mtf.json"]);
+    // An mtf.json from before the bank's fields.
+    std::fs::create_dir_all(d.join("backsim")).unwrap();
+    std::fs::write(
+        d.join("backsim/mtf.json"),
+        r#"{"fields": [{"angle_deg": 0.0, "wavelength_nm": 532.0, "predicted_image_um": 0.0, "power": {"aperture": 1.0, "zero_order": 0.0}, "files": []}]}"#,
+    )
+    .unwrap();
+    check(
+        run(&["--scene", "builtin:bars"]),
+        &["mtf.json", "psf_window", "backsim"],
+    );
+    check(
+        run(&["--scene", "builtin:nothing"]),
+        &["builtin:nothing", "allowed"],
+    );
+    std::fs::write(d.join("empty.png"), b"").unwrap();
+    check(
+        run(&["--scene", d.join("empty.png").to_str().unwrap()]),
+        &["empty.png"],
+    );
+    std::fs::write(d.join("junk.png"), b"not an image at all").unwrap();
+    check(
+        run(&["--scene", d.join("junk.png").to_str().unwrap()]),
+        &["junk.png", "PNG or JPEG"],
+    );
+    check(
+        run(&[
+            "--scene",
+            "builtin:bars",
+            "--size-mm",
+            "10",
+            "--distance-mm=-1",
+        ]),
+        &["--distance-mm", "in front of the lens"],
+    );
+    check(
+        run(&["--scene", "builtin:bars", "--method", "magic"]),
+        &["--method", "allowed"],
+    );
+    assert!(!d.join("render").exists(), "nothing written");
+}
+
+/// The exact method's midpoint rule (sub x sub samples per cell) against a finer one on the
+/// same kernel: its quadrature error is far below the methods' errors it referees.
+#[test]
+fn the_kernel_quadrature_converges() {
+    let r = row(1.6);
+    let f = FieldPsf::new(&r, 17.0).unwrap();
+    let g4 = KernelGrid::covering(2.0, 11.0);
+    let g8 = KernelGrid { sub: 16, ..g4 };
+    let (mut k4, mut k8) = (vec![0.0; g4.side().pow(2)], vec![0.0; g4.side().pow(2)]);
+    build(&f, 0.7, &g4, &mut k4);
+    build(&f, 0.7, &g8, &mut k8);
+    let num: f64 = k4.iter().zip(&k8).map(|(a, b)| (a - b) * (a - b)).sum();
+    let den: f64 = k8.iter().map(|b| b * b).sum();
+    assert!((num / den).sqrt() < 2e-3, "{}", (num / den).sqrt());
+}
