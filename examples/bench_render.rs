@@ -25,7 +25,9 @@ fn arg(name: &str, default: &str) -> String {
 fn main() -> metafab::Result<()> {
     let bank_dir = arg("--bank", "out/fisheye140/backsim");
     let extent: f64 = arg("--extent-deg", "60").parse().expect("--extent-deg");
-    let side: usize = arg("--scene-pixels", "256").parse().expect("--scene-pixels");
+    let side: usize = arg("--scene-pixels", "256")
+        .parse()
+        .expect("--scene-pixels");
     let mut bank = Bank::load(std::path::Path::new(&bank_dir))?;
     let wi = bank.wavelength(532.0).expect("532 nm in the bank");
     bank.psfs = vec![bank.psfs[wi].clone()];
@@ -42,7 +44,13 @@ fn main() -> metafab::Result<()> {
     let mut rows = Vec::new();
     let mut series = Vec::new();
     for name in ["bars", "star"] {
-        let scene = Scene::builtin(name, side, Extent::Angular { full_width_deg: extent })?;
+        let scene = Scene::builtin(
+            name,
+            side,
+            Extent::Angular {
+                full_width_deg: extent,
+            },
+        )?;
         let t = Instant::now();
         let ex = render::render(
             &bank,
@@ -91,7 +99,10 @@ fn main() -> metafab::Result<()> {
             }
             series.push(Series::line(format!("{name} {method:?}"), pts));
         }
-        series.push(Series::points(format!("{name} exact"), vec![(t_exact.log10(), -6.0)]));
+        series.push(Series::points(
+            format!("{name} exact"),
+            vec![(t_exact.log10(), -6.0)],
+        ));
     }
     std::fs::create_dir_all("reports/bench").ok();
     metafab::io::write_json(

@@ -481,3 +481,58 @@ fn the_kernel_quadrature_converges() {
     let den: f64 = k8.iter().map(|b| b * b).sum();
     assert!((num / den).sqrt() < 2e-3, "{}", (num / den).sqrt());
 }
+
+/// Stray light: a source's map is laid turned to its azimuth with its power, centred where
+/// the map's centroid is (registered between simulated fields).
+#[test]
+fn stray_light_lands_turned_to_the_azimuth_with_its_power() {
+    let mut r = row(1.0);
+    for p in &mut r {
+        // One 50 um bin of power 3 whose centre is at x = 2 F theta (unfocused light lands
+        // farther out than the image), y = 0.
+        let l = &mut p.stray;
+        l.power.iter_mut().for_each(|v| *v = 0.0);
+        let x = 2.0 * F * p.field_deg.to_radians();
+        let bx = ((x - l.x0_um) / l.bin_um).floor() as usize;
+        let by = ((0.0 - l.y0_um) / l.bin_um).floor() as usize;
+        l.power[by * l.nx + bx] = 3.0;
+    }
+    let g = grid(400);
+    let c = HeightCurve::new(&r).unwrap();
+    let n = g.n;
+    // One source at 15 deg (between simulated fields), azimuth 90 deg.
+    let (i, j) = (
+        n / 2,
+        n / 2 + (c.eval(15f64.to_radians()).0 / g.cell_um) as usize,
+    );
+    let (x, y) = (g.pos(i), g.pos(j));
+    let mut src = vec![None; n * n];
+    src[j * n + i] = Some((c.inverse(x.hypot(y)).unwrap(), y.atan2(x), 0.5));
+    let mut img = vec![0.0; n * n];
+    let (on, off) = metafab::render::stray::add(&r, &g, &src, &mut img);
+    let total: f64 = img.iter().sum();
+    assert!((total - on).abs() < 1e-9 * on && off < 1e-9, "{on} {off}");
+    assert!((on / 1.5 - 1.0).abs() < 0.02, "power {on} vs 1.5");
+    let (mut mx, mut my) = (0.0, 0.0);
+    for (k, v) in img.iter().enumerate() {
+        mx += v * g.pos(k % n);
+        my += v * g.pos(k / n);
+    }
+    let theta = c.inverse(x.hypot(y)).unwrap();
+    // Registered: the blend of the 10 and 20 deg centroids (bin centres), turned to +y.
+    let bin_centre = |deg: f64| {
+        let l = &r[0].stray;
+        let x = 2.0 * F * deg.to_radians();
+        l.x0_um + (((x - l.x0_um) / l.bin_um).floor() + 0.5) * l.bin_um
+    };
+    let t = (theta.to_degrees() - 10.0) / 10.0;
+    let want = (1.0 - t) * bin_centre(10.0) + t * bin_centre(20.0);
+    // The map's centroid (u along the field's radius: the registered blend of the 10 and 20
+    // deg bins' centres; w: the bin's own y centre) turned to the source's azimuth.
+    let l = &r[0].stray;
+    let wc = l.y0_um + (((0.0 - l.y0_um) / l.bin_um).floor() + 0.5) * l.bin_um;
+    let (s, co) = y.atan2(x).sin_cos();
+    let (wx, wy) = (want * co - wc * s, want * s + wc * co);
+    assert!((mx / on - wx).abs() < 2.0, "x centroid {} vs {wx}", mx / on);
+    assert!((my / on - wy).abs() < 2.0, "y centroid {} vs {wy}", my / on);
+}

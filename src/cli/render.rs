@@ -34,7 +34,7 @@ pub struct Args {
     #[arg(long, default_value = "blended")]
     method: String,
     /// Sector rings and azimuth steps (blended and sectors).
-    #[arg(long, value_delimiter = ',', default_values_t = [14usize, 36])]
+    #[arg(long, value_delimiter = ',', default_values_t = [7usize, 12])]
     sectors: Vec<usize>,
     /// Render cells per pixel and axis.
     #[arg(long, default_value_t = 1)]

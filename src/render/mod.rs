@@ -80,8 +80,10 @@ impl Default for RenderOptions {
             method: Method::Blended,
             pixel_um: 2.0,
             oversample: 1,
-            n_theta: 14,
-            n_phi: 36,
+            // From reports/render/speed_accuracy.png: 0.3 % relative L2 against exact
+            // superposition on the full field's bar target at 532 nm, 27x faster.
+            n_theta: 7,
+            n_phi: 12,
             stray: true,
             spectra: colour::Spectra::default(),
             sensor: sensor::SensorOptions::default(),
@@ -164,7 +166,7 @@ fn plan(
     }
     let theta_max_bank = bank.fields_deg.last().copied().unwrap_or(0.0);
     let ts = scene.theta_max().to_degrees();
-    if !(ts.is_finite()) || ts > theta_max_bank + 1e-9 {
+    if !(ts.is_finite()) || ts > theta_max_bank + 1e-6 {
         return Err(Error::input(
             "--scene",
             scene.name.clone(),

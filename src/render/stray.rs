@@ -1,9 +1,9 @@
 //! Stray light: what reaches the pixel plane beyond the PSF window's reach (the undiffracted
 //! zero order, light the posts scatter wide), from the back-simulation's stray map (each
 //! plane-wave component the sensor step's band limit drops, placed where its direction carries
-//! the beam: right for unfocused light, which this is mostly). Each
-//! source's share goes to the two bracketing simulated fields (the PSF's own weights) and to
-//! azimuth bins of `STRAY_PHI` steps; each node's map is turned to its azimuth and laid on a
+//! the beam: right for unfocused light, which this is mostly). Each source's share goes to
+//! nodes 1 deg by 1 deg apart in field and azimuth; each node's map (the registered blend of
+//! its two simulated neighbours) is turned to its azimuth and laid on a
 //! coarse grid (nearest bin, a fifth of a bin per cell), whose density is spread over the render
 //! cells bilinearly. Coarse by design (the map's bins are `miss_map_bin_um`, 50 um by
 //! default): it places the seed's central bright speckle and carries the power, not detail.
@@ -13,33 +13,68 @@ use super::field::FieldPsf;
 use super::ideal::Grid;
 use std::f64::consts::TAU;
 
-/// Azimuth steps of the stray-light nodes (5 deg).
-pub const STRAY_PHI: usize = 72;
+/// Azimuth steps of the stray-light nodes (1 deg: 12 um apart at the image circle's 700 um
+/// edge, well inside a 50 um bin, so turned maps leave no gaps).
+pub const STRAY_PHI: usize = 360;
+
+/// Field steps of the stray-light nodes (deg).
+pub const STRAY_THETA_DEG: f64 = 1.0;
+
+/// Power-weighted x centroid of a stray map (um, in the map's frame: field on +x).
+fn centroid_x(p: &BankPsf) -> f64 {
+    let l = &p.stray;
+    let (mut s, mut sx) = (0.0, 0.0);
+    for (k, v) in l.power.iter().enumerate() {
+        s += v;
+        sx += v * (l.x0_um + ((k % l.nx) as f64 + 0.5) * l.bin_um);
+    }
+    if s > 0.0 {
+        sx / s
+    } else {
+        p.chief_um
+    }
+}
+
+/// Nearest-bin value of `p`'s stray map at (u, w), 0 outside.
+#[inline]
+fn bin_value(p: &BankPsf, u: f64, w: f64) -> f64 {
+    let l = &p.stray;
+    let bx = ((u - l.x0_um) / l.bin_um).floor();
+    let by = ((w - l.y0_um) / l.bin_um).floor();
+    if bx < 0.0 || by < 0.0 || bx >= l.nx as f64 || by >= l.ny as f64 {
+        return 0.0;
+    }
+    l.power[by as usize * l.nx + bx as usize]
+}
 
 /// Add the stray light of sources `src` = (theta, phi, irradiance) into `img` (`n x n`
 /// cells, power per cell); returns (power added on the grid, power that fell off it).
+///
+/// Between simulated fields the maps are interpolated registered, like the PSFs: each
+/// neighbour's map shifted so its centroid sits at the blend of the two centroids. Sources
+/// share out to nodes `STRAY_THETA_DEG` by `STRAY_PHI` apart (bilinear weights).
 pub fn add(
     row: &[BankPsf],
     grid: &Grid,
     src: &[Option<(f64, f64, f64)>],
     img: &mut [f64],
 ) -> (f64, f64) {
-    let maps: Vec<&Vec<f64>> = row.iter().map(|p| &p.stray.power).collect();
-    let nf = row.len();
-    let mut node = vec![0.0; nf * STRAY_PHI];
+    let theta_last = row.last().map_or(0.0, |p| p.field_deg);
+    let nt = (theta_last / STRAY_THETA_DEG).ceil() as usize + 1;
+    let mut node = vec![0.0; nt * STRAY_PHI];
     for &(theta, phi, e) in src.iter().flatten() {
-        let Some(f) = FieldPsf::new(row, theta.to_degrees()) else {
-            continue;
-        };
-        let (ka, kb) = (f.index_a(row), f.index_b(row));
+        let q = (theta.to_degrees() / STRAY_THETA_DEG).clamp(0.0, (nt - 1) as f64);
+        let (q0, tq) = (q.floor() as usize, q - q.floor());
         let v = phi.rem_euclid(TAU) / TAU * STRAY_PHI as f64;
         let j0 = v.floor() as usize % STRAY_PHI;
         let tv = v - v.floor();
-        for (k, wk) in [(ka, 1.0 - f.t), (kb, f.t)] {
-            node[k * STRAY_PHI + j0] += e * wk * (1.0 - tv);
-            node[k * STRAY_PHI + (j0 + 1) % STRAY_PHI] += e * wk * tv;
+        for (qi, wq) in [(q0, 1.0 - tq), ((q0 + 1).min(nt - 1), tq)] {
+            node[qi * STRAY_PHI + j0] += e * wq * (1.0 - tv);
+            node[qi * STRAY_PHI + (j0 + 1) % STRAY_PHI] += e * wq * tv;
         }
     }
+    let cx: Vec<f64> = row.iter().map(centroid_x).collect();
+    let sums: Vec<f64> = row.iter().map(|p| p.stray.power.iter().sum()).collect();
     // Laid on a coarse grid (a fifth of a bin, at least the render cell), then spread over
     // the render cells by bilinear interpolation of the density.
     let bin = row
@@ -52,33 +87,33 @@ pub fn add(
         cell_um: grid.cell_um * ratio as f64,
     };
     let nc = coarse.n;
-    // Centre the coarse grid on the axis like the render grid.
     let mut dens = vec![0.0; nc * nc];
     let mut total = 0.0;
-    for (k, p) in row.iter().enumerate() {
-        let l = &p.stray;
-        let bin_area = l.bin_um * l.bin_um;
-        let sum: f64 = maps[k].iter().sum();
+    for qi in 0..nt {
+        let theta_deg = (qi as f64 * STRAY_THETA_DEG).min(theta_last);
+        let Some(f) = FieldPsf::new(row, theta_deg) else {
+            continue;
+        };
+        let (ka, kb) = (f.index_a(row), f.index_b(row));
+        let c = (1.0 - f.t) * cx[ka] + f.t * cx[kb];
+        let (da, db) = (c - cx[ka], c - cx[kb]);
+        let (ba, bb) = (row[ka].stray.bin_um.powi(2), row[kb].stray.bin_um.powi(2));
         for j in 0..STRAY_PHI {
-            let e = node[k * STRAY_PHI + j];
+            let e = node[qi * STRAY_PHI + j];
             if e == 0.0 {
                 continue;
             }
-            total += e * sum;
-            let (s, c) = (j as f64 * TAU / STRAY_PHI as f64).sin_cos();
-            let scale = e / bin_area;
+            total += e * ((1.0 - f.t) * sums[ka] + f.t * sums[kb]);
+            let (s, co) = (j as f64 * TAU / STRAY_PHI as f64).sin_cos();
             for yi in 0..nc {
                 let y = coarse.pos(yi);
                 for xi in 0..nc {
                     let x = coarse.pos(xi);
-                    // Back to the map's frame (field on +x).
-                    let (u, w) = (c * x + s * y, -s * x + c * y);
-                    let bx = ((u - l.x0_um) / l.bin_um).floor();
-                    let by = ((w - l.y0_um) / l.bin_um).floor();
-                    if bx < 0.0 || by < 0.0 || bx >= l.nx as f64 || by >= l.ny as f64 {
-                        continue;
-                    }
-                    dens[yi * nc + xi] += scale * maps[k][by as usize * l.nx + bx as usize];
+                    // Back to the maps' frame (field on +x).
+                    let (u, w) = (co * x + s * y, -s * x + co * y);
+                    let v = (1.0 - f.t) * bin_value(&row[ka], u - da, w) / ba
+                        + f.t * bin_value(&row[kb], u - db, w) / bb;
+                    dens[yi * nc + xi] += e * v;
                 }
             }
         }
