@@ -109,7 +109,7 @@ fn selection_picks_equal_phase_steps_on_an_ideal_sweep() {
 
 /// si_green2008's figures as quoted in reports/pdk/README.md.
 const T_MIN_GREEN: f64 = 0.2;
-const MEAN_T_GREEN: f64 = 0.7295;
+const MEAN_T_GREEN: f64 = 0.7324;
 
 #[test]
 fn committed_libraries_load_for_layout() {
