@@ -23,7 +23,8 @@ enum Sub {
     Build(BuildArgs),
     /// Phase and transmission against harmonic count, Laurent vs normal-vector.
     Convergence(ConvArgs),
-    /// The committed library's table against a higher harmonic count (an error map).
+    /// The committed library's posts solved with every entry at its base harmonic count (the
+    /// ladder's first, before the per-entry refinement) against a higher count (an error map).
     Accuracy(AccArgs),
 }
 
