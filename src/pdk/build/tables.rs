@@ -103,7 +103,8 @@ pub fn tabulate(
     Ok(RawTables { te, tm })
 }
 
-/// The post layer alone at every wavelength and angle (tangential basis).
+/// The post layer alone at every wavelength and angle (tangential basis): every entry through
+/// [`solve_layer_entries`].
 pub fn tabulate_layer(
     model: &CellModel,
     diameters: &[f64],
@@ -112,30 +113,27 @@ pub fn tabulate_layer(
     options: RcwaOptions,
     progress: &Progress,
 ) -> Result<LayerRaw> {
-    let mut v = solve_grid(
+    let (np, nw, na) = (diameters.len(), wavelengths_um.len(), angles_deg.len());
+    let entries: Vec<(usize, usize, usize)> = (0..nw)
+        .flat_map(|w| (0..na).flat_map(move |a| (0..np).map(move |p| (p, w, a))))
+        .collect();
+    let v = solve_layer_entries(
+        model,
         diameters,
         wavelengths_um,
         angles_deg,
+        &entries,
+        options,
         progress,
-        |w, a, ds| {
-            let plan = model.layer_plan(w, a, options)?;
-            ds.iter()
-                .map(|&d| {
-                    let r = plan.solve(Pattern::Disc { diameter_um: d })?;
-                    Ok([
-                        r.te.t0_tangential,
-                        r.tm.t0_tangential,
-                        r.te.r0_exit_tangential,
-                        r.tm.r0_exit_tangential,
-                    ])
-                })
-                .collect()
-        },
     )?;
-    let r_tm = v.pop().expect("four");
-    let r_te = v.pop().expect("four");
-    let t_tm = v.pop().expect("four");
-    let t_te = v.pop().expect("four");
+    let empty = vec![vec![vec![c64::new(0.0, 0.0); na]; nw]; np];
+    let mut t = [empty.clone(), empty.clone(), empty.clone(), empty];
+    for (&(p, w, a), x) in entries.iter().zip(v) {
+        for (q, tab) in t.iter_mut().enumerate() {
+            tab[p][w][a] = x[q];
+        }
+    }
+    let [t_te, t_tm, r_te, r_tm] = t;
     Ok(LayerRaw {
         t_te,
         t_tm,
