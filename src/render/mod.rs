@@ -320,15 +320,13 @@ pub fn render(
     let binned = channels.map(|c| sensor::bin(&c, n, opts.oversample));
     let (dn, gain) = sensor::expose(&binned, &opts.sensor);
     let linear = binned.map(|c| c.into_iter().map(|v| v / area).collect());
-    let lo = bank
-        .fields_deg
-        .iter()
-        .rposition(|&a| a <= ts)
-        .map_or(0, |i| i + 1);
+    // The simulated fields the scene's sources interpolate between: every one up to the
+    // scene's largest field, and the next above it unless that field is simulated itself.
+    let used = bank.fields_deg.partition_point(|&a| a < ts - 1e-6) + 1;
     let report = RenderReport {
         scene: scene.name.clone(),
         method: opts.method,
-        field_angles_used: bank.fields_deg[..(lo + 1).min(bank.fields_deg.len())].to_vec(),
+        field_angles_used: bank.fields_deg[..used.min(bank.fields_deg.len())].to_vec(),
         wavelengths_used: wl_used,
         rank_or_sectors: used_nodes,
         sectors: (opts.method != Method::Exact).then_some([nodes.n_theta, nodes.n_phi]),
