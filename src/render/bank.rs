@@ -228,29 +228,9 @@ fn read_case(dir: &Path, json: &Path, i: usize, c: &Case) -> Result<BankPsf> {
         ));
     }
     let psf_path = file("psf")?;
-    let (shape, intensity) = read_npy(&psf_path, MAX_NPY_BYTES)?;
-    if shape != [w.m, w.m] || intensity.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
-        return Err(Error::input(
-            &psf_path,
-            "shape",
-            format!(
-                "{shape:?}: allowed: [{m}, {m}] (mtf.json's psf_window.m) of finite values >= 0",
-                m = w.m
-            ),
-        ));
-    }
+    let intensity = read_map(&psf_path, [w.m, w.m], "psf_window.m")?;
     let land_path = file("stray")?;
-    let (lshape, power) = read_npy(&land_path, MAX_NPY_BYTES)?;
-    if lshape != [l.ny, l.nx] || power.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
-        return Err(Error::input(
-            &land_path,
-            "shape",
-            format!(
-                "{lshape:?}: allowed: [{}, {}] (mtf.json's stray) of finite values >= 0",
-                l.ny, l.nx
-            ),
-        ));
-    }
+    let power = read_map(&land_path, [l.ny, l.nx], "stray")?;
     Ok(BankPsf {
         field_deg: c.angle_deg,
         wavelength_nm: c.wavelength_nm,
@@ -270,4 +250,17 @@ fn read_case(dir: &Path, json: &Path, i: usize, c: &Case) -> Result<BankPsf> {
             power,
         },
     })
+}
+
+/// An `.npy` of `shape` (as mtf.json's `what` gives it) holding finite values >= 0.
+fn read_map(path: &Path, shape: [usize; 2], what: &str) -> Result<Vec<f64>> {
+    let (got, v) = read_npy(path, MAX_NPY_BYTES)?;
+    if got != shape || v.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+        return Err(Error::input(
+            path,
+            "shape",
+            format!("{got:?}: allowed: {shape:?} (mtf.json's {what}) of finite values >= 0"),
+        ));
+    }
+    Ok(v)
 }
