@@ -183,10 +183,13 @@ pub struct LandingMap {
     pub power: Vec<f64>,
 }
 
-/// Accumulate the transposed spectrum `spec_t` of a field on `grid` into a landing map: the
-/// component (fx, fy) lands at (cx + x_G, cy + y_G). Components evanescent in a layer are
-/// skipped; so are the bins `include` refuses. `w` weights the power (polarisation average).
-#[allow(clippy::too_many_arguments)]
+/// A landing map to accumulate into and the spectral bins `(kx, ky)` it takes.
+pub type LandingTarget<'a> = (&'a dyn Fn(usize, usize) -> bool, &'a mut LandingMap);
+
+/// Accumulate the transposed spectrum `spec_t` of a field on `grid` into landing maps: the
+/// component (fx, fy) lands at (cx + x_G, cy + y_G), walked once for every map that takes its
+/// bin. Components evanescent in a layer are skipped. `w` weights the power (polarisation
+/// average).
 pub fn accumulate_landing(
     grid: &Grid,
     spec_t: &[Complex64],
@@ -194,8 +197,7 @@ pub fn accumulate_landing(
     wavelength_um: f64,
     w: f64,
     cells: Option<(&[f64], &[f64])>,
-    include: &dyn Fn(usize, usize) -> bool,
-    map: &mut LandingMap,
+    targets: &mut [LandingTarget],
 ) {
     let n = grid.n;
     let norm = w * grid.pitch_um.powi(2) / (n * n) as f64;
@@ -203,7 +205,7 @@ pub fn accumulate_landing(
         let fx = grid.freq(kx);
         for ky in 0..n {
             let fy = grid.freq(ky);
-            if !include(kx, ky) {
+            if !targets.iter().any(|(take, _)| take(kx, ky)) {
                 continue;
             }
             let mut p = spec_t[kx * n + ky].norm_sqr();
@@ -216,11 +218,16 @@ pub fn accumulate_landing(
             let Some([x, y]) = walk(layers, wavelength_um, fx, fy) else {
                 continue;
             };
-            let bx = ((grid.cx_um + x - map.x0_um) / map.bin_um).floor();
-            let by = ((grid.cy_um + y - map.y0_um) / map.bin_um).floor();
-            let bx = (bx.max(0.0) as usize).min(map.nx - 1);
-            let by = (by.max(0.0) as usize).min(map.ny - 1);
-            map.power[by * map.nx + bx] += p * norm;
+            for (take, map) in targets.iter_mut() {
+                if !take(kx, ky) {
+                    continue;
+                }
+                let bx = ((grid.cx_um + x - map.x0_um) / map.bin_um).floor();
+                let by = ((grid.cy_um + y - map.y0_um) / map.bin_um).floor();
+                let bx = (bx.max(0.0) as usize).min(map.nx - 1);
+                let by = (by.max(0.0) as usize).min(map.ny - 1);
+                map.power[by * map.nx + bx] += p * norm;
+            }
         }
     }
 }

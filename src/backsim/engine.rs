@@ -448,18 +448,10 @@ pub fn simulate(
             wl,
             w,
             sens.plan.cell_axes(),
-            &|_, _| true,
-            &mut landing,
-        );
-        accumulate_landing(
-            &out,
-            &buf.tmp,
-            &layers,
-            wl,
-            w,
-            sens.plan.cell_axes(),
-            &|kx, ky| sens.plan.is_aliased(kx, ky),
-            &mut stray,
+            &mut [
+                (&|_, _| true, &mut landing),
+                (&|kx, ky| sens.plan.is_aliased(kx, ky), &mut stray),
+            ],
         );
         let a = sens.plan.account(&buf.tmp);
         p_scut += w * a.power_aliased;
