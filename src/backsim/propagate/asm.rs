@@ -227,10 +227,13 @@ impl AsmPlan {
                 }
                 acc
             })
-            .reduce(
-                || [0.0; 4],
-                |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]],
-            );
+            // Summed in row order, not by rayon's reduce tree (which follows work stealing), so
+            // the same inputs give the same bytes.
+            .collect::<Vec<_>>()
+            .into_iter()
+            .fold([0.0; 4], |a, b| {
+                [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]
+            });
         Propagated {
             power_in: (sums[0] + sums[1] + sums[2] + sums[3]) * norm,
             power_kept: sums[0] * norm,
