@@ -67,33 +67,71 @@ fn main() -> metafab::Result<()> {
             ex.pixels, ex.pixels, ex.report.scene_max_field_deg
         );
         rows.push(serde_json::json!({"scene": name, "method": "exact", "seconds": t_exact, "relative_l2": 0.0}));
-        for method in [Method::Blended, Method::Sectors] {
-            let mut pts = Vec::new();
-            for g in grids {
-                let t = Instant::now();
-                let c = render::render(
-                    &bank,
-                    &scene,
-                    &RenderOptions {
-                        method,
+        // (method, ladder of settings): sector grids, ranks on a 14 x 24 basis, polar samples
+        // per cell.
+        let ladders: Vec<(Method, Vec<RenderOptions>)> = vec![
+            (
+                Method::Blended,
+                grids
+                    .iter()
+                    .map(|g| RenderOptions {
+                        method: Method::Blended,
                         n_theta: g[0],
                         n_phi: g[1],
                         ..base.clone()
-                    },
-                    &Progress::hidden(),
-                )?;
+                    })
+                    .collect(),
+            ),
+            (
+                Method::Sectors,
+                grids
+                    .iter()
+                    .map(|g| RenderOptions {
+                        method: Method::Sectors,
+                        n_theta: g[0],
+                        n_phi: g[1],
+                        ..base.clone()
+                    })
+                    .collect(),
+            ),
+            (
+                Method::LowRank,
+                [5usize, 10, 20, 40, 80, 160]
+                    .iter()
+                    .map(|&r| RenderOptions {
+                        method: Method::LowRank,
+                        rank: r,
+                        ..base.clone()
+                    })
+                    .collect(),
+            ),
+            (
+                Method::Ring,
+                [0.5, 1.0, 1.5, 2.0, 3.0]
+                    .iter()
+                    .map(|&q| RenderOptions {
+                        method: Method::Ring,
+                        ring_q: q,
+                        ..base.clone()
+                    })
+                    .collect(),
+            ),
+        ];
+        for (method, ladder) in ladders {
+            let mut pts = Vec::new();
+            for o in ladder {
+                let t = Instant::now();
+                let c = render::render(&bank, &scene, &o, &Progress::hidden())?;
                 let secs = t.elapsed().as_secs_f64();
                 let e = render::relative_l2(&c.linear, &ex.linear);
                 println!(
-                    "  {method:?} {:>2} x {:>2} ({:>3} nodes): {secs:>6.1} s, x{:>5.1} faster, relative L2 {e:.4}",
-                    g[0],
-                    g[1],
-                    c.report.rank_or_sectors,
+                    "  {method:?} {}: {secs:>6.1} s, x{:>5.1} faster, relative L2 {e:.4}",
+                    c.report.method_settings,
                     t_exact / secs
                 );
                 pts.push((secs.log10(), e.max(1e-6).log10()));
                 rows.push(serde_json::json!({
-                    "scene": name, "method": method, "sectors": g, "nodes": c.report.rank_or_sectors,
+                    "scene": name, "method": method, "settings": c.report.method_settings,
                     "seconds": secs, "speedup": t_exact / secs, "relative_l2": e,
                 }));
             }
@@ -108,7 +146,7 @@ fn main() -> metafab::Result<()> {
     metafab::io::write_json(
         "reports/bench/render_methods.json",
         &serde_json::json!({
-            "definition": "relative L2 error ||I - I_exact|| / ||I_exact|| of the capture at 532 nm (no stray light, no noise) against exact superposition, and wall time, as the sector grid (rings x azimuth steps) grows; exact plotted at 1e-6; same machine, same run",
+            "definition": "relative L2 error ||I - I_exact|| / ||I_exact|| of the capture at 532 nm (no stray light, no noise) against exact superposition, and wall time, as each method's setting grows (blended and sectors: rings x azimuth steps; low-rank: eigen-PSFs on a 14 x 24 node basis; ring: polar samples per render cell); exact plotted at 1e-6; same machine, same run",
             "bank": bank_dir, "extent_deg": extent, "scene_pixels": side,
             "threads": rayon::current_num_threads(),
             "rows": rows,

@@ -10,7 +10,7 @@ use metafab::render::field::{FieldPsf, HeightCurve};
 use metafab::render::ideal::Grid;
 use metafab::render::kernel::{build, KernelGrid};
 use metafab::render::sectors::{Nodes, Weights};
-use metafab::render::{exact, sectors};
+use metafab::render::{self, exact, lowrank, ring, sectors};
 
 /// f-theta focal length of the synthetic banks (um/rad).
 const F: f64 = 600.0;
@@ -511,7 +511,9 @@ fn stray_light_lands_turned_to_the_azimuth_with_its_power() {
     let mut img = vec![0.0; n * n];
     let (on, off) = metafab::render::stray::add(&r, &g, &src, &mut img);
     let total: f64 = img.iter().sum();
-    assert!((total - on).abs() < 1e-9 * on && off < 1e-9, "{on} {off}");
+    // All the map's light is on the grid; the polar sampling of its bilinear tents keeps the
+    // power to second order in (step / bin)^2 = (10 / 50)^2 (measured: 6e-5 short).
+    assert!((total - on).abs() < 1e-9 * on && off < 1e-3 * on, "{on} {off}");
     assert!((on / 1.5 - 1.0).abs() < 0.02, "power {on} vs 1.5");
     let (mut mx, mut my) = (0.0, 0.0);
     for (k, v) in img.iter().enumerate() {
@@ -535,4 +537,80 @@ fn stray_light_lands_turned_to_the_azimuth_with_its_power() {
     let (wx, wy) = (want * co - wc * s, want * s + wc * co);
     assert!((mx / on - wx).abs() < 2.0, "x centroid {} vs {wx}", mx / on);
     assert!((my / on - wy).abs() < 2.0, "y centroid {} vs {wy}", my / on);
+}
+
+/// The low-rank basis at full rank is the blended sectors on the same nodes (the same kernels
+/// and weights, re-expressed in an orthonormal basis); at rank 1 with one symmetric PSF
+/// everywhere it is the plain convolution; the energy it leaves out falls with the rank.
+#[test]
+fn low_rank_at_full_rank_is_blended_and_truncation_falls_with_rank() {
+    let r = row(1.6);
+    let g = grid(160);
+    let kg = KernelGrid::covering(2.0, 11.0);
+    let c = HeightCurve::new(&r).unwrap();
+    let n = g.n;
+    let src: Vec<Option<(f64, f64, f64)>> = (0..n * n)
+        .map(|k| {
+            let (x, y) = (g.pos(k % n), g.pos(k / n));
+            let t = c.inverse(x.hypot(y))?;
+            let e = 1.0 + ((k * 2654435761usize) % 97) as f64 / 97.0;
+            Some((t, y.atan2(x), e))
+        })
+        .collect();
+    let nodes = Nodes {
+        n_theta: 3,
+        n_phi: 6,
+        theta_max: c.inverse(0.5 * n as f64 * 2.0 * std::f64::consts::SQRT_2).unwrap_or(c.theta_max()),
+    };
+    let (bl, used) = sectors::render(&r, &g, &kg, &src, &nodes, Weights::Blended, &Progress::hidden());
+    let (full, tr) = lowrank::render(&r, &g, &kg, &src, &nodes, 1000, &Progress::hidden());
+    assert_eq!(tr.nodes, used);
+    let peak = bl.iter().fold(0.0f64, |a, &b| a.max(b));
+    let worst = full.iter().zip(&bl).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(worst <= 1e-9 * peak, "full rank vs blended: {worst:e} of {peak:e}");
+    assert!(tr.energy_left < 1e-12, "{tr:?}");
+    let mut last = 1.0;
+    for rank in [1, 3, 6, 10] {
+        let (img, tr) = lowrank::render(&r, &g, &kg, &src, &nodes, rank, &Progress::hidden());
+        assert_eq!(tr.rank, rank);
+        assert!(tr.energy_left < last, "rank {rank}: {tr:?}");
+        last = tr.energy_left;
+        let e = render::relative_l2(&[img, vec![], vec![]], &[bl.clone(), vec![], vec![]]);
+        eprintln!("rank {rank}: energy left {:.3e}, image error {e:.3e}", tr.energy_left);
+    }
+}
+
+/// Ring convolution against exact superposition: the polar resampling error falls as the
+/// square of the polar step (halving it divides the error by about four), and power is kept.
+#[test]
+fn ring_convolution_converges_to_exact_superposition_at_second_order() {
+    let r = row(1.6);
+    let g = grid(160);
+    let kg = KernelGrid::covering(2.0, 11.0);
+    let c = HeightCurve::new(&r).unwrap();
+    let n = g.n;
+    // A smooth random scene inside 120 um: the resampling error, not the scene's edge.
+    let src: Vec<Option<(f64, f64, f64)>> = (0..n * n)
+        .map(|k| {
+            let (x, y) = (g.pos(k % n), g.pos(k / n));
+            let rr = x.hypot(y);
+            (rr < 120.0).then(|| {
+                let e = 1.0 + 0.5 * (x / 9.0).sin() * (y / 13.0).cos();
+                (c.inverse(rr).unwrap(), y.atan2(x), e)
+            })
+        })
+        .collect();
+    let ex = exact::render(&r, &g, &kg, &src, &Progress::hidden());
+    let want: f64 = ex.iter().sum();
+    let mut errs = Vec::new();
+    for q in [1.0, 2.0, 4.0] {
+        let (img, _) = ring::render(&r, &g, &kg, &src, &c, q, &Progress::hidden());
+        let e = render::relative_l2(&[img.clone(), vec![], vec![]], &[ex.clone(), vec![], vec![]]);
+        let got: f64 = img.iter().sum();
+        eprintln!("q {q}: relative L2 {e:.3e}, power {:.3e}", got / want - 1.0);
+        assert!((got / want - 1.0).abs() < 2e-3, "q {q}: power {got} vs {want}");
+        errs.push(e);
+    }
+    assert!(errs[0] / errs[1] > 3.0 && errs[1] / errs[2] > 3.0, "{errs:?}");
+    assert!(errs[2] < 2e-3, "{errs:?}");
 }

@@ -30,9 +30,23 @@ pub struct Args {
     /// Distance of a flat scene from the lens (mm).
     #[arg(long, requires = "size_mm")]
     distance_mm: Option<f64>,
-    /// exact, blended or sectors.
-    #[arg(long, default_value = "blended")]
+    /// exact, blended, sectors, low-rank or ring.
+    #[arg(long, default_value = "low-rank")]
     method: String,
+    /// Eigen-PSFs kept (low-rank).
+    #[arg(long, default_value_t = 20)]
+    rank: usize,
+    /// Requested relative L2 error against exact superposition: the method's setting is
+    /// climbed until the error, estimated at sampled pixels, is within it.
+    #[arg(long)]
+    tolerance: Option<f64>,
+    /// Pixels at which exact superposition is gathered to estimate the error (0: none;
+    /// --tolerance uses at least 400).
+    #[arg(long, default_value_t = 0)]
+    estimate: usize,
+    /// Polar samples per render cell (ring).
+    #[arg(long, default_value_t = 1.0)]
+    ring_q: f64,
     /// Sector rings and azimuth steps (blended and sectors).
     #[arg(long, value_delimiter = ',', default_values_t = [7usize, 12])]
     sectors: Vec<usize>,
@@ -80,6 +94,20 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
         ));
     }
     let method = Method::parse(&a.method)?;
+    if !(1..=2000).contains(&a.rank) {
+        return Err(Error::input(
+            "--rank",
+            a.rank.to_string(),
+            "allowed: 1 to 2000 eigen-PSFs",
+        ));
+    }
+    if !(a.ring_q.is_finite() && (0.25..=8.0).contains(&a.ring_q)) {
+        return Err(Error::input(
+            "--ring-q",
+            a.ring_q.to_string(),
+            "allowed: 0.25 to 8 polar samples per render cell",
+        ));
+    }
     let half_fov = loaded.recipe.system.optics.half_fov_deg;
     let extent = match (a.extent_deg, a.size_mm, a.distance_mm) {
         (Some(e), _, _) => {
@@ -139,6 +167,9 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
         oversample: a.oversample,
         n_theta: a.sectors[0],
         n_phi: a.sectors[1],
+        rank: a.rank,
+        ring_q: a.ring_q,
+        estimate_samples: a.estimate,
         stray: !a.no_stray,
         sensor: render::sensor::SensorOptions {
             bits: a.bits,
@@ -150,7 +181,10 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
     };
     let _lock = metafab::io::DirLock::acquire(&out)?;
     let progress = Progress::bar(0, "render", global.quiet);
-    let mut cap = render::render(&bank, &scene, &opts, &progress)?;
+    let mut cap = match a.tolerance {
+        Some(t) => render::tolerance::render_within(&bank, &scene, &opts, t, &progress)?,
+        None => render::render(&bank, &scene, &opts, &progress)?,
+    };
     if let Extent::Planar { distance_mm, .. } = scene.extent {
         cap.report
             .warnings
@@ -167,6 +201,8 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
             &progress,
         )?;
         cap.report.estimated_error = Some(render::relative_l2(&cap.linear, &ex.linear));
+        cap.report.estimated_error_se = None;
+        cap.report.estimate_samples = 0;
     }
     progress.finish();
     let stem: String = scene

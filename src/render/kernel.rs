@@ -31,32 +31,46 @@ impl KernelGrid {
     }
 }
 
+/// The midpoint offsets of a cell's `sub x sub` samples about its centre (um).
+pub fn offsets(g: &KernelGrid) -> Vec<f64> {
+    let h = g.cell_um / g.sub as f64;
+    (0..g.sub)
+        .map(|i| (i as f64 + 0.5) * h - 0.5 * g.cell_um)
+        .collect()
+}
+
+/// The power one cell receives from a unit-irradiance source at field `psf`, azimuth
+/// `(sin phi, cos phi) = sc`, the cell's centre `(xc, yc)` um from the source's chief-ray
+/// point; `offs` from [`offsets`].
+#[inline]
+pub fn cell(psf: &FieldPsf, sc: (f64, f64), g: &KernelGrid, offs: &[f64], xc: f64, yc: f64) -> f64 {
+    let (s, c) = sc;
+    let h = g.cell_um / g.sub as f64;
+    let mut acc = 0.0;
+    for &dy in offs {
+        let y = yc + dy;
+        for &dx in offs {
+            let x = xc + dx;
+            // Image (x, y) back to the PSF's frame: rotate by -phi.
+            acc += psf.at(c * x + s * y, -s * x + c * y);
+        }
+    }
+    acc * (h * h)
+}
+
 /// Fill `out` (`side^2`, row-major `[y][x]`, source at the centre) with the power each cell
 /// receives from a unit-irradiance source at field `psf` and azimuth `phi` (rad; the PSF's
 /// outward axis turned to (cos phi, sin phi)).
 pub fn build(psf: &FieldPsf, phi: f64, g: &KernelGrid, out: &mut [f64]) {
     let side = g.side();
     debug_assert_eq!(out.len(), side * side);
-    let (s, c) = phi.sin_cos();
-    let h = g.cell_um / g.sub as f64;
-    let w = h * h;
-    let offs: Vec<f64> = (0..g.sub)
-        .map(|i| (i as f64 + 0.5) * h - 0.5 * g.cell_um)
-        .collect();
+    let sc = phi.sin_cos();
+    let offs = offsets(g);
     for (row, line) in out.chunks_exact_mut(side).enumerate() {
         let yc = (row as f64 - g.half as f64) * g.cell_um;
         for (col, v) in line.iter_mut().enumerate() {
             let xc = (col as f64 - g.half as f64) * g.cell_um;
-            let mut acc = 0.0;
-            for &dy in &offs {
-                let y = yc + dy;
-                for &dx in &offs {
-                    let x = xc + dx;
-                    // Image (x, y) back to the PSF's frame: rotate by -phi.
-                    acc += psf.at(c * x + s * y, -s * x + c * y);
-                }
-            }
-            *v = acc * w;
+            *v = cell(psf, sc, g, &offs, xc, yc);
         }
     }
 }

@@ -14,15 +14,20 @@
 
 pub mod bank;
 pub mod colour;
+pub mod estimate;
 pub mod exact;
 pub mod fft2;
+pub mod fftsum;
 pub mod field;
 pub mod ideal;
 pub mod kernel;
+pub mod lowrank;
+pub mod ring;
 pub mod scene;
 pub mod sectors;
 pub mod sensor;
 pub mod stray;
+pub mod tolerance;
 
 use crate::error::{Error, Result};
 use crate::progress::Progress;
@@ -40,6 +45,8 @@ pub enum Method {
     Exact,
     Blended,
     Sectors,
+    LowRank,
+    Ring,
 }
 
 impl Method {
@@ -48,10 +55,12 @@ impl Method {
             "exact" => Ok(Method::Exact),
             "blended" => Ok(Method::Blended),
             "sectors" => Ok(Method::Sectors),
+            "low-rank" | "lowrank" => Ok(Method::LowRank),
+            "ring" => Ok(Method::Ring),
             _ => Err(Error::input(
                 "--method",
                 s,
-                "allowed: exact (superposition, the reference), blended (Nagy-O'Leary sectors), sectors (the seed's Eq. 1, hard masks)",
+                "allowed: exact (superposition, the reference), blended (Nagy-O'Leary sectors), sectors (the seed's Eq. 1, hard masks), low-rank (eigen-PSFs), ring (polar ring convolution)",
             )),
         }
     }
@@ -68,25 +77,44 @@ pub struct RenderOptions {
     /// Sector rings from the axis to the scene's largest field, and azimuth steps.
     pub n_theta: usize,
     pub n_phi: usize,
+    /// Low-rank: components kept, and the node grid (rings, azimuths) the basis is fitted to.
+    pub rank: usize,
+    pub basis_nodes: [usize; 2],
+    /// Ring convolution: polar samples per render cell.
+    pub ring_q: f64,
     /// Add the light outside the PSF windows.
     pub stray: bool,
     pub spectra: colour::Spectra,
     pub sensor: sensor::SensorOptions,
+    /// Pixels at which exact superposition is gathered to estimate the method's error (0:
+    /// none), and the seed that picks them.
+    pub estimate_samples: usize,
+    pub estimate_seed: u64,
+    /// Leave out wavelengths whose share of every channel is below this (their share is
+    /// counted in the budget as `dropped`); 0 keeps every wavelength the channels see.
+    pub drop_share: f64,
 }
 
 impl Default for RenderOptions {
     fn default() -> Self {
         RenderOptions {
-            method: Method::Blended,
+            // From reports/render/speed_accuracy.png (full field, 532 nm): 20 eigen-PSFs on a
+            // 14 x 24 node basis, 0.07 % relative L2 against exact superposition, about 50x
+            // faster; blended 7 x 12 (the sector default) 0.3 %.
+            method: Method::LowRank,
             pixel_um: 2.0,
             oversample: 1,
-            // From reports/render/speed_accuracy.png: 0.3 % relative L2 against exact
-            // superposition on the full field's bar target at 532 nm, 27x faster.
             n_theta: 7,
             n_phi: 12,
+            rank: 20,
+            basis_nodes: [14, 24],
+            ring_q: 1.0,
             stray: true,
             spectra: colour::Spectra::default(),
             sensor: sensor::SensorOptions::default(),
+            estimate_samples: 0,
+            estimate_seed: 7,
+            drop_share: 0.0,
         }
     }
 }
@@ -109,6 +137,9 @@ pub struct PowerBudget {
     pub stray_off_grid: Vec<f64>,
     /// The rendered image's total.
     pub rendered: Vec<f64>,
+    /// Wavelengths left out (`drop_share`) and their largest share of a channel's signal.
+    pub dropped_nm: Vec<f64>,
+    pub dropped_share: Vec<f64>,
     /// rendered / (psf_windows + stray_on_grid) - 1: what the method and the grid's edge lost
     /// or added.
     pub closure: Vec<f64>,
@@ -121,9 +152,12 @@ pub struct RenderReport {
     pub method: Method,
     pub field_angles_used: Vec<f64>,
     pub wavelengths_used: Vec<f64>,
-    /// Sector nodes used (rings x azimuths that a source falls under; 0 for exact).
+    /// Sector nodes used (blended, sectors: nodes a source falls under), the rank (low-rank),
+    /// the azimuth samples per ring (ring); 0 for exact.
     pub rank_or_sectors: usize,
     pub sectors: Option<[usize; 2]>,
+    /// The method's parameters as used.
+    pub method_settings: serde_json::Value,
     pub scene_max_field_deg: f64,
     pub pixels: usize,
     pub pixel_um: f64,
@@ -131,12 +165,21 @@ pub struct RenderReport {
     pub kernel_half_cells: usize,
     pub kernel_subsamples: usize,
     pub seconds: f64,
-    /// Relative L2 error against exact superposition, where measured (`metafab render
-    /// --compare-exact` or the benchmark); null otherwise.
+    /// Relative L2 error against exact superposition: from exact superposition gathered at
+    /// `estimate_samples` random pixels ([`estimate`]), or over the whole capture
+    /// (`--compare-exact`); null when not measured.
     pub estimated_error: Option<f64>,
+    /// Its standard error (sampled estimate) and the pixels sampled (0: from a full exact
+    /// render, or none).
+    pub estimated_error_se: Option<f64>,
+    pub estimate_samples: usize,
     pub power_budget: PowerBudget,
     pub electrons_per_unit_power: f64,
     pub warnings: Vec<String>,
+    /// The requested relative L2 error (`--tolerance`) and the settings tried for it, each
+    /// with its estimate; `seconds` then counts them all.
+    pub tolerance: Option<f64>,
+    pub attempts: Vec<serde_json::Value>,
     pub definitions: serde_json::Value,
 }
 
@@ -219,7 +262,42 @@ pub fn render(
         stray_on_grid: Vec::new(),
         stray_off_grid: Vec::new(),
         rendered: Vec::new(),
+        dropped_nm: Vec::new(),
+        dropped_share: Vec::new(),
         closure: Vec::new(),
+    };
+    // Each wavelength's share of each channel's white signal (resp x display sum).
+    let share: Vec<f64> = (0..quad.wavelengths_nm.len())
+        .map(|i| {
+            (0..3)
+                .map(|k| quad.resp[i][k] * quad.mix[i].iter().sum::<f64>())
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    // The pixels where the error is estimated, and the method's and the reference's values
+    // there per channel.
+    let m_px = n / opts.oversample;
+    let samples = if opts.estimate_samples > 0 {
+        estimate::pick(
+            m_px,
+            opts.oversample,
+            grid.cell_um,
+            0.5 * n as f64 * grid.cell_um,
+            opts.estimate_samples,
+            opts.estimate_seed,
+        )
+    } else {
+        Vec::new()
+    };
+    let mut est_m = vec![[0.0f64; 3]; samples.len()];
+    let mut est_x = vec![[0.0f64; 3]; samples.len()];
+    let pixel_sum = |img: &[f64], p: usize| -> f64 {
+        let o = opts.oversample;
+        let (px, py) = (p % m_px, p / m_px);
+        (py * o..(py + 1) * o)
+            .flat_map(|y| (px * o..(px + 1) * o).map(move |x| (x, y)))
+            .map(|(x, y)| img[y * n + x])
+            .sum()
     };
     let nodes = sectors::Nodes {
         n_theta: opts.n_theta.max(1),
@@ -227,11 +305,17 @@ pub fn render(
         theta_max: ts.to_radians(),
     };
     let mut used_nodes = 0;
+    let mut truncation = 0.0f64;
     let mut wl_used = Vec::new();
     progress.set_len(0);
     for (qi, &wl) in quad.wavelengths_nm.iter().enumerate() {
         let resp = quad.resp[qi];
         if resp.iter().all(|&r| r < 1e-6) {
+            continue;
+        }
+        if share[qi] < opts.drop_share {
+            budget.dropped_nm.push(wl);
+            budget.dropped_share.push(share[qi]);
             continue;
         }
         wl_used.push(wl);
@@ -267,6 +351,24 @@ pub fn render(
                 used_nodes = used_nodes.max(used);
                 img
             }
+            Method::LowRank => {
+                let basis = sectors::Nodes {
+                    n_theta: opts.basis_nodes[0].max(1),
+                    n_phi: opts.basis_nodes[1].max(1),
+                    theta_max: ts.to_radians(),
+                };
+                let (img, tr) =
+                    lowrank::render(row, &grid, &kg, &src, &basis, opts.rank, progress);
+                used_nodes = used_nodes.max(tr.rank);
+                truncation = truncation.max(tr.energy_left);
+                img
+            }
+            Method::Ring => {
+                let (img, polar) =
+                    ring::render(row, &grid, &kg, &src, &curve, opts.ring_q, progress);
+                used_nodes = used_nodes.max(polar.n_phi);
+                img
+            }
         };
         // The budget of this wavelength.
         // Per simulated field: [aperture, reaching the pixel plane, PSF window] power.
@@ -289,6 +391,7 @@ pub fn render(
             reach += e * lerp(1);
             win += e * lerp(2);
         }
+        let before: Vec<f64> = samples.iter().map(|&p| pixel_sum(&img, p)).collect();
         let (on, off) = if opts.stray {
             stray::add(row, &grid, &src, &mut img)
         } else {
@@ -307,6 +410,16 @@ pub fn render(
         } else {
             0.0
         });
+        if !samples.is_empty() {
+            let x = estimate::exact_at(row, &grid, &kg, &src, opts.oversample, &samples);
+            for (i, &p) in samples.iter().enumerate() {
+                let after = pixel_sum(&img, p);
+                for k in 0..3 {
+                    est_m[i][k] += resp[k] * after;
+                    est_x[i][k] += resp[k] * (x[i] + after - before[i]);
+                }
+            }
+        }
         for k in 0..3 {
             if resp[k] > 0.0 {
                 for (o, v) in channels[k].iter_mut().zip(&img) {
@@ -316,6 +429,17 @@ pub fn render(
         }
     }
     let m = n / opts.oversample;
+    let (num, den): (Vec<f64>, Vec<f64>) = est_m
+        .iter()
+        .zip(&est_x)
+        .map(|(a, b)| {
+            (
+                (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>(),
+                (0..3).map(|k| b[k] * b[k]).sum::<f64>(),
+            )
+        })
+        .unzip();
+    let est = estimate::ratio(&num, &den);
     let area = opts.pixel_um * opts.pixel_um;
     let binned = channels.map(|c| sensor::bin(&c, n, opts.oversample));
     let (dn, gain) = sensor::expose(&binned, &opts.sensor);
@@ -329,7 +453,23 @@ pub fn render(
         field_angles_used: bank.fields_deg[..used.min(bank.fields_deg.len())].to_vec(),
         wavelengths_used: wl_used,
         rank_or_sectors: used_nodes,
-        sectors: (opts.method != Method::Exact).then_some([nodes.n_theta, nodes.n_phi]),
+        sectors: matches!(opts.method, Method::Blended | Method::Sectors)
+            .then_some([nodes.n_theta, nodes.n_phi]),
+        method_settings: match opts.method {
+            Method::Exact => serde_json::json!({}),
+            Method::Blended | Method::Sectors => {
+                serde_json::json!({"rings": nodes.n_theta, "azimuths": nodes.n_phi, "nodes_used": used_nodes})
+            }
+            Method::LowRank => serde_json::json!({
+                "rank": used_nodes,
+                "basis_nodes": opts.basis_nodes,
+                "kernel_energy_left": truncation,
+            }),
+            Method::Ring => serde_json::json!({
+                "polar_samples_per_cell": opts.ring_q,
+                "azimuth_samples": used_nodes,
+            }),
+        },
         scene_max_field_deg: ts,
         pixels: m,
         pixel_um: opts.pixel_um,
@@ -337,10 +477,14 @@ pub fn render(
         kernel_half_cells: kg.half,
         kernel_subsamples: kg.sub,
         seconds: t0.elapsed().as_secs_f64(),
-        estimated_error: None,
+        estimated_error: (!samples.is_empty()).then_some(est.0),
+        estimated_error_se: (!samples.is_empty()).then_some(est.1),
+        estimate_samples: samples.len(),
         power_budget: budget,
         electrons_per_unit_power: gain,
         warnings: Vec::new(),
+        tolerance: None,
+        attempts: Vec::new(),
         definitions: serde_json::json!({
             "capture.npy": "linear irradiance per channel [pixels, pixels, 3] (R, G, B), power per um^2 in the PSF's units x the scene's radiance x sr; the sensor's channel responses weighted so a white scene through a perfect lens gives equal channels",
             "capture.png": "the sensor's digital numbers (linear, not gamma-encoded) after exposure, shot and read noise and quantisation",

@@ -12,13 +12,11 @@
 //! square lattice). Nodes no source falls under are skipped.
 
 use super::bank::BankPsf;
-use super::fft2::{good_size, Fft2};
 use super::field::FieldPsf;
+use super::fftsum;
 use super::ideal::Grid;
 use super::kernel::{build, KernelGrid};
 use crate::progress::Progress;
-use num_complex::Complex64;
-use rayon::prelude::*;
 use std::f64::consts::TAU;
 
 /// How sources are shared between nodes.
@@ -57,6 +55,68 @@ impl Nodes {
         )
     }
 
+    /// Position of `node` in [`Nodes::list`].
+    pub fn index(&self, node: (usize, usize)) -> usize {
+        if node.0 == 0 {
+            0
+        } else {
+            1 + (node.0 - 1) * self.n_phi + node.1
+        }
+    }
+
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        1 + self.n_theta * self.n_phi
+    }
+
+    /// True when there are no rings beyond the axis.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// The nodes with nonzero weight for a source at (theta, phi) and their weights (at most
+    /// four): the same numbers as [`Nodes::weight`], found directly.
+    pub fn under(&self, w: Weights, theta: f64, phi: f64) -> Vec<((usize, usize), f64)> {
+        let u = (theta / self.dtheta()).clamp(0.0, self.n_theta as f64);
+        let v = (phi.rem_euclid(TAU) / TAU) * self.n_phi as f64;
+        let mut out = Vec::with_capacity(4);
+        let ring = |i: usize, wt: f64, out: &mut Vec<((usize, usize), f64)>| {
+            if wt <= 0.0 || i > self.n_theta {
+                return;
+            }
+            if i == 0 {
+                out.push(((0, 0), wt));
+                return;
+            }
+            let j0 = (v.floor() as usize) % self.n_phi;
+            let s = v - v.floor();
+            for (j, ws) in [(j0, 1.0 - s), ((j0 + 1) % self.n_phi, s)] {
+                if ws > 0.0 {
+                    out.push(((i, j), self.weight(w, (i, j), theta, phi)));
+                }
+            }
+        };
+        match w {
+            Weights::Blended => {
+                let i0 = u.floor() as usize;
+                let t = u - i0 as f64;
+                ring(i0, 1.0 - t, &mut out);
+                ring(i0 + 1, t, &mut out);
+            }
+            Weights::Hard => {
+                let i = u.round() as usize;
+                let j = if i == 0 {
+                    0
+                } else {
+                    (v.round() as usize) % self.n_phi
+                };
+                out.push(((i, j), 1.0));
+            }
+        }
+        out.retain(|&(_, x)| x > 0.0);
+        out
+    }
+
     /// Weight of `node` for a source at (theta, phi).
     pub fn weight(&self, w: Weights, node: (usize, usize), theta: f64, phi: f64) -> f64 {
         let u = (theta / self.dtheta()).clamp(0.0, self.n_theta as f64);
@@ -88,9 +148,36 @@ impl Nodes {
     }
 }
 
-/// Nodes per parallel chunk (fixed, so the sum's order and the bytes do not depend on the
-/// thread count).
-const CHUNK: usize = 16;
+/// The nodes some source falls under (nonzero weight), in list order.
+pub fn used(src: &[Option<(f64, f64, f64)>], nodes: &Nodes, weights: Weights) -> Vec<(usize, usize)> {
+    let mut hit = vec![false; nodes.len()];
+    for &(t, p, e) in src.iter().flatten() {
+        if e != 0.0 {
+            for (nd, _) in nodes.under(weights, t, p) {
+                hit[nodes.index(nd)] = true;
+            }
+        }
+    }
+    nodes
+        .list()
+        .into_iter()
+        .filter(|&nd| hit[nodes.index(nd)])
+        .collect()
+}
+
+/// The kernel of `node`: the field's interpolated PSF at the node's angle, turned to its
+/// azimuth.
+pub fn node_kernel(row: &[BankPsf], nodes: &Nodes, node: (usize, usize), kg: &KernelGrid, k: &mut [f64]) {
+    let (theta, phi) = nodes.at(node);
+    let f = FieldPsf::new(
+        row,
+        theta
+            .to_degrees()
+            .min(row.last().map_or(0.0, |p| p.field_deg)),
+    )
+    .expect("node within the bank's fields");
+    build(&f, phi, kg, k);
+}
 
 /// The image (`n x n` cells) of sources `src` = (theta, phi, irradiance) by sectors.
 pub fn render(
@@ -103,81 +190,25 @@ pub fn render(
     progress: &Progress,
 ) -> (Vec<f64>, usize) {
     let n = grid.n;
-    let h = kg.half;
-    let side = kg.side();
-    let s = good_size(n + 2 * h);
-    let fft = Fft2::new(s);
-    let all = nodes.list();
-    // Nodes that some source falls under.
-    let used: Vec<(usize, usize)> = all
-        .into_iter()
-        .filter(|&nd| {
-            src.iter()
-                .flatten()
-                .any(|&(t, p, e)| e != 0.0 && nodes.weight(weights, nd, t, p) > 0.0)
-        })
-        .collect();
+    let used = used(src, nodes, weights);
     progress.inc_len(used.len() as u64);
-    let partial: Vec<Vec<Complex64>> = used
-        .par_chunks(CHUNK)
-        .map(|chunk| {
-            let mut acc = vec![Complex64::new(0.0, 0.0); s * s];
-            let mut a = vec![Complex64::new(0.0, 0.0); s * s];
-            let mut kp = vec![Complex64::new(0.0, 0.0); s * s];
-            let mut k = vec![0.0; side * side];
-            let mut tmp = Vec::with_capacity(s * s);
-            for &nd in chunk {
-                let (theta, phi) = nodes.at(nd);
-                a.fill(Complex64::new(0.0, 0.0));
-                for y in 0..n {
-                    for x in 0..n {
-                        if let Some((t, p, e)) = src[y * n + x] {
-                            let w = nodes.weight(weights, nd, t, p);
-                            if w > 0.0 {
-                                a[(y + h) * s + x + h] = Complex64::new(w * e, 0.0);
-                            }
-                        }
+    let img = fftsum::sum(
+        n,
+        kg,
+        used.len(),
+        |t, map, k| {
+            let nd = used[t];
+            for (m, s) in map.iter_mut().zip(src) {
+                if let Some((th, p, e)) = *s {
+                    let w = nodes.weight(weights, nd, th, p);
+                    if w > 0.0 {
+                        *m = w * e;
                     }
                 }
-                let f = FieldPsf::new(
-                    row,
-                    theta
-                        .to_degrees()
-                        .min(row.last().map_or(0.0, |p| p.field_deg)),
-                )
-                .expect("node within the bank's fields");
-                build(&f, phi, kg, &mut k);
-                kp.fill(Complex64::new(0.0, 0.0));
-                for ky in 0..side {
-                    let yy = (ky + s - h) % s;
-                    for kx in 0..side {
-                        let xx = (kx + s - h) % s;
-                        kp[yy * s + xx] = Complex64::new(k[ky * side + kx], 0.0);
-                    }
-                }
-                fft.forward(&mut a, &mut tmp);
-                fft.forward(&mut kp, &mut tmp);
-                for ((o, x), y) in acc.iter_mut().zip(&a).zip(&kp) {
-                    *o += x * y;
-                }
-                progress.inc(1);
             }
-            acc
-        })
-        .collect();
-    let mut acc = vec![Complex64::new(0.0, 0.0); s * s];
-    for p in partial {
-        for (o, v) in acc.iter_mut().zip(p) {
-            *o += v;
-        }
-    }
-    let mut tmp = Vec::with_capacity(s * s);
-    fft.inverse(&mut acc, &mut tmp);
-    let mut img = vec![0.0; n * n];
-    for y in 0..n {
-        for x in 0..n {
-            img[y * n + x] = acc[(y + h) * s + x + h].re;
-        }
-    }
+            node_kernel(row, nodes, nd, kg, k);
+        },
+        progress,
+    );
     (img, used.len())
 }
