@@ -336,7 +336,11 @@ fn ideal_lens_images_the_airy_pattern_and_the_diffraction_limited_mtf() {
 }
 
 /// The default recipe reduced to two fields at one wavelength (fast).
-fn quick_recipe(dir: &std::path::Path, fields: &str, wavelengths: &str) -> std::path::PathBuf {
+pub(crate) fn quick_recipe(
+    dir: &std::path::Path,
+    fields: &str,
+    wavelengths: &str,
+) -> std::path::PathBuf {
     let text = std::fs::read_to_string(crate::util::default_recipe()).unwrap();
     let i = text.find("[backsim]").expect("[backsim] section");
     let text = format!(

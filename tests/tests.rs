@@ -27,6 +27,10 @@ mod verify;
 // Back-simulation: propagation against exact answers, ideal lens, the stage end to end.
 mod backsim;
 
+// A point source at a finite object distance: the spherical wave, the defocus it costs against
+// the closed form, `backsim --object-distance-mm`, the render's choice of bank.
+mod distance;
+
 // The Eq. 1 image simulator against exact answers on synthetic PSF banks.
 mod render;
 

@@ -304,6 +304,7 @@ pub fn simulate(
         &sub.input,
         setup.aperture_radius_um,
         sin_t,
+        opts.object_distance_um,
         wl,
         &mut buf.aperture,
     );

@@ -1,4 +1,5 @@
-//! Back-simulation from the masks: a plane wave per field and wavelength through the front
+//! Back-simulation from the masks: a plane wave per field and wavelength (or the spherical
+//! wave of a point at a finite object distance, [`pupil::incident`]) through the front
 //! aperture and the substrate, the metasurface as each post's complex transmission (local
 //! periodic approximation), air gap and cover glass to the pixel plane; PSF, MTF, Strehl,
 //! efficiency and USAF contrast per field and wavelength.
@@ -249,6 +250,7 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
             options::CellModel::Point => "point: one complex sample per post, propagated as a band-limited field (no higher lattice orders)".into(),
             options::CellModel::Subcell => format!("subcell (m = {m}): brute-force reference; each cell is {m} x {m} point samples at its sub-cells' midpoints, each its post's transmission times the incident wave there, propagated on a {nf} x {nf} grid at {q:.4} um (p / m) from the aperture to the pixels and read back at the lattice pitch; converges to the piecewise-constant field as 1 / m^2 (its higher lattice orders are in power.evanescent, not power.cell_orders)", m = sampling.samples_per_cell, nf = sampling.n * sampling.samples_per_cell, q = sampling.pitch_um / sampling.samples_per_cell as f64),
         },
+        object_distance_mm: opts.object_distance_um.map(options::canonical_mm),
         exit_model: match (opts.exit_model, inp.library.exit_film(first).is_some()) {
             (options::ExitModel::Leaving, true) => "leaving: the post layer's response (library layer tables) composed with the SiO2 cover film and its exit into air at the direction each site sends the light, s_out = s_in + (lambda / 2 pi) grad phi_design (pdk::exit); TE/TM mixed by the azimuth of s_out, cross-polarisation dropped",
             (options::ExitModel::Leaving, false) => "plane wave (fallback: the library has no post-layer tables): the uniform array's zero order, leaving at the incident plane wave's direction",
@@ -277,7 +279,8 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
 
 /// The stage: read `dir/design.json`, the library and the posts (`dir/metasurface.gds` when
 /// present and a PDK is given, else the design phase looked up in the library), run, write
-/// `dir/backsim/`. `pdk` is the resolved PDK ([`crate::pdk::resolve`]); `None` uses the
+/// `dir/backsim/` (or the variant folder of `--ideal N` and `--object-distance-mm D`,
+/// [`options::folder_name`]). `pdk` is the resolved PDK ([`crate::pdk::resolve`]); `None` uses the
 /// synthetic 7-level library (development only; posts then come from the design).
 pub fn stage(
     system: &System,
@@ -307,8 +310,11 @@ pub fn stage(
         }
         Some(p) => (&p.library, p.library_file.clone()),
     };
+    if let Some(d) = options.object_distance_um {
+        options::object_distance_um("--object-distance-mm", options::canonical_mm(d))?;
+    }
     let ideal;
-    let (library, library_file, out) = match options.ideal_levels {
+    let (library, library_file) = match options.ideal_levels {
         Some(levels) => {
             if !(2..=256).contains(&levels) {
                 return Err(Error::input(
@@ -321,11 +327,11 @@ pub fn stage(
             (
                 &ideal,
                 std::path::PathBuf::from(format!("<ideal {levels}-level metasurface>")),
-                dir.join(format!("backsim_ideal{levels}")),
             )
         }
-        None => (library, library_file, dir.join("backsim")),
+        None => (library, library_file),
     };
+    let out = dir.join(options::folder_name(options));
     let gds = dir.join(crate::io::names::METASURFACE_GDS);
     let from_masks = pdk.is_some() && gds.is_file() && options.ideal_levels.is_none();
     let source: Box<dyn PostSource> = if from_masks {

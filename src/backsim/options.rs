@@ -88,6 +88,15 @@ pub struct BacksimOptions {
     /// Set by `metafab backsim --ideal N` only (not a recipe key: `run` simulates the masks).
     #[serde(skip)]
     pub ideal_levels: Option<usize>,
+    /// Distance (um) of a point source in front of the aperture face (a flat object plane:
+    /// the source of field theta at x = -D tan(theta)), or None for an object at infinity
+    /// (the plane wave). The sensor stays at the infinity focus. Written to
+    /// `backsim_d<D>mm/` ([`folder_name`]). Set by `metafab backsim --object-distance-mm D`
+    /// and by the render for a close flat scene, checked by [`object_distance_um`]; not a
+    /// recipe key, because `run` simulates the bank at infinity in `backsim/` that
+    /// compare-mtf and the render's default read.
+    #[serde(skip)]
+    pub object_distance_um: Option<f64>,
 }
 
 impl Default for BacksimOptions {
@@ -105,8 +114,52 @@ impl Default for BacksimOptions {
             subcells: None,
             exit_model: ExitModel::Leaving,
             ideal_levels: None,
+            object_distance_um: None,
         }
     }
+}
+
+/// Smallest and largest object distance accepted (mm): beyond 1e9 mm (1000 km) a point is at
+/// infinity to any aperture; below 1 um the folder name and the sampling lose their meaning.
+pub const OBJECT_DISTANCE_RANGE_MM: (f64, f64) = (1e-3, 1e9);
+
+/// An object distance given in mm (by `flag`, e.g. `--object-distance-mm`) as um, checked:
+/// finite and in front of the aperture face, within [`OBJECT_DISTANCE_RANGE_MM`].
+pub fn object_distance_um(flag: &str, distance_mm: f64) -> Result<f64> {
+    let (lo, hi) = OBJECT_DISTANCE_RANGE_MM;
+    if !(distance_mm.is_finite() && (lo..=hi).contains(&distance_mm)) {
+        return Err(Error::input(
+            flag,
+            "object_distance_mm",
+            format!("{distance_mm} (allowed: a finite distance in front of the aperture face, {lo} to {hi} mm; leave it out for an object at infinity)"),
+        ));
+    }
+    Ok(distance_mm * 1e3)
+}
+
+/// The object distance in mm as recorded and named: `distance_um / 1000` rounded to 12
+/// significant digits, so a distance typed in mm and carried in um comes back as typed
+/// (12.3 mm, not 12.300000000000002).
+pub fn canonical_mm(distance_um: f64) -> f64 {
+    format!("{:.11e}", distance_um / 1e3)
+        .parse()
+        .unwrap_or(distance_um / 1e3)
+}
+
+/// The output folder of a back-simulation with `options`: `backsim` (the masks, object at
+/// infinity), `backsim_ideal<N>` (`--ideal N`), `backsim_d<D>mm` (`--object-distance-mm D`),
+/// `backsim_ideal<N>_d<D>mm` (both). D is [`canonical_mm`] printed as the shortest decimal
+/// that reads back to it, never with an exponent: `backsim_d20mm`, `backsim_d12.5mm`,
+/// `backsim_d0.5mm`.
+pub fn folder_name(options: &BacksimOptions) -> String {
+    let mut name = String::from("backsim");
+    if let Some(n) = options.ideal_levels {
+        name.push_str(&format!("_ideal{n}"));
+    }
+    if let Some(d) = options.object_distance_um {
+        name.push_str(&format!("_d{}mm", canonical_mm(d)));
+    }
+    name
 }
 
 impl BacksimOptions {
@@ -189,6 +242,45 @@ impl BacksimOptions {
                 "applies only to cell_model = \"subcell\"",
             )),
             (_, None) => Ok(()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Folder names carry the distance as typed, in the shortest decimal that reads back.
+    #[test]
+    fn the_distance_folder_is_the_shortest_decimal_of_the_mm() {
+        for (mm, name) in [
+            (20.0, "backsim_d20mm"),
+            (13.0, "backsim_d13mm"),
+            (445.0, "backsim_d445mm"),
+            (12.5, "backsim_d12.5mm"),
+            (12.3, "backsim_d12.3mm"),
+            (0.5, "backsim_d0.5mm"),
+            (1e6, "backsim_d1000000mm"),
+        ] {
+            let o = BacksimOptions {
+                object_distance_um: Some(object_distance_um("--object-distance-mm", mm).unwrap()),
+                ..Default::default()
+            };
+            assert_eq!(folder_name(&o), name);
+            assert_eq!(canonical_mm(o.object_distance_um.unwrap()), mm);
+        }
+        let both = BacksimOptions {
+            ideal_levels: Some(7),
+            object_distance_um: Some(2e4),
+            ..Default::default()
+        };
+        assert_eq!(folder_name(&both), "backsim_ideal7_d20mm");
+        assert_eq!(folder_name(&BacksimOptions::default()), "backsim");
+        for bad in [0.0, -3.0, f64::NAN, f64::INFINITY, 1e-4, 2e9] {
+            let e = object_distance_um("--object-distance-mm", bad)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("allowed") && !e.contains('\n'), "{e}");
         }
     }
 }

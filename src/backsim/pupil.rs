@@ -1,9 +1,11 @@
-//! The field on the metasurface: a unit plane wave of field angle theta (transverse frequency
-//! sin(theta) / lambda) clipped by the front aperture (area-weighted edge samples), propagated
-//! through the substrate by the shifted band-limited ASM into a window that follows the
-//! beam (centred on the lattice site nearest the chief ray's hit, d tan(theta_glass)).
-//! Fresnel losses at the aperture face are not modelled (the PDK's transmission carries the
-//! metasurface interfaces).
+//! The field on the metasurface: the incident wave clipped by the front aperture
+//! (area-weighted edge samples), propagated through the substrate by the shifted band-limited
+//! ASM into a window that follows the beam (centred on the lattice site nearest the chief
+//! ray's hit, d tan(theta_glass)). The incident wave ([`incident`]) is a unit plane wave of
+//! field angle theta (transverse frequency sin(theta) / lambda) for an object at infinity, or
+//! the spherical wave of a point at distance D in front of the aperture face, normalised to
+//! unit amplitude at the aperture centre. Fresnel losses at the aperture face are not modelled
+//! (the PDK's transmission carries the metasurface interfaces).
 
 use super::propagate::{AsmPlan, AsmSpec, BandLimit, Grid, Layer, Method, Propagated};
 use crate::error::{Error, Result};
@@ -12,11 +14,52 @@ use rayon::prelude::*;
 use rustfft::FftPlanner;
 use std::f64::consts::TAU;
 
-/// Fill `out` (n x n on `grid`) with the clipped plane wave; returns its power.
+/// The incident wave at `(x, y)` on the aperture face (um) for field angle theta (x along its
+/// tilt), relative to the aperture centre (1 there).
+///
+/// * `object_distance_um = None`: the plane wave `exp(i k sin(theta) x)`.
+/// * `Some(D)`: a point on the flat object plane z = -D, at x_s = -D tan(theta) (so its chief
+///   ray through the aperture centre has the field angle theta and the phase gradient there
+///   is +k sin(theta) along +x, the plane wave's): `(R0 / R) exp(i k (R - R0))` with
+///   `R = sqrt((x - x_s)^2 + y^2 + D^2)`, `R0 = sqrt(x_s^2 + D^2)`, k = 2 pi / lambda in air.
+///   `R - R0 = (x^2 + y^2 - 2 x x_s) / (R + R0)` has no cancellation, so D = 1e9 um is as
+///   accurate as 20 mm. The amplitude falls as 1 / R: the PSF keeps the plane wave's units
+///   (per unit aperture-plane irradiance at the centre).
+///
+/// Only the incident wave changes with D: the window that follows the beam, the chief ray,
+/// the posts' library angle and the sensor (at the infinity focus: it does not refocus) stay
+/// those of the plane wave. The metasurface looks each post up at the plane wave's substrate
+/// incidence (one angle per field, `engine::simulate`), and the cell model's carrier is the
+/// plane wave's: across the aperture of radius a the spherical wave's local direction differs
+/// by up to a / D (0.3 deg for a = 110 um at D = 20 mm), which those lookups neglect.
+pub fn incident(
+    x: f64,
+    y: f64,
+    sin_theta: f64,
+    object_distance_um: Option<f64>,
+    wavelength_um: f64,
+) -> Complex64 {
+    match object_distance_um {
+        // The phase as written before finite distances (the same bytes).
+        None => Complex64::from_polar(1.0, TAU * sin_theta * x / wavelength_um),
+        Some(d) => {
+            let tan_theta = sin_theta / (1.0 - sin_theta * sin_theta).sqrt();
+            let xs = -d * tan_theta;
+            let r0 = xs.hypot(d);
+            let r = (x - xs).hypot(y).hypot(d);
+            let dr = (x * x + y * y - 2.0 * x * xs) / (r + r0);
+            Complex64::from_polar(r0 / r, TAU / wavelength_um * dr)
+        }
+    }
+}
+
+/// Fill `out` (n x n on `grid`) with the clipped incident wave ([`incident`]); returns its
+/// power.
 pub fn aperture_field(
     grid: &Grid,
     radius_um: f64,
     sin_theta: f64,
+    object_distance_um: Option<f64>,
     wavelength_um: f64,
     out: &mut [Complex64],
 ) -> f64 {
@@ -47,7 +90,7 @@ pub fn aperture_field(
                 c as f64 / (SS * SS) as f64
             };
             *v = if cover > 0.0 {
-                Complex64::from_polar(cover, TAU * sin_theta * x / wavelength_um)
+                cover * incident(x, y, sin_theta, object_distance_um, wavelength_um)
             } else {
                 Complex64::new(0.0, 0.0)
             };
@@ -120,5 +163,35 @@ impl SubstrateStep {
     /// Propagate the aperture field in `field` to the metasurface window.
     pub fn run(&self, field: &mut [Complex64], tmp: &mut [Complex64]) -> Result<Propagated> {
         self.plan.propagate(field, tmp)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The point source's wave leaves the aperture centre with the plane wave's amplitude,
+    /// phase and phase gradient (k sin(theta) along x, 0 along y): the sign of x_s is right.
+    #[test]
+    fn the_spherical_wave_has_the_plane_waves_gradient_at_the_centre() {
+        let wl = 0.532;
+        let k = TAU / wl;
+        for &d in &[2e4, 1.3e4, 1e6] {
+            for &deg in &[0.0f64, 10.0, 30.0, 70.0] {
+                let s = deg.to_radians().sin();
+                let c = incident(0.0, 0.0, s, Some(d), wl);
+                assert!((c - Complex64::new(1.0, 0.0)).norm() < 1e-15, "{c}");
+                let h = 1e-3;
+                let ph = |x: f64, y: f64| incident(x, y, s, Some(d), wl).arg();
+                let gx = (ph(h, 0.0) - ph(-h, 0.0)) / (2.0 * h);
+                let gy = (ph(0.0, h) - ph(0.0, -h)) / (2.0 * h);
+                assert!(
+                    (gx - k * s).abs() < 1e-6 * k,
+                    "{d} {deg}: {gx} vs {}",
+                    k * s
+                );
+                assert!(gy.abs() < 1e-9 * k, "{d} {deg}: {gy}");
+            }
+        }
     }
 }

@@ -1,5 +1,6 @@
-//! `metafab backsim RECIPE [--out DIR]`: back-simulate PSF, MTF and efficiency per field and
-//! wavelength from the posts; print the sampling chosen, warnings and a summary table (or JSON
+//! `metafab backsim RECIPE [--out DIR] [--ideal N] [--object-distance-mm D]`: back-simulate
+//! PSF, MTF and efficiency per field and wavelength from the posts (object at infinity, or a
+//! point source at D mm); print the sampling chosen, warnings and a summary table (or JSON
 //! with `--json`).
 
 use super::Global;
@@ -29,12 +30,23 @@ pub struct Args {
     /// the meta-atoms.
     #[arg(long, value_name = "N")]
     ideal: Option<usize>,
+    /// Illuminate with a point source D mm in front of the aperture face (a flat object plane;
+    /// the sensor stays at the infinity focus) instead of an object at infinity; writes
+    /// `DIR/backsim_d<D>mm/`, D as the shortest decimal that reads back (`backsim_d20mm`,
+    /// `backsim_d12.5mm`).
+    #[arg(long, value_name = "D", allow_negative_numbers = true)]
+    object_distance_mm: Option<f64>,
 }
 
 pub fn run(global: &Global, args: Args) -> Result<()> {
     let mut loaded = metafab::recipe::load(&args.recipe)?;
     if args.ideal.is_some() {
         loaded.recipe.backsim.ideal_levels = args.ideal;
+    }
+    if let Some(d) = args.object_distance_mm {
+        loaded.recipe.backsim.object_distance_um = Some(
+            metafab::backsim::options::object_distance_um("--object-distance-mm", d)?,
+        );
     }
     let out = args.out.unwrap_or_else(|| super::default_out_dir(&loaded));
     // A folder that does not exist holds no design: the read names the missing file.
@@ -43,10 +55,7 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
         .then(|| metafab::io::DirLock::acquire(&out))
         .transpose()?;
     let rep = run_in(global, &loaded, &out, &args.pdk, args.synthetic_library)?;
-    let sub = match loaded.recipe.backsim.ideal_levels {
-        Some(n) => format!("backsim_ideal{n}"),
-        None => "backsim".into(),
-    };
+    let sub = metafab::backsim::options::folder_name(&loaded.recipe.backsim);
     print_summary(global, &rep, &out.join(sub));
 
     Ok(())

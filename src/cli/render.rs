@@ -1,7 +1,10 @@
 //! `metafab render RECIPE --scene FILE|builtin:NAME`: the capture of a scene through the
 //! masks' PSF bank (`DIR/backsim/`), written to `DIR/render/<scene>/` (capture.png,
 //! capture.npy, render.json); `--compare-exact` also renders by exact superposition and
-//! records the method's relative L2 error.
+//! records the method's relative L2 error. A flat scene (`--size-mm S --distance-mm D`) too
+//! close for an object at infinity to stand in for it (`render::distance`) is rendered through
+//! the bank simulated at D (`DIR/backsim_d<D>mm/`), which is back-simulated first, in
+//! process, when it is missing.
 
 use super::Global;
 use metafab::progress::Progress;
@@ -54,13 +57,21 @@ pub struct Args {
     /// Also render by exact superposition and record the relative L2 error.
     #[arg(long)]
     compare_exact: bool,
-    /// Output folder (default `out/<recipe stem>/`); reads `DIR/backsim/`.
+    /// Output folder (default `out/<recipe stem>/`); reads `DIR/backsim/`, or
+    /// `DIR/backsim_d<D>mm/` for a flat scene too close for infinity.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// The PDK of the back-simulation the render runs when a close flat scene's bank is
+    /// missing.
+    #[command(flatten)]
+    pdk: super::PdkArgs,
+    /// Development only: that back-simulation with the synthetic 7-level library.
+    #[arg(long)]
+    synthetic_library: bool,
 }
 
 pub fn run(global: &Global, a: Args) -> Result<()> {
-    let loaded = metafab::recipe::load(&a.recipe)?;
+    let mut loaded = metafab::recipe::load(&a.recipe)?;
     let out = a
         .out
         .clone()
@@ -132,7 +143,47 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
             };
         }
     }
-    let bank = Bank::load(&out.join("backsim"))?;
+    // The bank: at infinity, unless the scene is flat and too close for infinity to stand in
+    // for it at the shortest wavelength the bank (the recipe's back-simulation) holds.
+    let aperture_radius_um = 0.5 * loaded.recipe.system.aperture.diameter_um;
+    let wl_min = loaded
+        .recipe
+        .backsim
+        .wavelengths_um
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let wanted_mm = match scene.extent {
+        Extent::Planar { distance_mm, .. }
+            if render::distance::on_axis_ratio(aperture_radius_um, wl_min, distance_mm)
+                < render::distance::NEGLIGIBLE_RATIO =>
+        {
+            let um = metafab::backsim::options::object_distance_um("--distance-mm", distance_mm)?;
+            loaded.recipe.backsim.object_distance_um = Some(um);
+            Some(metafab::backsim::options::canonical_mm(um))
+        }
+        _ => None,
+    };
+    let bank_dir = out.join(metafab::backsim::options::folder_name(
+        &loaded.recipe.backsim,
+    ));
+    // A folder that does not exist holds no bank: the read names the missing file.
+    let _lock = out
+        .is_dir()
+        .then(|| metafab::io::DirLock::acquire(&out))
+        .transpose()?;
+    if wanted_mm.is_some() && !bank_dir.join("mtf.json").is_file() {
+        if !global.quiet {
+            eprintln!(
+                "render: no bank at {} mm ({} is missing): back-simulating it first",
+                wanted_mm.unwrap_or(0.0),
+                bank_dir.display()
+            );
+        }
+        super::backsim::run_in(global, &loaded, &out, &a.pdk, a.synthetic_library)?;
+    }
+    let bank = Bank::load(&bank_dir)?;
+    render::distance::check_bank(&bank, wanted_mm)?;
     let opts = RenderOptions {
         method,
         pixel_um: loaded.recipe.system.sensor.pixel_pitch_um,
@@ -148,13 +199,18 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
         },
         ..RenderOptions::default()
     };
-    let _lock = metafab::io::DirLock::acquire(&out)?;
     let progress = Progress::bar(0, "render", global.quiet);
     let mut cap = render::render(&bank, &scene, &opts, &progress)?;
     if let Extent::Planar { distance_mm, .. } = scene.extent {
-        cap.report
-            .warnings
-            .push(render::defocus_warning(&bank, distance_mm));
+        let c = render::distance::criterion(
+            aperture_radius_um,
+            wl_min,
+            distance_mm,
+            render::distance::focal_um(&bank),
+        )?;
+        if c.infinity_ok {
+            cap.report.warnings.push(c.describe());
+        }
     }
     if a.compare_exact && opts.method != Method::Exact {
         let ex = render::render(

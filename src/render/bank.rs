@@ -1,5 +1,5 @@
 //! The PSF bank: the back-simulation's PSFs of the masks as written (`backsim/mtf.json` and
-//! its `psf/*.npy`), each where it lands on the pixel plane, with its power budget and the
+//! its `psf/*.npy`, or a variant folder such as `backsim_d20mm/` for an object at 20 mm), each where it lands on the pixel plane, with its power budget and the
 //! map of the light beyond its window's reach. Read through the files, not backsim's types:
 //! the file is the boundary between the stages.
 
@@ -78,6 +78,10 @@ pub struct Landing {
 #[derive(Debug, Clone)]
 pub struct Bank {
     pub dir: PathBuf,
+    /// The object distance the PSFs were simulated for (mm; `mtf.json`'s
+    /// `object_distance_mm`), None for an object at infinity (also when the key is absent, in
+    /// files written before finite distances).
+    pub object_distance_mm: Option<f64>,
     pub fields_deg: Vec<f64>,
     pub wavelengths_nm: Vec<f64>,
     pub psfs: Vec<Vec<BankPsf>>,
@@ -86,6 +90,8 @@ pub struct Bank {
 #[derive(Deserialize)]
 struct File {
     fields: Vec<Case>,
+    #[serde(default)]
+    object_distance_mm: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -128,6 +134,15 @@ impl Bank {
         let text = crate::io::read_text(&json)?;
         let f: File = serde_json::from_str(&text)
             .map_err(|e| Error::input(&json, format!("line {}", e.line()), e.to_string()))?;
+        if let Some(d) = f.object_distance_mm {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(Error::input(
+                    &json,
+                    "object_distance_mm",
+                    format!("{d}: allowed: a finite distance > 0 mm, or null for infinity"),
+                ));
+            }
+        }
         let mut fields: Vec<f64> = Vec::new();
         let mut wls: Vec<f64> = Vec::new();
         for c in &f.fields {
@@ -168,6 +183,7 @@ impl Bank {
         }
         Ok(Bank {
             dir: dir.to_path_buf(),
+            object_distance_mm: f.object_distance_mm,
             fields_deg: fields,
             wavelengths_nm: wls,
             psfs,

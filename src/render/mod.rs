@@ -14,6 +14,7 @@
 
 pub mod bank;
 pub mod colour;
+pub mod distance;
 pub mod exact;
 pub mod fft2;
 pub mod field;
@@ -119,6 +120,10 @@ pub struct PowerBudget {
 pub struct RenderReport {
     pub scene: String,
     pub method: Method,
+    /// The object distance the bank's PSFs were simulated for (mm); null for infinity.
+    pub object_distance_mm: Option<f64>,
+    /// The bank's folder name (`backsim`, `backsim_d20mm`, ...).
+    pub bank: String,
     pub field_angles_used: Vec<f64>,
     pub wavelengths_used: Vec<f64>,
     /// Sector nodes used (rings x azimuths that a source falls under; 0 for exact).
@@ -326,6 +331,11 @@ pub fn render(
     let report = RenderReport {
         scene: scene.name.clone(),
         method: opts.method,
+        object_distance_mm: bank.object_distance_mm,
+        bank: bank
+            .dir
+            .file_name()
+            .map_or(String::new(), |n| n.to_string_lossy().into_owned()),
         field_angles_used: bank.fields_deg[..used.min(bank.fields_deg.len())].to_vec(),
         wavelengths_used: wl_used,
         rank_or_sectors: used_nodes,
