@@ -4,6 +4,10 @@
 //! rotationally symmetric PSF everywhere every method is a plain convolution; interpolation
 //! at a simulated angle is that PSF; power closes; bad input is a one-line error.
 
+// Scenes: USAF bar widths, the shipped photograph, image sizes checked from the header.
+#[path = "render_input.rs"]
+mod input;
+
 use metafab::progress::Progress;
 use metafab::render::bank::{BankPsf, Landing};
 use metafab::render::field::{FieldPsf, HeightCurve};
@@ -419,11 +423,60 @@ fn a_missing_or_old_bank_and_bad_scenes_are_one_line_errors_that_write_nothing()
         assert_eq!(out.status.code(), Some(2), "{out:?}");
         let e = String::from_utf8_lossy(&out.stderr);
         assert_eq!(e.trim().lines().count(), 1, "{e}");
+        assert!(!e.contains("panicked"), "{e}");
         for n in needles {
             assert!(e.contains(n), "{e} lacks {n}");
         }
     };
-    check(run(&["--scene", "builtin:bars"]), &["mtf.json"]);
+    // No bank: the --out folder holds nothing.
+    check(
+        run(&["--scene", "builtin:bars"]),
+        &["backsim/mtf.json", "not found", "metafab backsim"],
+    );
+    // Before the bank is read: the scene wider than the lens's 140 deg field, the flags.
+    check(
+        run(&["--scene", "builtin:bars", "--extent-deg", "170"]),
+        &["--extent-deg", "170", "70 deg"],
+    );
+    check(
+        run(&[
+            "--scene",
+            "builtin:bars",
+            "--size-mm",
+            "1000",
+            "--distance-mm",
+            "100",
+        ]),
+        &["--size-mm", "70 deg"],
+    );
+    for d in ["0", "-1", "NaN"] {
+        check(
+            run(&[
+                "--scene",
+                "builtin:bars",
+                "--size-mm",
+                "10",
+                &format!("--distance-mm={d}"),
+            ]),
+            &["--distance-mm", d, "in front of the lens", "0.700 mm"],
+        );
+    }
+    check(
+        run(&["--scene", "builtin:bars", "--bayer", "nonsense"]),
+        &["--bayer", "nonsense", "bilinear", "malvar"],
+    );
+    check(
+        run(&["--scene", "builtin:bars", "--scene-pixels", "100000000"]),
+        &["--scene-pixels", "8192"],
+    );
+    check(
+        run(&["--scene", "builtin:usaf", "--scene-pixels", "50"]),
+        &["--scene-pixels", "72"],
+    );
+    check(
+        run(&["--scene", "photo:nothing"]),
+        &["photo:nothing", "astronaut"],
+    );
     // An mtf.json from before the bank's fields.
     std::fs::create_dir_all(d.join("backsim")).unwrap();
     std::fs::write(
@@ -463,6 +516,39 @@ fn a_missing_or_old_bank_and_bad_scenes_are_one_line_errors_that_write_nothing()
         run(&["--scene", "builtin:bars", "--method", "magic"]),
         &["--method", "allowed"],
     );
+    // Unreadable: no such file, a folder.
+    check(
+        run(&["--scene", d.join("absent.png").to_str().unwrap()]),
+        &["absent.png", "allowed: a readable PNG or JPEG"],
+    );
+    std::fs::create_dir_all(d.join("folder.png")).unwrap();
+    check(
+        run(&["--scene", d.join("folder.png").to_str().unwrap()]),
+        &["folder.png", "is a folder"],
+    );
+    // Random bytes named .png (seeded), and valid headers declaring 0 x 0 and 100000 x 100000.
+    {
+        use rand::{RngCore, SeedableRng};
+        let mut bytes = vec![0u8; 4096];
+        rand::rngs::StdRng::seed_from_u64(7).fill_bytes(&mut bytes);
+        std::fs::write(d.join("random.png"), bytes).unwrap();
+    }
+    check(
+        run(&["--scene", d.join("random.png").to_str().unwrap()]),
+        &["random.png", "PNG or JPEG"],
+    );
+    for (w, h, needles) in [
+        (0u32, 0u32, vec!["0x0.png", "PNG or JPEG"]),
+        (
+            100_000,
+            100_000,
+            vec!["huge.png", "100000 x 100000", "1 to 8192 per side"],
+        ),
+    ] {
+        let name = if w == 0 { "0x0.png" } else { "huge.png" };
+        std::fs::write(d.join(name), input::png_header(w, h)).unwrap();
+        check(run(&["--scene", d.join(name).to_str().unwrap()]), &needles);
+    }
     assert!(!d.join("render").exists(), "nothing written");
 }
 
@@ -535,4 +621,222 @@ fn stray_light_lands_turned_to_the_azimuth_with_its_power() {
     let (wx, wy) = (want * co - wc * s, want * s + wc * co);
     assert!((mx / on - wx).abs() < 2.0, "x centroid {} vs {wx}", mx / on);
     assert!((my / on - wy).abs() < 2.0, "y centroid {} vs {wy}", my / on);
+}
+
+// The colour filter array: RGGB mosaic before noise, bilinear and Malvar-He-Cutler demosaics.
+
+mod bayer {
+    use metafab::render::bayer::{channel_at, demosaic, mosaic, Demosaic};
+
+    /// An `m x m` image of three channels from `f(channel, x, y)`.
+    fn image(m: usize, f: impl Fn(usize, f64, f64) -> f64) -> [Vec<f64>; 3] {
+        [0, 1, 2].map(|k| {
+            (0..m * m)
+                .map(|i| f(k, (i % m) as f64, (i / m) as f64))
+                .collect()
+        })
+    }
+
+    /// Largest |a - b| over the pixels with `lo <= x, y < m - lo`, all channels.
+    fn worst(a: &[Vec<f64>; 3], b: &[Vec<f64>; 3], m: usize, lo: usize) -> f64 {
+        let mut w = 0.0f64;
+        for k in 0..3 {
+            for y in lo..m - lo {
+                for x in lo..m - lo {
+                    w = w.max((a[k][y * m + x] - b[k][y * m + x]).abs());
+                }
+            }
+        }
+        w
+    }
+
+    /// RMS of a - b over the pixels with `lo <= x, y < m - lo`, all channels.
+    fn rms(a: &[Vec<f64>; 3], b: &[Vec<f64>; 3], m: usize, lo: usize) -> f64 {
+        let (mut s, mut n) = (0.0, 0.0);
+        for k in 0..3 {
+            for y in lo..m - lo {
+                for x in lo..m - lo {
+                    s += (a[k][y * m + x] - b[k][y * m + x]).powi(2);
+                    n += 1.0;
+                }
+            }
+        }
+        (s / n).sqrt()
+    }
+
+    #[test]
+    fn the_mosaic_keeps_the_right_channel_at_each_of_the_four_sites() {
+        let m = 7;
+        // Every channel and pixel a different value: 1000 k + pixel index.
+        let img = image(m, |k, x, y| 1000.0 * k as f64 + y * m as f64 + x);
+        let raw = mosaic(&img, m);
+        for y in 0..m {
+            for x in 0..m {
+                let want = match (x % 2, y % 2) {
+                    (0, 0) => 0,
+                    (1, 0) | (0, 1) => 1,
+                    _ => 2,
+                };
+                assert_eq!(channel_at(x, y), want);
+                assert_eq!(raw[y * m + x], img[want][y * m + x], "({x}, {y})");
+            }
+        }
+        // And the demosaic keeps every measured value as it is.
+        for d in [Demosaic::Bilinear, Demosaic::Malvar] {
+            let out = demosaic(&raw, m, d);
+            for i in 0..m * m {
+                assert_eq!(out[channel_at(i % m, i / m)][i], raw[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn a_constant_colour_survives_mosaic_and_either_demosaic_exactly() {
+        for m in [2usize, 5, 16, 17] {
+            let img = image(m, |k, _, _| [0.3, 0.55, 0.8][k]);
+            for d in [Demosaic::Bilinear, Demosaic::Malvar] {
+                let out = demosaic(&mosaic(&img, m), m, d);
+                let w = worst(&out, &img, m, 0);
+                assert!(w <= 1e-12, "{d:?} on {m} x {m}: {w:e}");
+            }
+        }
+    }
+
+    /// A linear ramp in each channel (its own slopes): bilinear is exact one pixel in from the
+    /// border (its reach), Malvar two (the Laplacian corrections of a linear image vanish).
+    #[test]
+    fn linear_ramps_are_reproduced_away_from_the_border() {
+        let m = 24;
+        let img = image(m, |k, x, y| {
+            [
+                0.1 + 0.013 * x + 0.007 * y,
+                0.2 - 0.004 * x + 0.011 * y,
+                0.9 - 0.01 * x - 0.02 * y,
+            ][k]
+        });
+        let raw = mosaic(&img, m);
+        let bl = demosaic(&raw, m, Demosaic::Bilinear);
+        let w = worst(&bl, &img, m, 1);
+        assert!(w <= 1e-12, "bilinear: {w:e}");
+        // At the border the mirror breaks the ramp: not exact there (the test bites).
+        assert!(worst(&bl, &img, m, 0) > 1e-3);
+        let mv = demosaic(&raw, m, Demosaic::Malvar);
+        let w = worst(&mv, &img, m, 2);
+        assert!(w <= 1e-12, "malvar: {w:e}");
+    }
+
+    /// A smooth image (a sinusoid of periods 16 and 24 pixels along x and y) on 64 x 64,
+    /// RMS error two pixels in from the border. Malvar's gains bet on correlated channels:
+    /// measured, Malvar / bilinear = 0.564 for a grey sinusoid and 0.838 for one sinusoid in
+    /// three colours of different offset and amplitude; with three independent sinusoids it
+    /// is 1.78 (worse than bilinear). A Python re-implementation of both filters gives the
+    /// same three ratios to the digits shown.
+    #[test]
+    fn malvar_beats_bilinear_on_a_smooth_image_of_correlated_channels() {
+        use std::f64::consts::TAU;
+        let m = 64;
+        let s = |x: f64, y: f64| (TAU * (x / 16.0 + y / 24.0)).sin();
+        let ratio = |img: &[Vec<f64>; 3]| {
+            let raw = mosaic(img, m);
+            let b = rms(&demosaic(&raw, m, Demosaic::Bilinear), img, m, 2);
+            let v = rms(&demosaic(&raw, m, Demosaic::Malvar), img, m, 2);
+            (v / b, b, v)
+        };
+        let grey = ratio(&image(m, |_, x, y| 0.5 + 0.4 * s(x, y)));
+        let colour = ratio(&image(m, |k, x, y| {
+            [(0.4, 0.3), (0.5, 0.4), (0.3, 0.2)][k].0
+                + [(0.4, 0.3), (0.5, 0.4), (0.3, 0.2)][k].1 * s(x, y)
+        }));
+        let independent = ratio(&image(m, |k, x, y| {
+            0.5 + 0.4
+                * [
+                    (TAU * (x / 16.0 + y / 24.0)).sin(),
+                    (TAU * (x / 20.0 - y / 13.0) + 1.0).sin(),
+                    (TAU * (x / 27.0 + y / 11.0) + 2.0).sin(),
+                ][k]
+        }));
+        eprintln!(
+            "malvar / bilinear RMS: grey {grey:?}, colour {colour:?}, independent {independent:?}"
+        );
+        assert!((grey.0 - 0.564).abs() < 0.001, "grey {grey:?}");
+        assert!((colour.0 - 0.838).abs() < 0.001, "colour {colour:?}");
+        assert!(
+            (independent.0 - 1.784).abs() < 0.001,
+            "independent {independent:?}"
+        );
+    }
+}
+
+/// The sensor end to end on a synthetic bank: without noise, the Bayer capture's measured
+/// channel at every pixel is that channel's binned power there, exposed once for the mosaic
+/// (its brightest pixel at 0.9 of full well) and rounded to a DN (the mosaic before noise);
+/// render.json records the path.
+#[test]
+fn a_bayer_capture_measures_one_channel_per_pixel_and_says_so() {
+    use metafab::render::bank::Bank;
+    use metafab::render::bayer::{channel_at, Demosaic};
+    use metafab::render::scene::{Extent, Scene};
+    use metafab::render::{render, sensor::SensorOptions, RenderOptions};
+    let bank = Bank {
+        dir: "synthetic".into(),
+        fields_deg: vec![0.0, 10.0, 20.0, 30.0],
+        wavelengths_nm: vec![532.0],
+        psfs: vec![row(1.3)],
+    };
+    let scene = Scene::builtin(
+        "colour-bars",
+        64,
+        Extent::Angular {
+            full_width_deg: 40.0,
+        },
+    )
+    .unwrap();
+    let go = |bayer, noise| {
+        let o = RenderOptions {
+            sensor: SensorOptions {
+                bayer,
+                noise,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        render(&bank, &scene, &o, &Progress::hidden()).unwrap()
+    };
+    let plain = go(None, false);
+    let m = plain.pixels;
+    assert!(plain.dn[1].iter().any(|&v| v > 100), "a lit capture");
+    let area = plain.report.pixel_um.powi(2);
+    let peak = (0..m * m)
+        .map(|i| plain.linear[channel_at(i % m, i / m)][i] * area)
+        .fold(0.0f64, f64::max);
+    let o = SensorOptions::default();
+    for d in [Demosaic::Bilinear, Demosaic::Malvar] {
+        let c = go(Some(d), false);
+        assert_eq!(c.report.demosaic, Some(d));
+        assert_eq!(
+            c.linear, plain.linear,
+            "capture.npy: the channels before the mosaic"
+        );
+        let gain = c.report.electrons_per_unit_power;
+        assert!((gain * peak / (o.exposure * o.full_well_e) - 1.0).abs() < 1e-12);
+        for i in 0..m * m {
+            let k = channel_at(i % m, i / m);
+            let want = plain.linear[k][i] * area * gain / o.full_well_e * 255.0;
+            assert!(
+                (c.dn[k][i] as f64 - want).abs() <= 0.5 + 1e-9,
+                "{d:?} pixel {i}: {} vs {want}",
+                c.dn[k][i]
+            );
+        }
+        let json = serde_json::to_value(&c.report).unwrap();
+        let name = if d == Demosaic::Malvar {
+            "malvar"
+        } else {
+            "bilinear"
+        };
+        assert_eq!(json["demosaic"], name);
+        // With noise, the same seed gives the same capture.
+        assert_eq!(go(Some(d), true).dn, go(Some(d), true).dn);
+    }
+    assert!(serde_json::to_value(&plain.report).unwrap()["demosaic"].is_null());
 }

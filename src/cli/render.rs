@@ -14,7 +14,8 @@ pub struct Args {
     /// Recipe file.
     #[arg(default_value = "layouts/fisheye140.toml")]
     recipe: PathBuf,
-    /// A PNG or JPEG, or builtin:NAME (bars, star, edge, colour-bars).
+    /// A PNG or JPEG, builtin:NAME (bars, star, edge or slanted-edge, colour-bars, usaf) or
+    /// photo:NAME (astronaut).
     #[arg(long)]
     scene: String,
     /// Side of a builtin scene (pixels).
@@ -42,6 +43,10 @@ pub struct Args {
     /// Output bits (8 or 16).
     #[arg(long, default_value_t = 8)]
     bits: u32,
+    /// An RGGB Bayer colour filter array, demosaiced by bilinear or malvar (Malvar-He-Cutler
+    /// 2004). Default: three full channels per pixel.
+    #[arg(long)]
+    bayer: Option<String>,
     /// Noise seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -80,6 +85,11 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
         ));
     }
     let method = Method::parse(&a.method)?;
+    let bayer = a
+        .bayer
+        .as_deref()
+        .map(render::bayer::Demosaic::parse)
+        .transpose()?;
     let half_fov = loaded.recipe.system.optics.half_fov_deg;
     let extent = match (a.extent_deg, a.size_mm, a.distance_mm) {
         (Some(e), _, _) => {
@@ -106,7 +116,7 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
                 return Err(Error::input(
                     "--distance-mm",
                     d.to_string(),
-                    format!("allowed: a distance in front of the lens (> 0 mm; the lens itself is {t} mm thick)"),
+                    format!("allowed: a distance in front of the lens (> 0 mm; the lens itself is {t:.3} mm thick)"),
                 ));
             }
             Extent::Planar {
@@ -120,6 +130,8 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
     };
     let mut scene = if let Some(name) = a.scene.strip_prefix("builtin:") {
         Scene::builtin(name, a.scene_pixels, extent)?
+    } else if let Some(name) = a.scene.strip_prefix("photo:") {
+        Scene::photo(name, extent)?
     } else {
         Scene::load(std::path::Path::new(&a.scene), extent)?
     };
@@ -131,6 +143,28 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
                 full_width_deg: 2.0 * half_fov * scene.width as f64 / diag,
             };
         }
+    }
+    // The scene within the lens's field of view, before the bank is read.
+    let reach = scene.theta_max().to_degrees();
+    if reach.is_nan() || reach > half_fov + 1e-6 {
+        let (flag, value) = match (a.extent_deg, a.size_mm) {
+            (Some(e), _) => ("--extent-deg", e.to_string()),
+            (None, Some(s)) => ("--size-mm", s.to_string()),
+            _ => ("--scene", a.scene.clone()),
+        };
+        return Err(Error::input(
+            flag,
+            value,
+            format!("the scene reaches {reach:.3} deg at its corners, beyond the lens's half field of view {half_fov} deg (allowed: a scene whose corners lie within {half_fov} deg of the axis)"),
+        ));
+    }
+    let mtf = out.join("backsim").join("mtf.json");
+    if !mtf.is_file() {
+        return Err(Error::input(
+            &mtf,
+            "file",
+            "not found (allowed: the PSF bank `metafab backsim RECIPE --out DIR` writes; run it first)",
+        ));
     }
     let bank = Bank::load(&out.join("backsim"))?;
     let opts = RenderOptions {
@@ -144,6 +178,7 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
             bits: a.bits,
             noise: !a.no_noise,
             seed: a.seed,
+            bayer,
             ..Default::default()
         },
         ..RenderOptions::default()

@@ -13,6 +13,7 @@
 //! the scene's radiance (linear, display units) times sr.
 
 pub mod bank;
+pub mod bayer;
 pub mod colour;
 pub mod exact;
 pub mod fft2;
@@ -23,6 +24,7 @@ pub mod scene;
 pub mod sectors;
 pub mod sensor;
 pub mod stray;
+pub mod targets;
 
 use crate::error::{Error, Result};
 use crate::progress::Progress;
@@ -136,6 +138,9 @@ pub struct RenderReport {
     pub estimated_error: Option<f64>,
     pub power_budget: PowerBudget,
     pub electrons_per_unit_power: f64,
+    /// The colour filter array's demosaic (an RGGB Bayer mosaic, R at (0, 0)); null: three
+    /// full channels per pixel.
+    pub demosaic: Option<bayer::Demosaic>,
     pub warnings: Vec<String>,
     pub definitions: serde_json::Value,
 }
@@ -318,7 +323,7 @@ pub fn render(
     let m = n / opts.oversample;
     let area = opts.pixel_um * opts.pixel_um;
     let binned = channels.map(|c| sensor::bin(&c, n, opts.oversample));
-    let (dn, gain) = sensor::expose(&binned, &opts.sensor);
+    let (dn, gain) = sensor::capture(&binned, m, &opts.sensor);
     let linear = binned.map(|c| c.into_iter().map(|v| v / area).collect());
     // The simulated fields the scene's sources interpolate between: every one up to the
     // scene's largest field, and the next above it unless that field is simulated itself.
@@ -340,12 +345,14 @@ pub fn render(
         estimated_error: None,
         power_budget: budget,
         electrons_per_unit_power: gain,
+        demosaic: opts.sensor.bayer,
         warnings: Vec::new(),
         definitions: serde_json::json!({
             "capture.npy": "linear irradiance per channel [pixels, pixels, 3] (R, G, B), power per um^2 in the PSF's units x the scene's radiance x sr; the sensor's channel responses weighted so a white scene through a perfect lens gives equal channels",
             "capture.png": "the sensor's digital numbers (linear, not gamma-encoded) after exposure, shot and read noise and quantisation",
             "upright": "the capture is shown upright: the sensor's 180 degree image rotation undone, as a camera's readout does",
             "power_budget": "per wavelength: power for the scene (sum over sources of L cos(theta) dOmega x the field's figure), before channel weights; closure = rendered / (psf_windows + stray_on_grid) - 1",
+            "demosaic": "null: every pixel measures R, G and B; bilinear or malvar: an RGGB Bayer mosaic (R at column 0, row 0 of capture.png, B at (1, 1)) of the binned channels before noise, each pixel exposed and digitised in its one channel, the digital numbers demosaiced by bilinear interpolation or Malvar-He-Cutler 2004 (render::bayer); capture.npy keeps the three full channels before the mosaic",
             "spectra": "assumptions, not measured: display primaries and sensor responses are Gaussians (render::colour)",
         }),
     };

@@ -1,5 +1,6 @@
-//! Scenes: a user's PNG or JPEG, or a generated target, as linear RGB radiance (sRGB decoded),
-//! with the angular extent it covers. Rows run down, columns right; the capture is shown
+//! Scenes: a user's PNG or JPEG, a shipped photograph ([`super::targets::PHOTOS`]) or a
+//! generated target, as linear RGB radiance (sRGB decoded), with the angular extent it covers.
+//! A file's declared size is checked before it is decoded. Rows run down, columns right; the capture is shown
 //! upright (the sensor's 180 degree image rotation undone, as a camera's readout does), so a
 //! scene point at azimuth phi lands at azimuth phi.
 
@@ -30,8 +31,15 @@ pub struct Scene {
     pub extent: Extent,
 }
 
-/// The generated targets.
-pub const BUILTINS: [&str; 4] = ["bars", "star", "edge", "colour-bars"];
+/// The generated targets (`slanted-edge` is another name for `edge`).
+pub const BUILTINS: [&str; 6] = [
+    "bars",
+    "star",
+    "edge",
+    "slanted-edge",
+    "colour-bars",
+    "usaf",
+];
 
 fn srgb_to_linear(v: f32) -> f32 {
     if v <= 0.04045 {
@@ -41,25 +49,78 @@ fn srgb_to_linear(v: f32) -> f32 {
     }
 }
 
+/// A file's image error as one line, with what is allowed.
+fn bad_image(path: impl AsRef<Path>, e: image::ImageError) -> Error {
+    Error::input(path, "image", format!("{e} (allowed: a PNG or JPEG image)"))
+}
+
+/// Refuse an image with no pixels or more than [`MAX_SIDE`] a side.
+fn check_side(path: &Path, w: u32, h: u32) -> Result<()> {
+    if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
+        return Err(Error::input(
+            path,
+            "size",
+            format!("{w} x {h} pixels (allowed: 1 to {MAX_SIDE} per side)"),
+        ));
+    }
+    Ok(())
+}
+
 impl Scene {
-    /// Read a PNG or JPEG.
+    /// Read a PNG or JPEG: its declared size is checked (1 to [`MAX_SIDE`] pixels a side)
+    /// before any pixel is decoded.
     pub fn load(path: &Path, extent: Extent) -> Result<Scene> {
-        let img = image::ImageReader::open(path)
-            .map_err(|e| Error::io(path, e))?
-            .with_guessed_format()
-            .map_err(|e| Error::io(path, e))?
-            .decode()
-            .map_err(|e| {
-                Error::input(path, "image", format!("{e} (allowed: a PNG or JPEG image)"))
-            })?;
-        let (w, h) = (img.width(), img.height());
-        if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
-            return Err(Error::input(
+        let unreadable = |e: std::io::Error| {
+            Error::input(
                 path,
-                "size",
-                format!("{w} x {h} pixels (allowed: 1 to {MAX_SIDE} per side)"),
-            ));
-        }
+                "image",
+                format!("{e} (allowed: a readable PNG or JPEG file)"),
+            )
+        };
+        let open = || {
+            if path.is_dir() {
+                return Err(Error::input(
+                    path,
+                    "image",
+                    "is a folder (allowed: a PNG or JPEG file)",
+                ));
+            }
+            image::ImageReader::open(path)
+                .map_err(unreadable)?
+                .with_guessed_format()
+                .map_err(unreadable)
+        };
+        let name = path
+            .file_name()
+            .map_or("scene".into(), |n| n.to_string_lossy().into());
+        let (w, h) = open()?.into_dimensions().map_err(|e| bad_image(path, e))?;
+        check_side(path, w, h)?;
+        let mut reader = open()?;
+        let mut limits = image::Limits::default();
+        limits.max_image_width = Some(MAX_SIDE);
+        limits.max_image_height = Some(MAX_SIDE);
+        reader.limits(limits);
+        let img = reader.decode().map_err(|e| bad_image(path, e))?;
+        Self::from_image(path, img, name, extent)
+    }
+
+    /// A photograph shipped with metafab (one of [`super::targets::PHOTOS`]), at its own size.
+    pub fn photo(name: &str, extent: Extent) -> Result<Scene> {
+        let bytes = super::targets::photo(name)?;
+        let file = format!("photo:{name}");
+        let img = image::load_from_memory_with_format(bytes, image::ImageFormat::Png)
+            .map_err(|e| bad_image(&file, e))?;
+        Self::from_image(Path::new(&file), img, file.clone(), extent)
+    }
+
+    fn from_image(
+        path: &Path,
+        img: image::DynamicImage,
+        name: String,
+        extent: Extent,
+    ) -> Result<Scene> {
+        let (w, h) = (img.width(), img.height());
+        check_side(path, w, h)?;
         let rgb = img
             .to_rgb32f()
             .pixels()
@@ -72,9 +133,7 @@ impl Scene {
             })
             .collect();
         Ok(Scene {
-            name: path
-                .file_name()
-                .map_or("scene".into(), |n| n.to_string_lossy().into()),
+            name,
             width: w as usize,
             height: h as usize,
             rgb,
@@ -84,6 +143,13 @@ impl Scene {
 
     /// A generated target `name` (one of [`BUILTINS`]) of `side` x `side` pixels.
     pub fn builtin(name: &str, side: usize, extent: Extent) -> Result<Scene> {
+        if side > MAX_SIDE as usize {
+            return Err(Error::input(
+                "--scene-pixels",
+                side.to_string(),
+                format!("allowed: 8 to {MAX_SIDE} pixels a side"),
+            ));
+        }
         let n = side.max(8);
         let c = 0.5 * n as f64;
         let grey = |v: f64| [v as f32; 3];
@@ -102,11 +168,16 @@ impl Scene {
                 )
             }),
             // Slanted edge, 5 deg from vertical, 0.1 to 0.9 (ISO 12233 style).
-            "edge" => Box::new(move |x, y| {
+            "edge" | "slanted-edge" => Box::new(move |x, y| {
                 let d = (x as f64 + 0.5 - c) - (y as f64 + 0.5 - c) * 5f64.to_radians().tan();
                 grey(if d < 0.0 { 0.1 } else { 0.9 })
             }),
             // Eight vertical colour bars: white, yellow, cyan, green, magenta, red, blue, black.
+            // USAF 1951 (render::targets): drawn by area coverage, not pixel by pixel.
+            "usaf" => {
+                let img = super::targets::usaf(n)?;
+                Box::new(move |x, y| [img[y * n + x]; 3])
+            }
             "colour-bars" => Box::new(move |x, _| {
                 const BARS: [[f32; 3]; 8] = [
                     [1.0, 1.0, 1.0],
