@@ -55,8 +55,7 @@ pub fn exact_at(
             for cy in py * ovs..(py + 1) * ovs {
                 for cx in px * ovs..(px + 1) * ovs {
                     for sy in (cy as isize - h).max(0)..=(cy as isize + h).min(n as isize - 1) {
-                        for sx in (cx as isize - h).max(0)..=(cx as isize + h).min(n as isize - 1)
-                        {
+                        for sx in (cx as isize - h).max(0)..=(cx as isize + h).min(n as isize - 1) {
                             let Some((theta, phi, e)) = src[sy as usize * n + sx as usize] else {
                                 continue;
                             };

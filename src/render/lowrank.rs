@@ -88,7 +88,10 @@ pub fn render(
         .take_while(|&&i| eig.eigenvalues[i] > 0.0)
         .count()
         .max(1);
-    let kept: f64 = order[..r].iter().map(|&i| eig.eigenvalues[i].max(0.0)).sum();
+    let kept: f64 = order[..r]
+        .iter()
+        .map(|&i| eig.eigenvalues[i].max(0.0))
+        .sum();
     // Eigen-PSFs E_k = sum_j K_j V_jk / sqrt(lambda_k); node coefficients sqrt(lambda_k) V_jk.
     let basis: Vec<Vec<f64>> = order[..r]
         .par_iter()

@@ -12,8 +12,8 @@
 //! square lattice). Nodes no source falls under are skipped.
 
 use super::bank::BankPsf;
-use super::field::FieldPsf;
 use super::fftsum;
+use super::field::FieldPsf;
 use super::ideal::Grid;
 use super::kernel::{build, KernelGrid};
 use crate::progress::Progress;
@@ -149,7 +149,11 @@ impl Nodes {
 }
 
 /// The nodes some source falls under (nonzero weight), in list order.
-pub fn used(src: &[Option<(f64, f64, f64)>], nodes: &Nodes, weights: Weights) -> Vec<(usize, usize)> {
+pub fn used(
+    src: &[Option<(f64, f64, f64)>],
+    nodes: &Nodes,
+    weights: Weights,
+) -> Vec<(usize, usize)> {
     let mut hit = vec![false; nodes.len()];
     for &(t, p, e) in src.iter().flatten() {
         if e != 0.0 {
@@ -167,7 +171,13 @@ pub fn used(src: &[Option<(f64, f64, f64)>], nodes: &Nodes, weights: Weights) ->
 
 /// The kernel of `node`: the field's interpolated PSF at the node's angle, turned to its
 /// azimuth.
-pub fn node_kernel(row: &[BankPsf], nodes: &Nodes, node: (usize, usize), kg: &KernelGrid, k: &mut [f64]) {
+pub fn node_kernel(
+    row: &[BankPsf],
+    nodes: &Nodes,
+    node: (usize, usize),
+    kg: &KernelGrid,
+    k: &mut [f64],
+) {
     let (theta, phi) = nodes.at(node);
     let f = FieldPsf::new(
         row,

@@ -24,15 +24,17 @@ pub fn ladder(base: &RenderOptions) -> Vec<RenderOptions> {
     };
     match base.method {
         Method::Exact => vec![base.clone()],
-        Method::Blended | Method::Sectors => [[4, 8], [7, 12], [10, 18], [14, 24], [20, 36], [28, 48]]
-            .iter()
-            .map(|g| {
-                with(&|o| {
-                    o.n_theta = g[0];
-                    o.n_phi = g[1];
+        Method::Blended | Method::Sectors => {
+            [[4, 8], [7, 12], [10, 18], [14, 24], [20, 36], [28, 48]]
+                .iter()
+                .map(|g| {
+                    with(&|o| {
+                        o.n_theta = g[0];
+                        o.n_phi = g[1];
+                    })
                 })
-            })
-            .collect(),
+                .collect()
+        }
         Method::LowRank => [
             (5, [14, 24]),
             (10, [14, 24]),
