@@ -2,15 +2,18 @@
 //! target's contrast at the centre and at the edge of the field, with and without the stray
 //! light; the colour fringes (each wavelength's chief-ray height against 532 nm's, from the
 //! bank); the central bright speckle (the stray light's share of the capture near the axis).
-//! Writes `reports/render/effects.json` and the captures `reports/render/bars{,_no_stray}.png`.
+//! With `--near-bank` (a bank back-simulated for a point at 20 mm, `metafab backsim
+//! --object-distance-mm 20`), the same bars as a flat target 20 mm away, as the seed's scenes
+//! were, through that bank. Rendered by the default method (low-rank). Writes
+//! `reports/render/effects.json` and the captures `reports/render/bars{,_no_stray,_20mm}.png`.
 //!
 //! `cargo run --release --example render_effects -- [--bank out/fisheye140/backsim]
-//! [--period-deg 0.9] [--sectors 7,12]`
+//! [--near-bank out/fisheye140/backsim_d20mm] [--period-deg 0.9]`
 
 use metafab::progress::Progress;
 use metafab::render::bank::Bank;
 use metafab::render::scene::{Extent, Scene};
-use metafab::render::{self, Method, RenderOptions};
+use metafab::render::{self, RenderOptions};
 
 fn arg(name: &str, default: &str) -> String {
     let a: Vec<String> = std::env::args().collect();
@@ -43,10 +46,7 @@ fn main() -> metafab::Result<()> {
         "out/fisheye140/backsim",
     )))?;
     let period: f64 = arg("--period-deg", "0.9").parse().expect("--period-deg");
-    let sec: Vec<usize> = arg("--sectors", "7,12")
-        .split(',')
-        .map(|s| s.parse().expect("sectors"))
-        .collect();
+    let near_dir = arg("--near-bank", "out/fisheye140/backsim_d20mm");
     // The bar target spans the field to its corners (70 deg): 16 scene pixels per period.
     let full = 98.99;
     let side = (full / period * 16.0).round() as usize;
@@ -58,9 +58,7 @@ fn main() -> metafab::Result<()> {
         },
     )?;
     let base = RenderOptions {
-        method: Method::Blended,
-        n_theta: sec[0],
-        n_phi: sec[1],
+        estimate_samples: 400,
         sensor: render::sensor::SensorOptions {
             noise: false,
             ..Default::default()
@@ -77,6 +75,29 @@ fn main() -> metafab::Result<()> {
         },
         &Progress::hidden(),
     )?;
+    // The same bars as a flat target 20 mm away, through the bank for that distance, its
+    // width chosen so the bars' angular period at the centre is the angular target's
+    // (width / distance = the angular width in rad; a flat target's period shrinks off axis
+    // as cos^2 theta, so only the centre is compared).
+    let near = if std::path::Path::new(&near_dir).join("mtf.json").is_file() {
+        let nb = Bank::load(std::path::Path::new(&near_dir))?;
+        let d_mm = nb.object_distance_mm.unwrap_or(f64::INFINITY);
+        let width = d_mm * full.to_radians();
+        let planar = Scene::builtin(
+            "bars",
+            side,
+            Extent::Planar {
+                width_mm: width,
+                distance_mm: d_mm,
+            },
+        )?;
+        Some((
+            d_mm,
+            render::render(&nb, &planar, &base, &Progress::hidden())?,
+        ))
+    } else {
+        None
+    };
     let m = with.pixels;
     let c0 = m / 2;
     let wi = bank.wavelength(532.0).expect("532 nm");
@@ -97,6 +118,7 @@ fn main() -> metafab::Result<()> {
             "centre_without_stray": contrast(&without, ch, c0, c0, h),
             "edge_60deg_with_stray": contrast(&with, ch, ex, ey, h),
             "edge_60deg_without_stray": contrast(&without, ch, ex, ey, h),
+            "centre_20mm": near.as_ref().map(|(_, c)| contrast(c, ch, c.pixels / 2, c.pixels / 2, h)),
         });
         println!("{v}");
         rows.push(v);
@@ -133,7 +155,11 @@ fn main() -> metafab::Result<()> {
     }
     std::fs::create_dir_all("reports/render").ok();
     let bits = 8;
-    for (c, stem) in [(&with, "bars"), (&without, "bars_no_stray")] {
+    let mut outs = vec![(&with, "bars"), (&without, "bars_no_stray")];
+    if let Some((_, c)) = &near {
+        outs.push((c, "bars_20mm"));
+    }
+    for (c, stem) in outs {
         let dir =
             std::env::temp_dir().join(format!("metafab_effects_{stem}_{}", std::process::id()));
         let files = render::write(c, bits, &dir)?;
@@ -143,8 +169,13 @@ fn main() -> metafab::Result<()> {
     metafab::io::write_json(
         "reports/render/effects.json",
         &serde_json::json!({
-            "definition": "bar target (vertical bars, period `period_deg` of field) rendered with the blended method at `sectors`, no noise: contrast (max - min) / (max + min) of the column profile in a 25 x 25 pixel window at the centre and at 60 deg on the diagonal, with and without the stray light; speckle = the stray light's share of the G channel within 50 um of the axis; fringes = chief-ray height at each wavelength minus 532 nm's, per simulated field (um, radial)",
-            "period_deg": period, "sectors": sec, "scene_pixels": side,
+            "definition": "bar target (vertical bars, period `period_deg` of field) rendered with the default method (low-rank), no noise, error against exact superposition estimated at 400 sampled pixels (`estimated_error`): contrast (max - min) / (max + min) of the column profile in a 25 x 25 pixel window at the centre and at 60 deg on the diagonal, with and without the stray light, and at the centre for the same bars as a flat target 20 mm away (same angular period at the centre) through the bank for that distance (`centre_20mm`, where a near bank was given); speckle = the stray light's share of the G channel within 50 um of the axis; fringes = chief-ray height at each wavelength minus 532 nm's, per simulated field (um, radial)",
+            "period_deg": period, "scene_pixels": side,
+            "method": with.report.method, "method_settings": with.report.method_settings,
+            "estimated_error": with.report.estimated_error,
+            "estimated_error_se": with.report.estimated_error_se,
+            "near_distance_mm": near.as_ref().map(|(d, _)| *d),
+            "near_estimated_error": near.as_ref().and_then(|(_, c)| c.report.estimated_error),
             "contrast": rows, "speckle_share_50um": speckle, "fringes": fringes,
             "seed_hardware_contrast": {"centre": 0.062, "edge": 0.313, "source": "seed paper (BRIEF.md): bar target on hardware, before restoration"},
         }),

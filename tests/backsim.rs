@@ -740,11 +740,25 @@ fn metafab_run_runs_every_stage_then_skips_unchanged_ones() {
         .collect();
     assert_eq!(
         stages,
-        ["design", "layout", "verify", "backsim", "compare-mtf"]
+        [
+            "design",
+            "layout",
+            "verify",
+            "backsim",
+            "render",
+            "compare-mtf"
+        ]
     );
-    assert!(rec["stages"].as_array().unwrap()[..4]
+    assert!(rec["stages"].as_array().unwrap()[..5]
         .iter()
         .all(|s| s["ran"] == true));
+    // The render the run ends with: this lens is simulated at one field, so no scene can be
+    // placed; the stage says so and writes nothing.
+    let render = &rec["stages"].as_array().unwrap()[4];
+    assert!(
+        render["summary"].as_str().unwrap().starts_with("skipped") && !d.join("o/render").exists(),
+        "{render}"
+    );
     assert_eq!(rec["pass"], true);
     assert!(rec["stages"]
         .as_array()
@@ -785,6 +799,7 @@ fn metafab_run_runs_every_stage_then_skips_unchanged_ones() {
     assert_eq!(second.status.code(), first.status.code());
     let rec: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("o/run.json")).unwrap()).unwrap();
+    // (The render stage, having written nothing, looks at the bank again: a no-op here.)
     assert!(rec["stages"].as_array().unwrap()[..4]
         .iter()
         .all(|s| s["ran"] == false));

@@ -350,6 +350,25 @@ fn with_one_psf_everywhere_every_method_is_a_plain_convolution() {
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     assert!(worst <= 1e-3 * peak, "exact vs plain: {worst:e}");
+    // Low-rank: every node kernel is the same up to the turned interpolant (about 1e-4 of the
+    // peak, as for the sectors above), so a few eigen-PSFs hold them all and the image is the
+    // plain convolution to the same 1e-3.
+    let (lr, tr) = lowrank::render(&one, &g, &kg, &src, &nodes, 5, &Progress::hidden());
+    let worst = lr
+        .iter()
+        .zip(&plain)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst <= 1e-3 * peak,
+        "low-rank vs plain: {worst:e} ({tr:?})"
+    );
+    assert!(tr.energy_left < 1e-9, "{tr:?}");
+    // Ring: the plain convolution apart from the polar resampling (its convergence is
+    // `ring_convolution_converges_to_exact_superposition_at_second_order`).
+    let (rg, _) = ring::render(&one, &g, &kg, &src, &c, 4.0, &Progress::hidden());
+    let e = render::relative_l2(&[rg, vec![], vec![]], &[plain.clone(), vec![], vec![]]);
+    assert!(e < 5e-3, "ring vs plain: {e:e}");
 }
 
 /// Power: every method's image holds the sources' PSF power when no kernel leaves the grid.
@@ -396,7 +415,20 @@ fn power_is_conserved_by_every_method() {
     .0
     .iter()
     .sum();
-    for (name, got) in [("exact", ex), ("blended", bl)] {
+    let lr: f64 = lowrank::render(&r, &g, &kg, &src, &nodes, 8, &Progress::hidden())
+        .0
+        .iter()
+        .sum();
+    let rg: f64 = ring::render(&r, &g, &kg, &src, &c, 1.0, &Progress::hidden())
+        .0
+        .iter()
+        .sum();
+    for (name, got) in [
+        ("exact", ex),
+        ("blended", bl),
+        ("low-rank", lr),
+        ("ring", rg),
+    ] {
         assert!((got / want - 1.0).abs() < 2e-3, "{name}: {got} vs {want}");
     }
 }

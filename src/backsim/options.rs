@@ -131,7 +131,7 @@ pub fn object_distance_um(flag: &str, distance_mm: f64) -> Result<f64> {
         return Err(Error::input(
             flag,
             "object_distance_mm",
-            format!("{distance_mm} (allowed: a finite distance in front of the aperture face, {lo} to {hi} mm; leave it out for an object at infinity)"),
+            format!("{distance_mm} (allowed: a finite distance in front of the aperture face, {lo} to {hi} mm; leave it out for a distant object, a plane wave)"),
         ));
     }
     Ok(distance_mm * 1e3)

@@ -166,7 +166,7 @@ pub struct Definitions {
 impl Default for Definitions {
     fn default() -> Self {
         Definitions {
-            psf: "intensity |u|^2 on the pixel plane (unit-amplitude incident plane wave; with object_distance_mm D the spherical wave (R0 / R) exp(i k (R - R0)) of a point at x = -D tan(theta), D in front of the aperture face, unit amplitude at the aperture centre, the sensor left at the infinity focus), TE and TM averaged, in a +-psf_half_width window around the predicted image point".into(),
+            psf: "intensity |u|^2 on the pixel plane (unit-amplitude incident plane wave; with object_distance_mm D the spherical wave (R0 / R) exp(i k (R - R0)) of a point at x = -D tan(theta), D in front of the aperture face, unit amplitude at the aperture centre, the sensor left where it focuses a distant object), TE and TM averaged, in a +-psf_half_width window around the predicted image point".into(),
             mtf: "|FT of the line-spread function| normalised at 0, from the PSF window; tangential along x (plane of the field tilt), sagittal along y; [cycles_per_mm, value]".into(),
             diffraction_limit: "(2/pi)[acos s - s sqrt(1-s^2)], s = v/v_c, v_c = 2 NA/lambda with NA_t, NA_s the half-spreads of the air direction cosines s_x, s_y of the rays from the aperture's shadow on the metasurface to the image point".into(),
             strehl_excl_post_loss: "PSF peak (3x3 paraboloid) / (P_t pi NA_t NA_s / lambda^2), P_t the power transmitted by the posts: post loss (1 - |t|^2, power.post_loss) is NOT in this Strehl; the light the posts transmit but scatter out of focus, including the cells' higher orders, is".into(),

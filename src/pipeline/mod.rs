@@ -180,6 +180,15 @@ pub fn run(
             vec![f("backsim/mtf.json"), f("backsim/psf")],
             pdk_id.clone(),
         ),
+        (
+            "render",
+            vec![recipe_file.clone(), f("backsim/mtf.json")],
+            ["capture.png", "capture.npy", "render.json"]
+                .iter()
+                .map(|n| f(&format!("render/{}/{n}", crate::render::stage::SCENE)))
+                .collect(),
+            format!("metafab {exe_id}"),
+        ),
     ];
     let mut record = RunRecord {
         recipe: recipe.path.display().to_string(),
@@ -267,6 +276,39 @@ pub fn run(
                     ),
                     out.drc.pass,
                 )
+            }
+            "render" => {
+                let p = progress("render", 0);
+                let c = crate::render::stage::run(sys, dir, &p)?;
+                p.finish();
+                match c {
+                    None => (
+                        "skipped: the bank cannot place a scene (fewer than two fields, or chief-ray heights that do not rise)".to_string(),
+                        true,
+                    ),
+                    Some(c) => {
+                        let r = &c.report;
+                        let closure = r
+                            .power_budget
+                            .closure
+                            .iter()
+                            .fold(0.0f64, |a, &b| a.max(b.abs()));
+                        (
+                            format!(
+                                "{}: {} x {} px, {:?}, {} wavelengths, estimated error {:.4} +- {:.4}, power closure {:.1e}",
+                                crate::render::stage::SCENE,
+                                r.pixels,
+                                r.pixels,
+                                r.method,
+                                r.wavelengths_used.len(),
+                                r.estimated_error.unwrap_or(f64::NAN),
+                                r.estimated_error_se.unwrap_or(f64::NAN),
+                                closure
+                            ),
+                            true,
+                        )
+                    }
+                }
             }
             _ => {
                 let p = progress("backsim", 1);

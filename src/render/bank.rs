@@ -38,6 +38,48 @@ impl BankPsf {
         self.intensity.iter().sum::<f64>() * self.pitch_um * self.pitch_um
     }
 
+    /// Power of the window's samples farther than `r_um` from the chief-ray point.
+    pub fn power_outside(&self, r_um: f64) -> f64 {
+        let k = (self.m / 2) as f64;
+        let dx = self.centre_um - self.chief_um;
+        let mut out = 0.0;
+        for (i, v) in self.intensity.iter().enumerate() {
+            let x = ((i % self.m) as f64 - k) * self.pitch_um + dx;
+            let y = ((i / self.m) as f64 - k) * self.pitch_um;
+            if x * x + y * y > r_um * r_um {
+                out += v;
+            }
+        }
+        out * self.pitch_um * self.pitch_um
+    }
+
+    /// The smallest radius about the chief-ray point outside which at most `frac` of the
+    /// window's power lies (um).
+    pub fn radius_containing(&self, frac: f64) -> f64 {
+        let k = (self.m / 2) as f64;
+        let dx = self.centre_um - self.chief_um;
+        let mut s: Vec<(f64, f64)> = self
+            .intensity
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| {
+                let x = ((i % self.m) as f64 - k) * self.pitch_um + dx;
+                let y = ((i / self.m) as f64 - k) * self.pitch_um;
+                (x.hypot(y), v)
+            })
+            .collect();
+        s.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let total: f64 = self.intensity.iter().sum();
+        let mut outside = 0.0;
+        for &(r, v) in &s {
+            if outside + v > frac * total {
+                return r;
+            }
+            outside += v;
+        }
+        0.0
+    }
+
     /// Bilinear value at `(x, y)` in window coordinates relative to the chief-ray point
     /// (`x` outward along the field's radius); 0 outside the window.
     #[inline]
@@ -139,7 +181,7 @@ impl Bank {
                 return Err(Error::input(
                     &json,
                     "object_distance_mm",
-                    format!("{d}: allowed: a finite distance > 0 mm, or null for infinity"),
+                    format!("{d}: allowed: a finite distance > 0 mm, or null for a distant object"),
                 ));
             }
         }

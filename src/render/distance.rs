@@ -123,12 +123,12 @@ impl DistanceCriterion {
     /// One line for `render.json`'s warnings: the numbers behind the choice of bank.
     pub fn describe(&self) -> String {
         format!(
-            "flat scene at {d} mm: {verdict} (criterion: a perfect lens keeps sinc^2(k a^2 / (4 D)) = {r:.3} of its on-axis intensity, threshold {t}, at {wl:.0} nm, the shortest wavelength rendered; a = {a} um, extra wavefront a^2 / (2 D) = {w:.3} um; infinity is negligible from {dmin:.1} mm); the image lies {dz:.2} um behind the infinity focus (Newton f^2 / D, f = {f:.0} um) against a depth of focus of {dof:.1} um (lambda / (2 NA^2), NA = a / f)",
+            "flat scene at {d} mm: {verdict} (criterion: a perfect lens keeps sinc^2(k a^2 / (4 D)) = {r:.3} of its on-axis intensity, threshold {t}, at {wl:.0} nm, the shortest wavelength rendered; a = {a} um, extra wavefront a^2 / (2 D) = {w:.3} um; a distant object's bank stands in from {dmin:.1} mm); the image lies {dz:.2} um behind the focus of a distant object (Newton f^2 / D, f = {f:.0} um) against a depth of focus of {dof:.1} um (lambda / (2 NA^2), NA = a / f)",
             d = self.distance_mm,
             verdict = if self.infinity_ok {
-                "the PSF bank for an object at infinity stands in for it"
+                "the PSF bank for a distant object stands in for it"
             } else {
-                "infinity is not negligible; the bank simulated at this distance is used"
+                "a distant object's bank does not stand in; the bank simulated at this distance is used"
             },
             r = self.on_axis_ratio,
             t = NEGLIGIBLE_RATIO,
@@ -165,7 +165,11 @@ pub fn check_bank(bank: &Bank, wanted_mm: Option<f64>) -> Result<()> {
     if same {
         return Ok(());
     }
-    let show = |d: Option<f64>| d.map_or("infinity".to_string(), |d| format!("{d} mm"));
+    let show = |d: Option<f64>| {
+        d.map_or("a distant object (no distance)".to_string(), |d| {
+            format!("{d} mm")
+        })
+    };
     Err(Error::input(
         bank.dir.join("mtf.json"),
         "object_distance_mm",

@@ -7,10 +7,15 @@
 //! exposes and digitises ([`sensor`]).
 //!
 //! Methods ([`Method`]): `exact` superposition (each source its own kernel; the reference),
-//! `blended` sectors (Nagy and O'Leary 1998) and `sectors` (the seed's Eq. 1 as written, hard
-//! sector masks). Units: lengths um, angles rad inside (deg in files), power in the PSF's
-//! units (|u|^2 um^2 of a unit-amplitude wave, i.e. per unit aperture-plane irradiance) times
-//! the scene's radiance (linear, display units) times sr.
+//! `low-rank` eigen-PSFs (Lauer 2002, Flicker and Denis 2005; the default, chosen from
+//! `reports/render/speed_accuracy.png`), `blended` sectors (Nagy and O'Leary 1998), `sectors`
+//! (the seed's Eq. 1 as written, hard sector masks) and `ring` convolution (Kohli et al.
+//! 2025). The error of any of them is estimated by exact superposition gathered at sampled
+//! pixels ([`estimate`]); [`tolerance`] chooses a method's setting for a requested error.
+//!
+//! Units: lengths um, angles rad inside (deg in files), power in the PSF's units (|u|^2 um^2
+//! of a unit-amplitude wave, i.e. per unit aperture-plane irradiance) times the scene's
+//! radiance (linear, display units) times sr.
 
 pub mod bank;
 pub mod bayer;
@@ -28,6 +33,7 @@ pub mod ring;
 pub mod scene;
 pub mod sectors;
 pub mod sensor;
+pub mod stage;
 pub mod stray;
 pub mod targets;
 pub mod tolerance;
@@ -96,6 +102,9 @@ pub struct RenderOptions {
     /// Leave out wavelengths whose share of every channel is below this (their share is
     /// counted in the budget as `dropped`); 0 keeps every wavelength the channels see.
     pub drop_share: f64,
+    /// Cut the kernels' support where at most this fraction of every PSF window's power lies
+    /// beyond (counted in the budget as `support_cut`); 0 keeps the whole window.
+    pub support_cut: f64,
 }
 
 impl Default for RenderOptions {
@@ -118,6 +127,7 @@ impl Default for RenderOptions {
             estimate_samples: 0,
             estimate_seed: 7,
             drop_share: 0.0,
+            support_cut: 0.0,
         }
     }
 }
@@ -135,6 +145,9 @@ pub struct PowerBudget {
     pub reaching_pixel_plane: Vec<f64>,
     /// In the PSF windows (kernels before any cut).
     pub psf_windows: Vec<f64>,
+    /// At most this much of the windows' power lies beyond the kernels' support when it is
+    /// cut (`support_cut` option; zeros otherwise).
+    pub support_cut: Vec<f64>,
     /// Stray light laid on the grid, and what of it fell off the grid.
     pub stray_on_grid: Vec<f64>,
     pub stray_off_grid: Vec<f64>,
@@ -180,6 +193,8 @@ pub struct RenderReport {
     /// render, or none).
     pub estimated_error_se: Option<f64>,
     pub estimate_samples: usize,
+    /// Wall time of the estimate's exact gather (s; included in `seconds`).
+    pub estimate_seconds: f64,
     pub power_budget: PowerBudget,
     pub electrons_per_unit_power: f64,
     /// The colour filter array's demosaic (an RGGB Bayer mosaic, R at (0, 0)); null: three
@@ -235,7 +250,18 @@ fn plan(
         .flatten()
         .map(|p| (p.m / 2) as f64 * p.pitch_um)
         .fold(0.0, f64::max);
-    let kg = KernelGrid::covering(cell, hw);
+    let mut kg = KernelGrid::covering(cell, hw);
+    if opts.support_cut > 0.0 {
+        // The PSF support cut where at most `support_cut` of each window's power lies beyond:
+        // the kernels' square holds the disc of that radius.
+        let r = bank
+            .psfs
+            .iter()
+            .flatten()
+            .map(|p| p.radius_containing(opts.support_cut))
+            .fold(0.0, f64::max);
+        kg.half = kg.half.min((r / cell).ceil() as usize + 1);
+    }
     let mut r_max = 0.0f64;
     for row in &bank.psfs {
         let c = HeightCurve::new(row).ok_or_else(|| {
@@ -269,6 +295,7 @@ pub fn render(
         aperture: Vec::new(),
         reaching_pixel_plane: Vec::new(),
         psf_windows: Vec::new(),
+        support_cut: Vec::new(),
         stray_on_grid: Vec::new(),
         stray_off_grid: Vec::new(),
         rendered: Vec::new(),
@@ -300,6 +327,7 @@ pub fn render(
         Vec::new()
     };
     let mut est_m = vec![[0.0f64; 3]; samples.len()];
+    let mut est_seconds = 0.0;
     let mut est_x = vec![[0.0f64; 3]; samples.len()];
     let pixel_sum = |img: &[f64], p: usize| -> f64 {
         let o = opts.oversample;
@@ -380,18 +408,25 @@ pub fn render(
             }
         };
         // The budget of this wavelength.
-        // Per simulated field: [aperture, reaching the pixel plane, PSF window] power.
-        let totals: Vec<[f64; 3]> = row
+        // Per simulated field: [aperture, reaching the pixel plane, PSF window, beyond the
+        // kernel's inscribed disc (an upper bound on what the support cut drops)] power.
+        let r_kernel = (kg.half as f64 + 0.5) * kg.cell_um;
+        let totals: Vec<[f64; 4]> = row
             .iter()
             .map(|p| {
                 [
                     p.aperture_power,
                     p.power() + p.stray.power.iter().sum::<f64>(),
                     p.power(),
+                    if opts.support_cut > 0.0 {
+                        p.power_outside(r_kernel)
+                    } else {
+                        0.0
+                    },
                 ]
             })
             .collect();
-        let (mut ap, mut reach, mut win) = (0.0, 0.0, 0.0);
+        let (mut ap, mut reach, mut win, mut cut) = (0.0, 0.0, 0.0, 0.0);
         for &(theta, _, e) in src.iter().flatten() {
             let f = field::FieldPsf::new(row, theta.to_degrees()).expect("within the bank");
             let (ka, kb) = (f.index_a(row), f.index_b(row));
@@ -399,6 +434,7 @@ pub fn render(
             ap += e * lerp(0);
             reach += e * lerp(1);
             win += e * lerp(2);
+            cut += e * lerp(3);
         }
         let before: Vec<f64> = samples.iter().map(|&p| pixel_sum(&img, p)).collect();
         let (on, off) = if opts.stray {
@@ -411,6 +447,7 @@ pub fn render(
         budget.aperture.push(ap);
         budget.reaching_pixel_plane.push(reach);
         budget.psf_windows.push(win);
+        budget.support_cut.push(cut);
         budget.stray_on_grid.push(on);
         budget.stray_off_grid.push(off);
         budget.rendered.push(total);
@@ -420,6 +457,7 @@ pub fn render(
             0.0
         });
         if !samples.is_empty() {
+            let te = Instant::now();
             let x = estimate::exact_at(row, &grid, &kg, &src, opts.oversample, &samples);
             for (i, &p) in samples.iter().enumerate() {
                 let after = pixel_sum(&img, p);
@@ -428,6 +466,7 @@ pub fn render(
                     est_x[i][k] += resp[k] * (x[i] + after - before[i]);
                 }
             }
+            est_seconds += te.elapsed().as_secs_f64();
         }
         for k in 0..3 {
             if resp[k] > 0.0 {
@@ -494,6 +533,7 @@ pub fn render(
         estimated_error: (!samples.is_empty()).then_some(est.0),
         estimated_error_se: (!samples.is_empty()).then_some(est.1),
         estimate_samples: samples.len(),
+        estimate_seconds: est_seconds,
         power_budget: budget,
         electrons_per_unit_power: gain,
         demosaic: opts.sensor.bayer,
@@ -504,7 +544,7 @@ pub fn render(
             "capture.npy": "linear irradiance per channel [pixels, pixels, 3] (R, G, B), power per um^2 in the PSF's units x the scene's radiance x sr; the sensor's channel responses weighted so a white scene through a perfect lens gives equal channels",
             "capture.png": "the sensor's digital numbers (linear, not gamma-encoded) after exposure, shot and read noise and quantisation",
             "upright": "the capture is shown upright: the sensor's 180 degree image rotation undone, as a camera's readout does",
-            "power_budget": "per wavelength: power for the scene (sum over sources of L cos(theta) dOmega x the field's figure), before channel weights; closure = rendered / (psf_windows + stray_on_grid) - 1",
+            "power_budget": "per wavelength: power for the scene (sum over sources of L cos(theta) dOmega x the field's figure), before channel weights; closure = rendered / (psf_windows + stray_on_grid) - 1, which with a support cut includes it (at most support_cut / psf_windows); wavelengths left out by a tolerance are in dropped_nm with their largest channel share",
             "demosaic": "null: every pixel measures R, G and B; bilinear or malvar: an RGGB Bayer mosaic (R at column 0, row 0 of capture.png, B at (1, 1)) of the binned channels before noise, each pixel exposed and digitised in its one channel, the digital numbers demosaiced by bilinear interpolation or Malvar-He-Cutler 2004 (render::bayer); capture.npy keeps the three full channels before the mosaic",
             "spectra": "assumptions, not measured: display primaries and sensor responses are Gaussians (render::colour)",
         }),
@@ -574,18 +614,4 @@ pub fn relative_l2(a: &[Vec<f64>; 3], b: &[Vec<f64>; 3]) -> f64 {
     } else {
         0.0
     }
-}
-
-/// The bank is for an object at infinity; a flat scene at `distance_mm` images behind that
-/// focus by Newton's dz = f^2 / D (f = dr/dtheta on the axis at the design wavelength, the
-/// image-side focal length in the cover's medium): stated, with the depth of focus
-/// lambda / (2 NA^2) it is compared against.
-pub fn defocus_warning(bank: &Bank, distance_mm: f64) -> String {
-    let i = bank.wavelength(532.0).unwrap_or(0);
-    let f_um = HeightCurve::new(&bank.psfs[i]).map_or(f64::NAN, |c| c.eval(0.0).1);
-    let dz = f_um * f_um / (distance_mm * 1000.0);
-    format!(
-        "the PSF bank is for an object at infinity; at {distance_mm} mm the image lies about {dz:.1} um behind that focus (Newton, f = {f_um:.0} um) against a depth of focus of about {:.1} um (0.532 um / (2 x 0.167^2)): finite-distance PSFs are not simulated yet",
-        0.532 / (2.0 * 0.167f64.powi(2))
-    )
 }

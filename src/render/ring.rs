@@ -73,8 +73,8 @@ pub fn render(
     };
     // Splat the sources' power onto the polar nodes.
     let mut p = vec![0.0; n_src * n_phi];
-    for c in 0..n * n {
-        let Some((_, _, e)) = src[c] else { continue };
+    for (c, s) in src.iter().enumerate() {
+        let Some((_, _, e)) = *s else { continue };
         if e == 0.0 {
             continue;
         }

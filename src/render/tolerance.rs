@@ -3,7 +3,8 @@
 //! rung with its error estimated by exact superposition at sampled pixels
 //! ([`super::estimate`]), until the estimate plus twice its standard error is within the
 //! tolerance. Wavelengths whose share of every channel is below a tenth of the tolerance are
-//! left out (and counted). Cheap rungs come first, so the render costs little more than the
+//! left out, and the PSFs' support is cut where at most a tenth of the tolerance of each
+//! window's power lies beyond (both counted in the power budget). Cheap rungs come first, so the render costs little more than the
 //! setting it needs.
 
 use super::{render, Capture, Method, RenderOptions};
@@ -79,6 +80,7 @@ pub fn render_within(
     for (i, mut o) in rungs.into_iter().enumerate() {
         o.estimate_samples = o.estimate_samples.max(SAMPLES);
         o.drop_share = tol / 10.0;
+        o.support_cut = tol / 10.0;
         let mut cap = render(bank, scene, &o, progress)?;
         let r = &cap.report;
         let (e, se) = (
