@@ -1,0 +1,5 @@
+//! Restoration (issue 14, in progress): the restorers that undo the blur of the masks' PSF
+//! bank and the image-quality metrics that judge them. Built so far: shift-invariant Wiener
+//! deconvolution ([`wiener`]).
+
+pub mod wiener;

@@ -1,0 +1,161 @@
+//! Wiener deconvolution against exact answers: the noiseless inverse recovers a scene made of
+//! frequencies where the MTF is above 0.1; on a synthetic stationary Gaussian scene with white
+//! noise, the Wiener filter with the true spectra reaches its closed-form mean square error and
+//! beats the same filter with its regularisation halved or doubled (the MMSE property).
+
+use metafab::restore::wiener::Wiener;
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+
+const S: usize = 64;
+
+/// A normalised Gaussian kernel of RMS width `sigma` samples, `side` a side.
+fn gaussian(side: usize, sigma: f64) -> Vec<f64> {
+    let h = (side / 2) as f64;
+    let mut k: Vec<f64> = (0..side * side)
+        .map(|i| {
+            let (x, y) = ((i % side) as f64 - h, (i / side) as f64 - h);
+            (-(x * x + y * y) / (2.0 * sigma * sigma)).exp()
+        })
+        .collect();
+    let t: f64 = k.iter().sum();
+    k.iter_mut().for_each(|v| *v /= t);
+    k
+}
+
+/// Circular convolution by the direct sum (independent of the FFT under test).
+fn convolve(x: &[f64], k: &[f64], side: usize) -> Vec<f64> {
+    let h = (side / 2) as isize;
+    let mut y = vec![0.0; S * S];
+    for j in 0..S {
+        for i in 0..S {
+            let mut a = 0.0;
+            for ky in 0..side {
+                for kx in 0..side {
+                    let xi = (i as isize - (kx as isize - h)).rem_euclid(S as isize) as usize;
+                    let yj = (j as isize - (ky as isize - h)).rem_euclid(S as isize) as usize;
+                    a += k[ky * side + kx] * x[yj * S + xi];
+                }
+            }
+            y[j * S + i] = a;
+        }
+    }
+    y
+}
+
+#[test]
+fn noiseless_inverse_recovers_the_scene_where_the_mtf_is_above_a_tenth() {
+    let k = gaussian(9, 1.2);
+    let w = Wiener::new(&k, 9, S).unwrap();
+    let dc = w.spectrum()[0].norm();
+    let mtf = |kx: usize, ky: usize| w.spectrum()[kx * S + ky].norm() / dc;
+    // Cosines at frequencies (cycles per 64 samples) where the MTF is above 0.1, and one where
+    // it is not (the inverse leaves that one out).
+    let inside = [(0usize, 0usize), (3, 1), (5, 4), (0, 7), (9, 2)];
+    for &(a, b) in &inside {
+        assert!(mtf(a, b) > 0.1, "MTF {} at ({a}, {b})", mtf(a, b));
+    }
+    let outside = (20usize, 13usize);
+    assert!(mtf(outside.0, outside.1) < 0.1);
+    let wave = |fx: usize, fy: usize, i: usize| {
+        let (x, y) = ((i % S) as f64, (i / S) as f64);
+        (std::f64::consts::TAU * (fx as f64 * x + fy as f64 * y) / S as f64).cos()
+    };
+    let scene: Vec<f64> = (0..S * S)
+        .map(|i| inside.iter().map(|&(a, b)| wave(a, b, i)).sum::<f64>())
+        .collect();
+    let y = convolve(&scene, &k, 9);
+    let x = w.inverse_band(&y, 0.1).unwrap();
+    let peak = scene.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+    let worst = x
+        .iter()
+        .zip(&scene)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    eprintln!("noiseless inverse: worst error {worst:.2e} of peak {peak}");
+    assert!(worst <= 1e-3 * peak, "recovered to {worst:e} of {peak}");
+    // The frequency the blur took (MTF below 0.1) is not recovered: it stays out.
+    let with: Vec<f64> = (0..S * S)
+        .map(|i| scene[i] + wave(outside.0, outside.1, i))
+        .collect();
+    let x2 = w.inverse_band(&convolve(&with, &k, 9), 0.1).unwrap();
+    let worst = x2
+        .iter()
+        .zip(&scene)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(worst <= 1e-3 * peak, "the cut frequency leaked: {worst:e}");
+}
+
+#[test]
+fn wiener_with_the_true_spectra_is_the_mmse_estimate_of_a_gaussian_scene() {
+    // Scene: white Gaussian noise shaped by a Gaussian filter g, so its spectral density is
+    // |G(f)|^2 exactly (the DFT of the discrete g). Blur h, white noise of variance s2.
+    let g = gaussian(15, 2.0);
+    let gw = Wiener::new(&g, 15, S).unwrap();
+    let idx = |f: f64| ((f * S as f64).round() as isize).rem_euclid(S as isize) as usize;
+    let psd = |fx: f64, fy: f64| gw.spectrum()[idx(fx) * S + idx(fy)].norm_sqr();
+    let h = gaussian(9, 1.5);
+    let w = Wiener::new(&h, 9, S).unwrap();
+    let s2 = 1e-4;
+    let want = w.mse(s2, &psd);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(2026);
+    let unit = Normal::new(0.0, 1.0).unwrap();
+    let (mut true_mse, mut half, mut double) = (0.0, 0.0, 0.0);
+    let m = 40;
+    for _ in 0..m {
+        let white: Vec<f64> = (0..S * S).map(|_| unit.sample(&mut rng)).collect();
+        let x = convolve(&white, &g, 15);
+        let mut y = convolve(&x, &h, 9);
+        for v in &mut y {
+            *v += s2.sqrt() * unit.sample(&mut rng);
+        }
+        let err = |est: Vec<f64>| {
+            est.iter()
+                .zip(&x)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>()
+                / (S * S) as f64
+        };
+        true_mse += err(w.apply(&y, s2, &psd).unwrap()) / m as f64;
+        half += err(w.apply(&y, 0.5 * s2, &psd).unwrap()) / m as f64;
+        double += err(w.apply(&y, 2.0 * s2, &psd).unwrap()) / m as f64;
+    }
+    eprintln!(
+        "MSE: closed form {want:.4e}, empirical {true_mse:.4e}; regularisation x0.5 {half:.4e}, x2 {double:.4e}"
+    );
+    // 40 realisations of 4096 samples (correlated over a few samples): the empirical MSE is
+    // within a few per cent of its expectation.
+    assert!(
+        (true_mse / want - 1.0).abs() < 0.05,
+        "empirical {true_mse:e} vs closed form {want:e}"
+    );
+    assert!(
+        half > true_mse && double > true_mse,
+        "MMSE: {true_mse:e} vs half {half:e}, double {double:e}"
+    );
+    // And the signal is far above the error: the test measures the filter, not noise alone.
+    let var: f64 = (0..S * S)
+        .map(|i| {
+            let (fx, fy) = (
+                metafab::restore::wiener::frequency(i / S, S),
+                metafab::restore::wiener::frequency(i % S, S),
+            );
+            psd(fx, fy)
+        })
+        .sum::<f64>()
+        / (S * S) as f64;
+    assert!(want < 0.5 * var, "MSE {want:e} vs scene variance {var:e}");
+}
+
+#[test]
+fn bad_sizes_are_one_line_errors() {
+    assert!(Wiener::new(&[1.0; 4], 2, 8).is_err());
+    let w = Wiener::new(&gaussian(3, 1.0), 3, 8).unwrap();
+    let e = w
+        .apply(&[0.0; 10], 1.0, &|_, _| 1.0)
+        .unwrap_err()
+        .to_string();
+    assert!(!e.contains('\n') && e.contains("8 x 8"), "{e}");
+    assert!(w.apply(&[0.0; 64], f64::NAN, &|_, _| 1.0).is_err());
+}
