@@ -34,8 +34,9 @@ mod distance;
 // The Eq. 1 image simulator against exact answers on synthetic PSF banks.
 mod render;
 
-// Restoration against exact answers: Wiener's noiseless inverse and its MMSE property.
-mod restore_wiener;
+// Restoration against exact answers: Wiener (noiseless inverse, MMSE), Richardson-Lucy (flux,
+// likelihood, discrepancy stop).
+mod restore;
 
 // One PDK for every command: resolution order, the recipe's library in every report, a copied
 // binary with the built-in PDK.

@@ -1,7 +1,9 @@
-//! Wiener deconvolution against exact answers: the noiseless inverse recovers a scene made of
+//! Restoration against exact answers. Wiener: the noiseless inverse recovers a scene made of
 //! frequencies where the MTF is above 0.1; on a synthetic stationary Gaussian scene with white
 //! noise, the Wiener filter with the true spectra reaches its closed-form mean square error and
 //! beats the same filter with its regularisation halved or doubled (the MMSE property).
+//! Richardson-Lucy: keeps the flux and never lowers the Poisson likelihood; the discrepancy
+//! principle stops it at the noise level without looking at the scene.
 
 use metafab::restore::wiener::Wiener;
 use rand::SeedableRng;
@@ -158,4 +160,94 @@ fn bad_sizes_are_one_line_errors() {
         .to_string();
     assert!(!e.contains('\n') && e.contains("8 x 8"), "{e}");
     assert!(w.apply(&[0.0; 64], f64::NAN, &|_, _| 1.0).is_err());
+}
+
+/// A positive scene (bars on a floor), its blur by `k` and Gaussian noise of variance `s2`
+/// (clipped at 0), from `seed`.
+fn noisy_bars(k: &[f64], side: usize, s2: f64, seed: u64) -> (Vec<f64>, Vec<f64>) {
+    let scene: Vec<f64> = (0..S * S)
+        .map(|i| if (i % S / 4) % 2 == 0 { 1.0 } else { 0.2 })
+        .collect();
+    let mut y = convolve(&scene, k, side);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let unit = Normal::new(0.0, 1.0).unwrap();
+    for v in &mut y {
+        *v = (*v + s2.sqrt() * unit.sample(&mut rng)).max(0.0);
+    }
+    (scene, y)
+}
+
+#[test]
+fn richardson_lucy_keeps_the_flux_and_never_lowers_the_likelihood() {
+    use metafab::restore::rl::{richardson_lucy, Blur, Convolution, RlOptions};
+    let k = gaussian(9, 1.5);
+    let blur = Convolution::new(&k, 9, S).unwrap();
+    let (_, y) = noisy_bars(&k, 9, 1e-4, 3);
+    let flux: f64 = y.iter().sum();
+    let mut last = f64::NEG_INFINITY;
+    for it in [1usize, 2, 5, 10, 20, 40] {
+        let (x, rep) = richardson_lucy(
+            &y,
+            &blur,
+            &RlOptions {
+                max_iterations: it,
+                noise_var: None,
+            },
+        )
+        .unwrap();
+        assert_eq!(rep.iterations, it);
+        let sum: f64 = x.iter().sum();
+        assert!((sum / flux - 1.0).abs() < 1e-10, "flux {sum} vs {flux}");
+        assert!(x.iter().all(|&v| v >= 0.0));
+        // Poisson log-likelihood of y under H x.
+        let hx = blur.forward(&x);
+        let l: f64 = y
+            .iter()
+            .zip(&hx)
+            .map(|(&a, &b)| if a > 0.0 { a * b.ln() - b } else { -b })
+            .sum();
+        assert!(
+            l >= last - 1e-9 * l.abs(),
+            "likelihood fell: {l} after {last}"
+        );
+        last = l;
+    }
+}
+
+#[test]
+fn richardson_lucy_stops_at_the_noise_level_without_the_ground_truth() {
+    use metafab::restore::rl::{richardson_lucy, Convolution, RlOptions};
+    let k = gaussian(9, 1.5);
+    let blur = Convolution::new(&k, 9, S).unwrap();
+    let s2 = 4e-4;
+    let (scene, y) = noisy_bars(&k, 9, s2, 5);
+    let (x, rep) = richardson_lucy(
+        &y,
+        &blur,
+        &RlOptions {
+            max_iterations: 500,
+            noise_var: Some(vec![s2; S * S]),
+        },
+    )
+    .unwrap();
+    assert!(rep.by_discrepancy && rep.iterations < 500, "{rep:?}");
+    assert!(rep.discrepancy <= 1.0, "{rep:?}");
+    let err = |a: &[f64]| {
+        a.iter()
+            .zip(&scene)
+            .map(|(u, v)| (u - v) * (u - v))
+            .sum::<f64>()
+    };
+    eprintln!(
+        "RL stopped after {} iterations: error {:.3e} against the capture's {:.3e}",
+        rep.iterations,
+        err(&x),
+        err(&y)
+    );
+    assert!(
+        err(&x) < 0.7 * err(&y),
+        "RL {} vs capture {}",
+        err(&x),
+        err(&y)
+    );
 }
