@@ -251,3 +251,37 @@ fn richardson_lucy_stops_at_the_noise_level_without_the_ground_truth() {
         err(&y)
     );
 }
+
+/// The noise model against the sensor's own draws: flat fields at several levels through
+/// `render::sensor::expose` (seeded), their sample variance in DN against the model.
+#[test]
+fn the_noise_model_matches_the_sensors_draws() {
+    use metafab::render::sensor::{expose, SensorOptions};
+    use metafab::restore::noise::NoiseModel;
+    for bits in [8u32, 16] {
+        let o = SensorOptions {
+            bits,
+            seed: 11,
+            ..Default::default()
+        };
+        let model = NoiseModel::of(&o);
+        let n = 128 * 128;
+        // The brightest plane sets the exposure (0.9 of full well); the others are fractions.
+        let levels = [1.0, 0.5, 0.1];
+        let planes = [vec![levels[0]; n], vec![levels[1]; n], vec![levels[2]; n]];
+        let (dn, _) = expose(&planes, &o);
+        for (c, plane) in dn.iter().enumerate() {
+            let v: Vec<f64> = plane.iter().map(|&d| d as f64).collect();
+            let mean = v.iter().sum::<f64>() / n as f64;
+            let var = v.iter().map(|d| (d - mean) * (d - mean)).sum::<f64>() / (n - 1) as f64;
+            let want = model.variance_dn(mean);
+            eprintln!(
+                "{bits} bit, level {}: mean {mean:.1} DN, variance {var:.4} vs model {want:.4}",
+                levels[c]
+            );
+            // 16384 samples: the sample variance is within 3 % (its relative standard error
+            // is sqrt(2 / n) = 1.1 %).
+            assert!((var / want - 1.0).abs() < 0.035, "{var} vs {want}");
+        }
+    }
+}
