@@ -51,6 +51,7 @@ pub mod rcwa;
 pub mod recipe;
 pub mod regress;
 pub mod render;
+pub mod restore;
 pub mod system;
 pub mod verify;
 

@@ -47,3 +47,7 @@ mod run_trust;
 
 // MTF regression: exact differences per curve, interpolation, missing cases.
 mod regress;
+
+// Image-quality metrics: SSIM against scikit-image, CIEDE2000 against Sharma et al. (2005),
+// PSNR, Michelson contrast and patch colour error against closed forms.
+mod restore;
