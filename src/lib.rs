@@ -36,6 +36,7 @@
 pub mod backsim;
 pub mod design;
 pub mod error;
+pub mod fft2;
 pub mod gds;
 pub mod input;
 pub mod io;

@@ -264,7 +264,7 @@ fn the_noise_model_matches_the_sensors_draws() {
             seed: 11,
             ..Default::default()
         };
-        let model = NoiseModel::of(&o);
+        let model = NoiseModel::new(o.full_well_e, o.read_noise_e, o.bits, o.noise);
         let n = 128 * 128;
         // The brightest plane sets the exposure (0.9 of full well); the others are fractions.
         let levels = [1.0, 0.5, 0.1];

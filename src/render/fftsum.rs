@@ -3,8 +3,8 @@
 //! padded by the kernel's reach (linear, not circular: nothing wraps). Terms are summed in
 //! fixed chunks, so the bytes do not depend on the thread count.
 
-use super::fft2::{good_size, Fft2};
 use super::kernel::KernelGrid;
+use crate::fft2::{good_size, Fft2};
 use crate::progress::Progress;
 use num_complex::Complex64;
 use rayon::prelude::*;

@@ -23,7 +23,6 @@ pub mod colour;
 pub mod distance;
 pub mod estimate;
 pub mod exact;
-pub mod fft2;
 pub mod fftsum;
 pub mod field;
 pub mod ideal;

@@ -18,10 +18,10 @@
 //! PSFs are simulated along one azimuth and turned, as in every method here.
 
 use super::bank::BankPsf;
-use super::fft2::good_size;
 use super::field::{FieldPsf, HeightCurve};
 use super::ideal::Grid;
 use super::kernel::KernelGrid;
+use crate::fft2::good_size;
 use crate::progress::Progress;
 use num_complex::Complex64;
 use rayon::prelude::*;

@@ -8,8 +8,6 @@
 //! left out, so the model holds away from both). This sets the restorers' regularisation and
 //! their stopping rules from the noise model, not by hand.
 
-use crate::render::sensor::SensorOptions;
-
 /// The noise of one sensor setting.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NoiseModel {
@@ -24,13 +22,15 @@ pub struct NoiseModel {
 }
 
 impl NoiseModel {
-    pub fn of(o: &SensorOptions) -> Self {
-        let max_dn = ((1u64 << o.bits.min(16)) - 1) as f64;
+    /// From the sensor's settings as `render.json` and `render::sensor` state them: full well
+    /// (electrons), read noise (electrons RMS), output bits, and whether noise was drawn.
+    pub fn new(full_well_e: f64, read_noise_e: f64, bits: u32, noisy: bool) -> Self {
+        let max_dn = ((1u64 << bits.min(16)) - 1) as f64;
         NoiseModel {
-            k: max_dn / o.full_well_e,
-            read_e: o.read_noise_e,
+            k: max_dn / full_well_e,
+            read_e: read_noise_e,
             max_dn,
-            noisy: o.noise,
+            noisy,
         }
     }
 

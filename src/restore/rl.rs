@@ -14,7 +14,7 @@
 //! noise). `max_iterations` bounds the work either way.
 
 use crate::error::{Error, Result};
-use crate::render::fft2::Fft2;
+use crate::fft2::Fft2;
 use num_complex::Complex64;
 
 /// A linear blur and its adjoint on images of `len()` values.

@@ -11,10 +11,10 @@
 //!
 //! [`Wiener::inverse_band`] is the noiseless limit: Y / H where the MTF |H| / |H(0)| is above a
 //! floor, zero elsewhere (where the blur left nothing to recover). Spectra are in
-//! [`crate::render::fft2`]'s transposed layout: index `kx * S + ky`.
+//! [`crate::fft2`]'s transposed layout: index `kx * S + ky`.
 
 use crate::error::{Error, Result};
-use crate::render::fft2::Fft2;
+use crate::fft2::Fft2;
 use num_complex::Complex64;
 
 /// A planned Wiener filter: the kernel's spectrum on the S x S grid.
