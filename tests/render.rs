@@ -118,6 +118,28 @@ fn height_curve_passes_its_knots_and_inverts() {
     assert!((c.solid_angle_per_area(t) - t.sin() / (F * t * F)).abs() < 1e-12);
 }
 
+/// Sources on every cell of `g` whose chief ray lands within the curve, each of irradiance
+/// `e(x, y, k)` (um, um, cell index; `None`: no source there).
+fn sources_on(
+    g: &Grid,
+    c: &HeightCurve,
+    e: impl Fn(f64, f64, usize) -> Option<f64>,
+) -> Vec<Option<(f64, f64, f64)>> {
+    let n = g.n;
+    (0..n * n)
+        .map(|k| {
+            let (x, y) = (g.pos(k % n), g.pos(k / n));
+            let t = c.inverse(x.hypot(y))?;
+            Some((t, y.atan2(x), e(x, y, k)?))
+        })
+        .collect()
+}
+
+/// A hashed irradiance between 1 and 2 per cell.
+fn hashed(k: usize) -> f64 {
+    1.0 + ((k * 2654435761usize) % 97) as f64 / 97.0
+}
+
 fn grid(n: usize) -> Grid {
     Grid { n, cell_um: 2.0 }
 }
@@ -263,14 +285,7 @@ fn with_one_psf_everywhere_every_method_is_a_plain_convolution() {
     let c = HeightCurve::new(&one).unwrap();
     let n = g.n;
     let side = kg.side();
-    let src: Vec<Option<(f64, f64, f64)>> = (0..n * n)
-        .map(|k| {
-            let (x, y) = (g.pos(k % n), g.pos(k / n));
-            let t = c.inverse(x.hypot(y))?;
-            let e = 1.0 + ((k * 2654435761usize) % 97) as f64 / 97.0;
-            Some((t, y.atan2(x), e))
-        })
-        .collect();
+    let src = sources_on(&g, &c, |_, _, k| Some(hashed(k)));
     let h = kg.half as isize;
     // Direct sum: each source spread by kernel(s) with weights w.
     let direct = |kernels: &dyn Fn(usize) -> Vec<(f64, Vec<f64>)>| {
@@ -378,15 +393,8 @@ fn power_is_conserved_by_every_method() {
     let g = grid(200);
     let kg = KernelGrid::covering(2.0, 11.0);
     let c = HeightCurve::new(&r).unwrap();
-    let n = g.n;
     // Sources within 150 um of the axis, 50 um inside the grid's edge.
-    let src: Vec<Option<(f64, f64, f64)>> = (0..n * n)
-        .map(|k| {
-            let (x, y) = (g.pos(k % n), g.pos(k / n));
-            let r0 = x.hypot(y);
-            (r0 < 150.0).then(|| (c.inverse(r0).unwrap(), y.atan2(x), 1.0))
-        })
-        .collect();
+    let src = sources_on(&g, &c, |x, y, _| (x.hypot(y) < 150.0).then_some(1.0));
     let want: f64 = src
         .iter()
         .flatten()
@@ -670,14 +678,7 @@ fn low_rank_at_full_rank_is_blended_and_truncation_falls_with_rank() {
     let kg = KernelGrid::covering(2.0, 11.0);
     let c = HeightCurve::new(&r).unwrap();
     let n = g.n;
-    let src: Vec<Option<(f64, f64, f64)>> = (0..n * n)
-        .map(|k| {
-            let (x, y) = (g.pos(k % n), g.pos(k / n));
-            let t = c.inverse(x.hypot(y))?;
-            let e = 1.0 + ((k * 2654435761usize) % 97) as f64 / 97.0;
-            Some((t, y.atan2(x), e))
-        })
-        .collect();
+    let src = sources_on(&g, &c, |_, _, k| Some(hashed(k)));
     let nodes = Nodes {
         n_theta: 3,
         n_phi: 6,
@@ -729,18 +730,10 @@ fn ring_convolution_converges_to_exact_superposition_at_second_order() {
     let g = grid(160);
     let kg = KernelGrid::covering(2.0, 11.0);
     let c = HeightCurve::new(&r).unwrap();
-    let n = g.n;
-    // A smooth random scene inside 120 um: the resampling error, not the scene's edge.
-    let src: Vec<Option<(f64, f64, f64)>> = (0..n * n)
-        .map(|k| {
-            let (x, y) = (g.pos(k % n), g.pos(k / n));
-            let rr = x.hypot(y);
-            (rr < 120.0).then(|| {
-                let e = 1.0 + 0.5 * (x / 9.0).sin() * (y / 13.0).cos();
-                (c.inverse(rr).unwrap(), y.atan2(x), e)
-            })
-        })
-        .collect();
+    // A smooth scene on a disc of 120 um (its edge is the one sharp feature).
+    let src = sources_on(&g, &c, |x, y, _| {
+        (x.hypot(y) < 120.0).then(|| 1.0 + 0.5 * (x / 9.0).sin() * (y / 13.0).cos())
+    });
     let ex = exact::render(&r, &g, &kg, &src, &Progress::hidden());
     let want: f64 = ex.iter().sum();
     let mut errs = Vec::new();
