@@ -135,6 +135,14 @@ fn sources_on(
         .collect()
 }
 
+/// Largest absolute difference of two images.
+fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
 /// A hashed irradiance between 1 and 2 per cell.
 fn hashed(k: usize) -> f64 {
     1.0 + ((k * 2654435761usize) % 97) as f64 / 97.0
@@ -343,37 +351,21 @@ fn with_one_psf_everywhere_every_method_is_a_plain_convolution() {
                 .filter(|(x, _)| *x > 0.0)
                 .collect()
         });
-        let worst = img
-            .iter()
-            .zip(&same)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let worst = max_diff(&img, &same);
         assert!(
             worst <= 1e-6 * peak,
             "{w:?} vs its direct sum: {worst:e} of peak {peak:e}"
         );
-        let worst = img
-            .iter()
-            .zip(&plain)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let worst = max_diff(&img, &plain);
         assert!(worst <= 1e-3 * peak, "{w:?} vs plain: {worst:e}");
     }
-    let worst = ex
-        .iter()
-        .zip(&plain)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let worst = max_diff(&ex, &plain);
     assert!(worst <= 1e-3 * peak, "exact vs plain: {worst:e}");
     // Low-rank: every node kernel is the same up to the turned interpolant (about 1e-4 of the
     // peak, as for the sectors above), so a few eigen-PSFs hold them all and the image is the
     // plain convolution to the same 1e-3.
     let (lr, tr) = lowrank::render(&one, &g, &kg, &src, &nodes, 5, &Progress::hidden());
-    let worst = lr
-        .iter()
-        .zip(&plain)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let worst = max_diff(&lr, &plain);
     assert!(
         worst <= 1e-3 * peak,
         "low-rank vs plain: {worst:e} ({tr:?})"
@@ -698,11 +690,7 @@ fn low_rank_at_full_rank_is_blended_and_truncation_falls_with_rank() {
     let (full, tr) = lowrank::render(&r, &g, &kg, &src, &nodes, 1000, &Progress::hidden());
     assert_eq!(tr.nodes, used);
     let peak = bl.iter().fold(0.0f64, |a, &b| a.max(b));
-    let worst = full
-        .iter()
-        .zip(&bl)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let worst = max_diff(&full, &bl);
     assert!(
         worst <= 1e-9 * peak,
         "full rank vs blended: {worst:e} of {peak:e}"

@@ -110,7 +110,7 @@ impl Default for RenderOptions {
     fn default() -> Self {
         RenderOptions {
             // From reports/render/speed_accuracy.png (full field, 532 nm): 20 eigen-PSFs on a
-            // 14 x 24 node basis, 0.07 % relative L2 against exact superposition, about 50x
+            // 14 x 24 node basis, 0.07 % relative L2 against exact superposition, about 40x
             // faster; blended 7 x 12 (the sector default) 0.3 %.
             method: Method::LowRank,
             pixel_um: 2.0,

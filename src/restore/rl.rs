@@ -13,9 +13,8 @@
 //! the model explains the capture to its noise and no further (further iterations fit the
 //! noise). `max_iterations` bounds the work either way.
 
+use super::wiener::Wiener;
 use crate::error::{Error, Result};
-use crate::fft2::Fft2;
-use num_complex::Complex64;
 
 /// A linear blur and its adjoint on images of `len()` values.
 pub trait Blur {
@@ -27,45 +26,30 @@ pub trait Blur {
     fn adjoint(&self, y: &[f64]) -> Vec<f64>;
 }
 
-/// Periodic convolution with one kernel on an `s x s` grid.
+/// Periodic convolution with one kernel on an `s x s` grid (the Wiener plan's spectrum and
+/// FFT, applied as it stands and conjugated).
 pub struct Convolution {
-    s: usize,
-    fft: Fft2,
-    h: Vec<Complex64>,
+    w: Wiener,
 }
 
 impl Convolution {
     /// `kernel`: `side x side`, odd, centred, row-major.
     pub fn new(kernel: &[f64], side: usize, s: usize) -> Result<Self> {
-        let w = super::wiener::Wiener::new(kernel, side, s)?;
         Ok(Convolution {
-            s,
-            fft: Fft2::new(s),
-            h: w.spectrum().to_vec(),
+            w: Wiener::new(kernel, side, s)?,
         })
-    }
-
-    fn apply(&self, x: &[f64], conj: bool) -> Vec<f64> {
-        let mut a: Vec<Complex64> = x.iter().map(|&v| Complex64::new(v, 0.0)).collect();
-        let mut tmp = Vec::new();
-        self.fft.forward(&mut a, &mut tmp);
-        for (v, h) in a.iter_mut().zip(&self.h) {
-            *v *= if conj { h.conj() } else { *h };
-        }
-        self.fft.inverse(&mut a, &mut tmp);
-        a.iter().map(|v| v.re).collect()
     }
 }
 
 impl Blur for Convolution {
     fn len(&self) -> usize {
-        self.s * self.s
+        self.w.s * self.w.s
     }
     fn forward(&self, x: &[f64]) -> Vec<f64> {
-        self.apply(x, false)
+        self.w.filtered(x, |_, h| h)
     }
     fn adjoint(&self, y: &[f64]) -> Vec<f64> {
-        self.apply(y, true)
+        self.w.filtered(y, |_, h| h.conj())
     }
 }
 

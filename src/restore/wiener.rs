@@ -75,7 +75,13 @@ impl Wiener {
         Ok(())
     }
 
-    fn filtered(&self, y: &[f64], gain: impl Fn(usize, Complex64) -> Complex64) -> Vec<f64> {
+    /// `y` through the filter `gain(index, H)` (transposed layout): the FFT, the product, the
+    /// inverse. Also the blur itself (`gain = H`) and its adjoint (`conj H`).
+    pub(crate) fn filtered(
+        &self,
+        y: &[f64],
+        gain: impl Fn(usize, Complex64) -> Complex64,
+    ) -> Vec<f64> {
         let mut a: Vec<Complex64> = y.iter().map(|&v| Complex64::new(v, 0.0)).collect();
         let mut tmp = Vec::new();
         self.fft.forward(&mut a, &mut tmp);
