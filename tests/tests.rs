@@ -55,3 +55,7 @@ mod regress;
 // Image-quality metrics: SSIM against scikit-image, CIEDE2000 against Sharma et al. (2005),
 // PSNR, Michelson contrast and patch colour error against closed forms.
 mod restore_metrics;
+
+// MTF from a slanted edge (ISO 12233 e-SFR) against a Gaussian blur's closed form, and from a
+// Siemens star against sinusoidal and unblurred stars.
+mod restore_mtf;
