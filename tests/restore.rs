@@ -192,6 +192,8 @@ fn richardson_lucy_keeps_the_flux_and_never_lowers_the_likelihood() {
             &RlOptions {
                 max_iterations: it,
                 noise_var: None,
+                tv: None,
+                offset: 0.0,
             },
         )
         .unwrap();
@@ -227,6 +229,8 @@ fn richardson_lucy_stops_at_the_noise_level_without_the_ground_truth() {
         &RlOptions {
             max_iterations: 500,
             noise_var: Some(vec![s2; S * S]),
+            tv: None,
+            offset: 0.0,
         },
     )
     .unwrap();

@@ -19,6 +19,7 @@ mod compare_mtf;
 mod design;
 mod layout;
 mod pdk;
+mod predict;
 mod render;
 mod run;
 mod verify;
@@ -114,6 +115,8 @@ enum Command {
     CompareMtf(compare_mtf::Args),
     /// The capture of a scene through the masks' PSF bank (the seed's Eq. 1).
     Render(render::Args),
+    /// Render, restore and measure scenes: the image quality the masks will give.
+    Predict(predict::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -137,6 +140,7 @@ pub fn run() -> Result<()> {
         Command::Backsim(a) => backsim::run(&cli.global, a),
         Command::Render(a) => render::run(&cli.global, a),
         Command::CompareMtf(a) => compare_mtf::run(&cli.global, a),
+        Command::Predict(a) => predict::run(&cli.global, a),
     }
 }
 

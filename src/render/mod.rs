@@ -28,6 +28,7 @@ pub mod field;
 pub mod ideal;
 pub mod kernel;
 pub mod lowrank;
+pub mod model;
 pub mod ring;
 pub mod scene;
 pub mod sectors;
@@ -196,6 +197,12 @@ pub struct RenderReport {
     pub estimate_seconds: f64,
     pub power_budget: PowerBudget,
     pub electrons_per_unit_power: f64,
+    /// The sensor as simulated: full well and read noise (electrons), output bits, whether
+    /// shot and read noise were drawn, the exposure and the noise seed (the restorers' noise
+    /// model reads these).
+    pub sensor: serde_json::Value,
+    /// sha256 of the bank's `mtf.json`: which masks' back-simulation made this capture.
+    pub bank_mtf_sha256: String,
     /// The colour filter array's demosaic (an RGGB Bayer mosaic, R at (0, 0)); null: three
     /// full channels per pixel.
     pub demosaic: Option<bayer::Demosaic>,
@@ -535,6 +542,15 @@ pub fn render(
         estimate_seconds: est_seconds,
         power_budget: budget,
         electrons_per_unit_power: gain,
+        sensor: serde_json::json!({
+            "full_well_e": opts.sensor.full_well_e,
+            "read_noise_e": opts.sensor.read_noise_e,
+            "bits": opts.sensor.bits,
+            "noise": opts.sensor.noise,
+            "exposure": opts.sensor.exposure,
+            "seed": opts.sensor.seed,
+        }),
+        bank_mtf_sha256: crate::io::sha256_file(&bank.dir.join("mtf.json")).unwrap_or_default(),
         demosaic: opts.sensor.bayer,
         warnings: Vec::new(),
         tolerance: None,

@@ -1,10 +1,22 @@
-//! Restoration of what the camera captured (issue 14, in progress): the restorers that undo
-//! the blur of the masks' PSF bank and the image-quality metrics ([`metrics`]) that judge a
-//! restored or rendered image against its reference. Built so far: shift-invariant Wiener
-//! deconvolution ([`wiener`]) and Richardson-Lucy with a discrepancy stop ([`rl`]), both
-//! regularised and stopped by the sensor's noise model ([`noise`]).
+//! Restoration of what the camera captured (issue 14): the restorers that undo the blur of the
+//! masks' PSF bank and the image-quality metrics ([`metrics`]) that judge a restored or
+//! rendered image against its reference.
+//!
+//! The forward model is the renderer's (`render::model`: per channel, the space-variant blur
+//! of the ideal image by the bank's kernels, the flat field, the stray light); the restorers
+//! ([`methods`]) are shift-invariant Wiener ([`wiener`]), blended multi-Wiener ([`spatial`]),
+//! Richardson-Lucy with the low-rank forward model ([`lowrank`], [`rl`]) and its
+//! total-variation variant, each after the stray light is estimated and subtracted
+//! ([`stray`]), regularised and stopped by the sensor's noise model ([`noise`], [`prior`]).
 
+pub mod lowrank;
+pub mod methods;
 pub mod metrics;
 pub mod noise;
+pub mod predict;
+pub mod prior;
+pub mod quality;
 pub mod rl;
+pub mod spatial;
+pub mod stray;
 pub mod wiener;

@@ -42,4 +42,10 @@ impl NoiseModel {
         }
         self.k * dn.max(0.0) + self.k * self.k * self.read_e * self.read_e + q
     }
+
+    /// The shifted-Poisson offset (DN) of Snyder et al. 1993: the read-out variance (read noise
+    /// and quantisation) in counts, var(0) / k, so DN + offset is close to k x Poisson.
+    pub fn snyder_offset_dn(&self) -> f64 {
+        self.variance_dn(0.0) / self.k
+    }
 }

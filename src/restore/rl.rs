@@ -8,6 +8,19 @@
 //! [`Blur`], so a space-variant forward model (the renderer's low-rank or ring method) plugs
 //! in where the shift-invariant [`Convolution`] stands today.
 //!
+//! The total-variation variant (Dey et al. 2006, "Richardson-Lucy algorithm with total
+//! variation regularization for 3D confocal microscope deconvolution"): the update's
+//! denominator becomes H^T 1 - lambda div(grad x / |grad x|), the step of the Poisson likelihood
+//! plus lambda TV(x). The TV term's gradient is scale-free (unit vectors), so lambda is
+//! dimensionless; Dey et al. use 0.002, the default here. The denominator is kept above a
+//! tenth of H^T 1 so no step divides by zero or flips sign. Flux is then kept only to
+//! O(lambda).
+//!
+//! Read noise and quantisation: the capture is not Poisson where it is dark, and the plain
+//! ratio y / H x blows up where the model is near zero and the noise is not. The shifted
+//! Poisson model (Snyder, Hammoud and White 1993) treats y + s as Poisson with mean H x + s,
+//! s the read-out variance in counts (`offset`; 0: plain Richardson-Lucy).
+//!
 //! Stopping without the ground truth: the discrepancy principle (Morozov 1966): stop at the
 //! first iterate whose residual sum (y - H x)^2 / var is at most the number of pixels, i.e.
 //! the model explains the capture to its noise and no further (further iterations fit the
@@ -53,10 +66,51 @@ impl Blur for Convolution {
     }
 }
 
+/// Total-variation regularisation of a square image `width` a side.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tv {
+    pub lambda: f64,
+    pub width: usize,
+}
+
+/// div(grad x / |grad x|) on a `w x w` image: forward differences, the divergence by backward
+/// differences (its adjoint), |grad x| smoothed by eps (relative to the image's mean).
+pub fn tv_divergence(x: &[f64], w: usize) -> Vec<f64> {
+    let n = x.len();
+    let mean = x.iter().sum::<f64>() / n.max(1) as f64;
+    let eps = (1e-3 * mean.abs()).max(f64::MIN_POSITIVE);
+    let mut gx = vec![0.0; n];
+    let mut gy = vec![0.0; n];
+    for j in 0..w {
+        for i in 0..w {
+            let p = j * w + i;
+            let dx = if i + 1 < w { x[p + 1] - x[p] } else { 0.0 };
+            let dy = if j + 1 < w { x[p + w] - x[p] } else { 0.0 };
+            let m = (dx * dx + dy * dy + eps * eps).sqrt();
+            gx[p] = dx / m;
+            gy[p] = dy / m;
+        }
+    }
+    let mut d = vec![0.0; n];
+    for j in 0..w {
+        for i in 0..w {
+            let p = j * w + i;
+            let ax = if i > 0 { gx[p] - gx[p - 1] } else { gx[p] };
+            let ay = if j > 0 { gy[p] - gy[p - w] } else { gy[p] };
+            d[p] = ax + ay;
+        }
+    }
+    d
+}
+
 /// Options of a Richardson-Lucy run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RlOptions {
+    /// Total-variation regularisation (`None`: plain Richardson-Lucy).
+    pub tv: Option<Tv>,
     pub max_iterations: usize,
+    /// The shifted-Poisson offset s (same units as the capture; 0: none).
+    pub offset: f64,
     /// Noise variance per pixel for the discrepancy stop (`None`: run `max_iterations`).
     pub noise_var: Option<Vec<f64>>,
 }
@@ -64,7 +118,9 @@ pub struct RlOptions {
 impl Default for RlOptions {
     fn default() -> Self {
         RlOptions {
+            tv: None,
             max_iterations: 200,
+            offset: 0.0,
             noise_var: None,
         }
     }
@@ -89,6 +145,15 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
             format!("{} values", y.len()),
             format!("allowed: {n} finite values >= 0"),
         ));
+    }
+    if let Some(tv) = o.tv {
+        if tv.width * tv.width != n || !(tv.lambda.is_finite() && tv.lambda >= 0.0) {
+            return Err(Error::input(
+                "richardson-lucy tv",
+                format!("lambda {} on {} x {}", tv.lambda, tv.width, tv.width),
+                format!("allowed: lambda >= 0 on the {n}-pixel square image"),
+            ));
+        }
     }
     if let Some(v) = &o.noise_var {
         if v.len() != n || v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
@@ -128,11 +193,33 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
         let ratio: Vec<f64> = y
             .iter()
             .zip(&hx)
-            .map(|(&a, &b)| if b > 0.0 { a / b } else { 0.0 })
+            .map(|(&a, &b)| {
+                let d = b.max(0.0) + o.offset;
+                if d > 0.0 {
+                    (a + o.offset) / d
+                } else {
+                    0.0
+                }
+            })
             .collect();
         let c = blur.adjoint(&ratio);
-        for ((v, c), w) in x.iter_mut().zip(&c).zip(&norm) {
-            *v = if *w > 0.0 { (*v * c / w).max(0.0) } else { 0.0 };
+        match o.tv {
+            None => {
+                for ((v, c), w) in x.iter_mut().zip(&c).zip(&norm) {
+                    *v = if *w > 0.0 { (*v * c / w).max(0.0) } else { 0.0 };
+                }
+            }
+            Some(tv) => {
+                let div = tv_divergence(&x, tv.width);
+                for (((v, c), w), d) in x.iter_mut().zip(&c).zip(&norm).zip(&div) {
+                    let den = (w - tv.lambda * d).max(0.1 * w);
+                    *v = if *w > 0.0 {
+                        (*v * c / den).max(0.0)
+                    } else {
+                        0.0
+                    };
+                }
+            }
         }
         hx = blur.forward(&x);
     }

@@ -64,6 +64,14 @@ impl Wiener {
         &self.h
     }
 
+    /// The spectrum of an image `y` (`s x s`) in the same layout.
+    pub fn spectrum_of(&self, y: &[f64]) -> Vec<Complex64> {
+        let mut a: Vec<Complex64> = y.iter().map(|&v| Complex64::new(v, 0.0)).collect();
+        let mut tmp = Vec::new();
+        self.fft.forward(&mut a, &mut tmp);
+        a
+    }
+
     fn check(&self, y: &[f64]) -> Result<()> {
         if y.len() != self.s * self.s {
             return Err(Error::input(

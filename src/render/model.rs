@@ -1,0 +1,423 @@
+//! The forward model the restorers invert (`crate::restore`): the capture of each sensor
+//! channel as a space-variant blur of an ideal image on the same pixel grid, built from the
+//! same PSF bank, kernels and node weights as the renderer.
+//!
+//! Per channel c and pixel p, with the reference wavelength's geometry (each pixel's field
+//! angle theta(p) from the chief-ray heights at the bank wavelength nearest the design's 532
+//! nm):
+//!
+//! y_c(p) = sum_q K_c(q; p - q) F_c(q) t_c(q) + stray + noise,
+//!
+//! - t_c, the **ideal image**: the channel's signal relative to a white scene at that field,
+//!   sum_l S_c P_l (E . rgb) / sum_l S_c P_l (E . 1) over the bank wavelengths l (sensor
+//!   response S_c, PSF power P_l(theta), display primaries E): 1 for white, the scene's colour
+//!   as this channel sees it through a lens with the masks' spectral throughput and the
+//!   reference distortion, with no blur. Restorers estimate it; [`Model::ideal`] computes it.
+//! - F_c, the **flat field** in DN: a white unit-radiance scene's signal at p, cos(theta)
+//!   dOmega x sum_l S_c P_l (E . 1) x the capture's DN per unit power.
+//! - K_c, the channel's **kernel** (unit sum): the wavelengths' registered PSFs weighted by
+//!   S_c P_l (E . 1), each displaced by its lateral colour (its chief-ray height minus the
+//!   reference's at that field) and turned to the azimuth, blended between the polar nodes by
+//!   the renderer's hat weights ([`super::sectors`]).
+//!
+//! What it leaves out, by construction: a source whose spectrum within a channel differs from
+//! white's gets white's kernel (colour-dependent blur: the R channel of this lens sees the
+//! design wavelength's sharp image and 635 nm's defocused one 112 um away at 70 deg); the
+//! variation of lateral colour across a node's footprint; wavelengths whose share of every
+//! channel is below [`ModelOptions::keep_share`] (listed in `dropped_nm`), and the kernels'
+//! power beyond the support (`power_outside`).
+
+use super::bank::Bank;
+use super::colour::Spectra;
+use super::field::{FieldPsf, HeightCurve};
+use super::ideal::Grid;
+use super::kernel::{cell, offsets, KernelGrid};
+use super::scene::Scene;
+use super::sectors::{Nodes, Weights};
+use crate::error::{Error, Result};
+use rayon::prelude::*;
+
+/// Options of the model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelOptions {
+    /// Polar nodes: rings from the axis to the largest field, and azimuths.
+    pub n_theta: usize,
+    pub n_phi: usize,
+    /// Keep a wavelength in a channel's kernel when its share of the channel's white signal
+    /// on the axis is at least this.
+    pub keep_share: f64,
+    /// The most pixels a kernel's support may reach (lateral colour beyond is cut and counted).
+    pub max_half: usize,
+    pub spectra: Spectra,
+}
+
+impl Default for ModelOptions {
+    fn default() -> Self {
+        ModelOptions {
+            n_theta: 7,
+            n_phi: 12,
+            keep_share: 0.01,
+            max_half: 96,
+            spectra: Spectra::default(),
+        }
+    }
+}
+
+/// The model of one capture.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// Pixels a side and their pitch (um).
+    pub pixels: usize,
+    pub pixel_um: f64,
+    /// The reference wavelength (nm) whose distortion the ideal image has.
+    pub reference_nm: f64,
+    /// Kernel support: `half` pixels each side.
+    pub half: usize,
+    pub nodes: Nodes,
+    /// Nodes some pixel of the image circle falls under, in list order.
+    pub used: Vec<(usize, usize)>,
+    /// Per used node, per channel: the kernel (`side x side`, row-major, unit sum).
+    pub kernels: Vec<[Vec<f64>; 3]>,
+    /// Per used node and channel: the kernel's power beyond the support, relative.
+    pub power_outside: Vec<[f64; 3]>,
+    /// Per pixel: the used-node slots and hat weights (empty outside the image circle).
+    pub weights: Vec<Vec<(usize, f64)>>,
+    /// Per pixel: field angle and azimuth (rad) in the reference geometry (NaN outside).
+    pub theta: Vec<f64>,
+    pub phi: Vec<f64>,
+    /// Per channel: the flat field F_c (DN for a white unit-radiance scene).
+    pub flat: [Vec<f64>; 3],
+    /// Per pixel: cos(theta) dOmega (sr) of the source whose reference chief ray lands there.
+    pub solid: Vec<f64>,
+    /// DN per unit pixel power.
+    pub dn_per_power: f64,
+    /// Per channel: the wavelengths kept (nm) and their share of the white signal on axis.
+    pub kept: [Vec<(f64, f64)>; 3],
+    /// Wavelengths no channel keeps, with their largest share.
+    pub dropped_nm: Vec<(f64, f64)>,
+}
+
+impl Model {
+    /// Kernel side (pixels).
+    pub fn side(&self) -> usize {
+        2 * self.half + 1
+    }
+
+    /// The ideal image t_c of `scene` on this model's grid (zero where no chief ray lands).
+    pub fn ideal(&self, bank: &Bank, scene: &Scene, spectra: &Spectra) -> [Vec<f64>; 3] {
+        let quad = spectra.quadrature(&bank.wavelengths_nm);
+        let rows: Vec<_> = quad
+            .wavelengths_nm
+            .iter()
+            .map(|&wl| &bank.psfs[bank.wavelength(wl).expect("bank wavelength")])
+            .collect();
+        let powers: Vec<Vec<f64>> = rows
+            .iter()
+            .map(|r| r.iter().map(|p| p.power()).collect())
+            .collect();
+        let (cx, cy) = (0.5 * scene.width as f64, 0.5 * scene.height as f64);
+        let n = self.pixels;
+        let per: Vec<[f64; 3]> = (0..n * n)
+            .into_par_iter()
+            .map(|i| {
+                let (t, p) = (self.theta[i], self.phi[i]);
+                if !t.is_finite() {
+                    return [0.0; 3];
+                }
+                let rho = scene.rho_of(t);
+                let rgb = scene.sample(cx + rho * p.cos(), cy + rho * p.sin());
+                let mut num = [0.0; 3];
+                let mut den = [0.0; 3];
+                for (l, row) in rows.iter().enumerate() {
+                    let pw = lerp_power(row, &powers[l], t);
+                    let mix = quad.mix[l];
+                    let e_rgb: f64 = (0..3).map(|k| mix[k] * rgb[k]).sum();
+                    let e_one: f64 = mix.iter().sum();
+                    for c in 0..3 {
+                        num[c] += quad.resp[l][c] * pw * e_rgb;
+                        den[c] += quad.resp[l][c] * pw * e_one;
+                    }
+                }
+                [0, 1, 2].map(|c| if den[c] > 0.0 { num[c] / den[c] } else { 0.0 })
+            })
+            .collect();
+        [0, 1, 2].map(|c| per.iter().map(|v| v[c]).collect())
+    }
+}
+
+/// A row's PSF power at field `t` (rad), interpolated as the PSFs are (`powers`: each
+/// field's, cached: summing a window costs its 130 k samples).
+fn lerp_power(row: &[crate::render::bank::BankPsf], powers: &[f64], t: f64) -> f64 {
+    let deg = t.to_degrees().min(row.last().map_or(0.0, |p| p.field_deg));
+    FieldPsf::new(row, deg).map_or(0.0, |f| {
+        (1.0 - f.t) * powers[f.index_a(row)] + f.t * powers[f.index_b(row)]
+    })
+}
+
+/// The bank wavelength nearest 532 nm (the design wavelength of the reference lens).
+fn reference_wavelength(bank: &Bank) -> f64 {
+    bank.wavelengths_nm
+        .iter()
+        .copied()
+        .min_by(|a, b| (a - 532.0).abs().total_cmp(&(b - 532.0).abs()))
+        .unwrap_or(532.0)
+}
+
+/// Build the model of an `pixels x pixels` capture of `pixel_um` pixels whose scene reaches
+/// `theta_max` (rad), with `dn_per_power` DN per unit pixel power (the capture's electrons per
+/// unit power x max DN / full well).
+pub fn build(
+    bank: &Bank,
+    pixels: usize,
+    pixel_um: f64,
+    theta_max: f64,
+    dn_per_power: f64,
+    o: &ModelOptions,
+) -> Result<Model> {
+    if !(pixel_um.is_finite() && pixel_um > 0.0 && pixels > 0 && dn_per_power.is_finite()) {
+        return Err(Error::input(
+            "restore model",
+            "pixels/pixel_um",
+            "allowed: a positive pixel count and pitch",
+        ));
+    }
+    let quad = o.spectra.quadrature(&bank.wavelengths_nm);
+    let ref_nm = reference_wavelength(bank);
+    let ref_row = &bank.psfs[bank.wavelength(ref_nm).expect("bank wavelength")];
+    let curve = HeightCurve::new(ref_row).ok_or_else(|| {
+        Error::input(
+            bank.dir.join("mtf.json"),
+            "predicted_image_um",
+            "chief-ray heights must rise strictly with the field angle (at least two fields)",
+        )
+    })?;
+    let theta_max = theta_max.min(curve.theta_max());
+    let rows: Vec<_> = quad
+        .wavelengths_nm
+        .iter()
+        .map(|&wl| &bank.psfs[bank.wavelength(wl).expect("bank wavelength")])
+        .collect();
+    let curves: Vec<HeightCurve> = rows
+        .iter()
+        .map(|r| HeightCurve::new(r))
+        .collect::<Option<_>>()
+        .ok_or_else(|| {
+            Error::input(
+                bank.dir.join("mtf.json"),
+                "predicted_image_um",
+                "chief-ray heights must rise strictly with the field angle at every wavelength",
+            )
+        })?;
+    // Each wavelength's weight in each channel's white signal at field t.
+    let powers: Vec<Vec<f64>> = rows
+        .iter()
+        .map(|r| r.iter().map(|p| p.power()).collect())
+        .collect();
+    let power_at = |l: usize, t: f64| -> f64 { lerp_power(rows[l], &powers[l], t) };
+    let white = |l: usize, c: usize, t: f64| -> f64 {
+        quad.resp[l][c] * quad.mix[l].iter().sum::<f64>() * power_at(l, t)
+    };
+    let nl = rows.len();
+    let mut kept: [Vec<(f64, f64)>; 3] = Default::default();
+    let mut keep = vec![[false; 3]; nl];
+    for c in 0..3 {
+        let tot: f64 = (0..nl).map(|l| white(l, c, 0.0)).sum();
+        for (l, k) in keep.iter_mut().enumerate() {
+            let share = if tot > 0.0 {
+                white(l, c, 0.0) / tot
+            } else {
+                0.0
+            };
+            if share >= o.keep_share {
+                k[c] = true;
+                kept[c].push((quad.wavelengths_nm[l], share));
+            }
+        }
+    }
+    let mut dropped_nm = Vec::new();
+    for (l, k) in keep.iter().enumerate() {
+        if !k.iter().any(|&k| k) {
+            let share = (0..3)
+                .map(|c| {
+                    let tot: f64 = (0..nl).map(|m| white(m, c, 0.0)).sum();
+                    if tot > 0.0 {
+                        white(l, c, 0.0) / tot
+                    } else {
+                        0.0
+                    }
+                })
+                .fold(0.0, f64::max);
+            dropped_nm.push((quad.wavelengths_nm[l], share));
+        }
+    }
+    // Lateral colour: each kept wavelength's chief-ray height minus the reference's.
+    let shift = |l: usize, t: f64| curves[l].eval(t.min(curves[l].theta_max())).0 - curve.eval(t).0;
+    let hw = bank
+        .psfs
+        .iter()
+        .flatten()
+        .map(|p| (p.m / 2) as f64 * p.pitch_um)
+        .fold(0.0, f64::max);
+    let base = KernelGrid::covering(pixel_um, hw);
+    let max_shift = (0..nl)
+        .filter(|&l| keep[l].iter().any(|&k| k))
+        .map(|l| {
+            (0..=32)
+                .map(|i| shift(l, theta_max * i as f64 / 32.0).abs())
+                .fold(0.0, f64::max)
+        })
+        .fold(0.0, f64::max);
+    let half = (base.half + (max_shift / pixel_um).ceil() as usize).min(o.max_half.max(base.half));
+    let kg = KernelGrid { half, ..base };
+    let side = kg.side();
+    let nodes = Nodes {
+        n_theta: o.n_theta.max(1),
+        n_phi: o.n_phi.max(1),
+        theta_max,
+    };
+    // Per pixel: the reference geometry and the node weights.
+    let grid = Grid {
+        n: pixels,
+        cell_um: pixel_um,
+    };
+    let n = pixels;
+    let geo: Vec<(f64, f64, f64)> = (0..n * n)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = (grid.pos(i % n), grid.pos(i / n));
+            match curve.inverse(x.hypot(y)) {
+                Some(t) if t <= theta_max + 1e-12 => (
+                    t,
+                    y.atan2(x),
+                    t.cos() * curve.solid_angle_per_area(t) * pixel_um * pixel_um,
+                ),
+                _ => (f64::NAN, f64::NAN, 0.0),
+            }
+        })
+        .collect();
+    let mut hit = vec![false; nodes.len()];
+    let under: Vec<Vec<((usize, usize), f64)>> = geo
+        .iter()
+        .map(|&(t, p, _)| {
+            if t.is_finite() {
+                nodes.under(Weights::Blended, t, p)
+            } else {
+                Vec::new()
+            }
+        })
+        .collect();
+    for u in &under {
+        for &(nd, _) in u {
+            hit[nodes.index(nd)] = true;
+        }
+    }
+    let used: Vec<(usize, usize)> = nodes
+        .list()
+        .into_iter()
+        .filter(|&nd| hit[nodes.index(nd)])
+        .collect();
+    let mut slot = vec![usize::MAX; nodes.len()];
+    for (a, &nd) in used.iter().enumerate() {
+        slot[nodes.index(nd)] = a;
+    }
+    let weights: Vec<Vec<(usize, f64)>> = under
+        .into_iter()
+        .map(|u| {
+            u.into_iter()
+                .map(|(nd, w)| (slot[nodes.index(nd)], w))
+                .collect()
+        })
+        .collect();
+    // The node kernels.
+    let offs = offsets(&kg);
+    let built: Vec<([Vec<f64>; 3], [f64; 3])> = used
+        .par_iter()
+        .map(|&nd| {
+            let (t, phi) = nodes.at(nd);
+            let sc = phi.sin_cos();
+            let mut ks: [Vec<f64>; 3] = [
+                vec![0.0; side * side],
+                vec![0.0; side * side],
+                vec![0.0; side * side],
+            ];
+            let mut want = [0.0f64; 3];
+            let mut one = vec![0.0; side * side];
+            for l in 0..nl {
+                if !keep[l].iter().any(|&k| k) {
+                    continue;
+                }
+                let Some(f) = FieldPsf::new(
+                    rows[l],
+                    t.to_degrees()
+                        .min(rows[l].last().map_or(0.0, |p| p.field_deg)),
+                ) else {
+                    continue;
+                };
+                let s = shift(l, t);
+                let (dx, dy) = (s * sc.1, s * sc.0);
+                for (row, line) in one.chunks_exact_mut(side).enumerate() {
+                    let yc = (row as f64 - half as f64) * pixel_um - dy;
+                    for (col, v) in line.iter_mut().enumerate() {
+                        let xc = (col as f64 - half as f64) * pixel_um - dx;
+                        *v = cell(&f, sc, &kg, &offs, xc, yc);
+                    }
+                }
+                for c in 0..3 {
+                    if !keep[l][c] {
+                        continue;
+                    }
+                    let w = quad.resp[l][c] * quad.mix[l].iter().sum::<f64>();
+                    want[c] += w * power_at(l, t);
+                    for (o, v) in ks[c].iter_mut().zip(&one) {
+                        *o += w * v;
+                    }
+                }
+            }
+            let mut outside = [0.0; 3];
+            for c in 0..3 {
+                let sum: f64 = ks[c].iter().sum();
+                outside[c] = if want[c] > 0.0 {
+                    (1.0 - sum / want[c]).max(0.0)
+                } else {
+                    0.0
+                };
+                if sum > 0.0 {
+                    ks[c].iter_mut().for_each(|v| *v /= sum);
+                } else {
+                    ks[c][side * side / 2] = 1.0;
+                }
+            }
+            (ks, outside)
+        })
+        .collect();
+    let (kernels, power_outside): (Vec<_>, Vec<_>) = built.into_iter().unzip();
+    // The flat field.
+    let flat = [0, 1, 2].map(|c| {
+        geo.par_iter()
+            .map(|&(t, _, w)| {
+                if !t.is_finite() {
+                    return 0.0;
+                }
+                dn_per_power * w * (0..nl).map(|l| white(l, c, t)).sum::<f64>()
+            })
+            .collect::<Vec<f64>>()
+    });
+    Ok(Model {
+        pixels,
+        pixel_um,
+        reference_nm: ref_nm,
+        half,
+        nodes,
+        used,
+        kernels,
+        power_outside,
+        weights,
+        theta: geo.iter().map(|g| g.0).collect(),
+        phi: geo.iter().map(|g| g.1).collect(),
+        flat,
+        solid: geo.iter().map(|g| g.2).collect(),
+        dn_per_power,
+        kept,
+        dropped_nm,
+    })
+}
