@@ -16,10 +16,12 @@ macro_rules! out {
 mod backsim;
 mod check;
 mod compare_mtf;
+mod compare_quality;
 mod design;
 mod layout;
 mod pdk;
 mod predict;
+mod restore;
 mod render;
 mod run;
 mod verify;
@@ -117,6 +119,10 @@ enum Command {
     Render(render::Args),
     /// Render, restore and measure scenes: the image quality the masks will give.
     Predict(predict::Args),
+    /// Restore a rendered capture with the recipe's PSF bank.
+    Restore(restore::Args),
+    /// Compare a quality.json against a baseline; exit 3 when a figure regresses.
+    CompareQuality(compare_quality::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -141,6 +147,8 @@ pub fn run() -> Result<()> {
         Command::Render(a) => render::run(&cli.global, a),
         Command::CompareMtf(a) => compare_mtf::run(&cli.global, a),
         Command::Predict(a) => predict::run(&cli.global, a),
+        Command::Restore(a) => restore::run(&cli.global, a),
+        Command::CompareQuality(a) => compare_quality::run(&cli.global, a),
     }
 }
 

@@ -9,6 +9,8 @@
 //! total-variation variant, each after the stray light is estimated and subtracted
 //! ([`stray`]), regularised and stopped by the sensor's noise model ([`noise`], [`prior`]).
 
+pub mod capture;
+pub mod compare;
 pub mod lowrank;
 pub mod methods;
 pub mod metrics;

@@ -1,0 +1,159 @@
+//! `metafab restore RECIPE --capture FILE [--method M] [--out DIR]`: the capture (a
+//! `capture.png` or `capture.npy` that `metafab render` wrote, with its `render.json`) restored
+//! with the recipe's PSF bank: `restored.png` (sRGB for display), `restored.npy` (the linear
+//! ideal-image estimate, [rows, columns, 3], 1 = white) and `restore.json` (method, the
+//! parameters chosen and why, iterations, seconds), written into DIR (default: the capture's
+//! folder, `restore_<method>/`) only when the restoration succeeded.
+
+use super::Global;
+use metafab::progress::Progress;
+use metafab::render::bank::Bank;
+use metafab::render::model::{self, ModelOptions};
+use metafab::restore::methods::{restore, Method, RestoreOptions};
+use metafab::restore::noise::NoiseModel;
+use metafab::restore::predict::srgb8;
+use metafab::{Error, Result};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Recipe file.
+    #[arg(default_value = "layouts/fisheye140.toml")]
+    recipe: PathBuf,
+    /// The capture: capture.png (digital numbers) or capture.npy (linear), beside its
+    /// render.json.
+    #[arg(long)]
+    capture: PathBuf,
+    /// wiener, multi-wiener, rl or tv-rl.
+    #[arg(long, default_value = "multi-wiener")]
+    method: String,
+    /// Where the restoration goes (default: `restore_<method>/` beside the capture).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Do not estimate and subtract the stray light first.
+    #[arg(long)]
+    keep_stray: bool,
+    /// Recipe output folder holding the bank (default `out/<recipe stem>/`).
+    #[arg(long)]
+    dir: Option<PathBuf>,
+}
+
+pub fn run(global: &Global, a: Args) -> Result<()> {
+    let loaded = metafab::recipe::load(&a.recipe)?;
+    let dir = a.dir.clone().unwrap_or_else(|| super::default_out_dir(&loaded));
+    let method = Method::parse(&a.method)?;
+    let cap = metafab::restore::capture::load(&a.capture)?;
+    let bank_dir = dir.join(&cap.record.bank);
+    if cap.record.bank.contains(['/', '\\']) || cap.record.bank.starts_with('.') {
+        return Err(Error::input(
+            a.capture.with_file_name("render.json"),
+            "bank",
+            format!("{:?} (allowed: a folder name such as backsim)", cap.record.bank),
+        ));
+    }
+    metafab::restore::capture::check_bank(&cap, &bank_dir)?;
+    let bank = Bank::load(&bank_dir)?;
+    let p = Progress::bar(0, "restore", global.quiet || global.json);
+    p.set_message(method.name());
+    let n = cap.record.pixels;
+    let mo = ModelOptions::default();
+    let m = model::build(
+        &bank,
+        n,
+        cap.record.pixel_um,
+        cap.record.scene_max_field_deg.to_radians(),
+        cap.dn_per_power,
+        &mo,
+    )?;
+    let s = &cap.record.sensor;
+    let noise = NoiseModel::new(s.full_well_e, s.read_noise_e, s.bits, s.noise);
+    let ro = RestoreOptions {
+        method,
+        subtract_stray: !a.keep_stray,
+        ..RestoreOptions::default()
+    };
+    let r = restore(&bank, &m, &mo.spectra, &noise, &cap.dn, &ro)?;
+    p.finish();
+    // Everything computed; now the files.
+    let out = a.out.clone().unwrap_or_else(|| {
+        a.capture
+            .parent()
+            .map(|d| d.join(format!("restore_{}", method.name())))
+            .unwrap_or_else(|| PathBuf::from(format!("restore_{}", method.name())))
+    });
+    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+    let buf: Vec<u8> = (0..n * n)
+        .flat_map(|i| [0, 1, 2].map(|c| srgb8(r.ideal[c][i])))
+        .collect();
+    let mut png = Vec::new();
+    image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(n as u32, n as u32, buf)
+        .expect("sized")
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|e| Error::numerical("restore", format!("PNG encoding: {e}")))?;
+    metafab::io::write_atomic(out.join("restored.png"), &png)?;
+    let data: Vec<f64> = (0..n * n)
+        .flat_map(|i| [r.ideal[0][i], r.ideal[1][i], r.ideal[2][i]])
+        .collect();
+    metafab::npy::write_npy(out.join("restored.npy"), &[n, n, 3], &data)?;
+    let report = serde_json::json!({
+        "capture": a.capture,
+        "capture_sha256": cap.sha256,
+        "scene": cap.record.scene,
+        "method": method,
+        "parameters": {
+            "subtract_stray": ro.subtract_stray,
+            "nsr_scale": ro.nsr_scale,
+            "rank": ro.rank,
+            "max_iterations": ro.max_iterations,
+            "tv_lambda": ro.tv_lambda,
+            "snyder_offset_dn": noise.snyder_offset_dn(),
+            "noise_model": {"dn_per_electron": noise.k, "read_noise_e": noise.read_e, "max_dn": noise.max_dn, "noisy": noise.noisy},
+        },
+        "why": {
+            "wiener": "noise variance: the sensor's noise model at the capture's mean level over the image circle; scene spectrum: a power law A / (f^2 + f0^2) fitted to the capture where the kernel passes half and the signal stands twice above the noise",
+            "rl": "stopped by the discrepancy principle (residual / noise variance per pixel <= 1) or max_iterations; the shifted-Poisson offset is the read-out variance in counts (Snyder et al. 1993)",
+            "tv_lambda": "Dey et al. 2006",
+        },
+        "model": {
+            "reference_nm": m.reference_nm,
+            "nodes": [m.nodes.n_theta, m.nodes.n_phi],
+            "nodes_used": m.used.len(),
+            "kernel_half_pixels": m.half,
+            "kept_wavelengths": m.kept,
+            "dropped_wavelengths": m.dropped_nm,
+        },
+        "channels": r.channels,
+        "seconds": r.seconds,
+        "warnings": r.warnings,
+        "definitions": {
+            "restored.npy": "the ideal image estimate per channel [rows, columns, 3] (R, G, B): the channel's signal relative to white, 1 = white (render::model)",
+            "restored.png": "restored.npy sRGB-encoded for display, clipped to [0, 1]",
+        },
+    });
+    metafab::io::write_json(out.join("restore.json"), &report)?;
+    let mut text = String::new();
+    if global.json {
+        text = serde_json::to_string_pretty(&report).expect("json");
+        text.push('\n');
+    } else {
+        let _ = writeln!(text, "{}", out.join("restore.json").display());
+        for c in &r.channels {
+            let _ = writeln!(
+                text,
+                "  {}: stray removed {:.2} %, noise var {:.3} DN^2{}",
+                c.channel,
+                100.0 * c.stray_removed_share,
+                c.noise_var_dn2,
+                c.iterations.map_or(String::new(), |i| format!(", {i} iterations"))
+            );
+        }
+        for w in &r.warnings {
+            let _ = writeln!(text, "  warning: {w}");
+        }
+        let _ = write!(text, "  {:.1} s", r.seconds);
+        text.push('\n');
+    }
+    out!("{text}");
+    Ok(())
+}
