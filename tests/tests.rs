@@ -56,6 +56,9 @@ mod regress;
 // PSNR, Michelson contrast and patch colour error against closed forms.
 mod restore_metrics;
 
+// The restorers' forward model and the restorers end to end on a synthetic bank.
+mod restore_model;
+
 // MTF from a slanted edge (ISO 12233 e-SFR) against a Gaussian blur's closed form, and from a
 // Siemens star against sinusoidal and unblurred stars.
 mod restore_mtf;

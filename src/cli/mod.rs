@@ -21,8 +21,8 @@ mod design;
 mod layout;
 mod pdk;
 mod predict;
-mod restore;
 mod render;
+mod restore;
 mod run;
 mod verify;
 

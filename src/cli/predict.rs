@@ -144,7 +144,7 @@ pub fn summary(rep: &predict::QualityReport) -> String {
                 q.ssim,
                 g(q.contrast_centre),
                 g(q.contrast_edge),
-                f(q.mtf50_edge_cycles_per_mm),
+                f(q.mtf_edge_half_nyquist),
                 f(q.mtf50_star_cycles_per_mm),
                 f(q.delta_e00),
                 sec

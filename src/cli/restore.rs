@@ -41,7 +41,10 @@ pub struct Args {
 
 pub fn run(global: &Global, a: Args) -> Result<()> {
     let loaded = metafab::recipe::load(&a.recipe)?;
-    let dir = a.dir.clone().unwrap_or_else(|| super::default_out_dir(&loaded));
+    let dir = a
+        .dir
+        .clone()
+        .unwrap_or_else(|| super::default_out_dir(&loaded));
     let method = Method::parse(&a.method)?;
     let cap = metafab::restore::capture::load(&a.capture)?;
     let bank_dir = dir.join(&cap.record.bank);
@@ -49,7 +52,10 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
         return Err(Error::input(
             a.capture.with_file_name("render.json"),
             "bank",
-            format!("{:?} (allowed: a folder name such as backsim)", cap.record.bank),
+            format!(
+                "{:?} (allowed: a folder name such as backsim)",
+                cap.record.bank
+            ),
         ));
     }
     metafab::restore::capture::check_bank(&cap, &bank_dir)?;
@@ -104,7 +110,8 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
         "parameters": {
             "subtract_stray": ro.subtract_stray,
             "nsr_scale": ro.nsr_scale,
-            "rank": ro.rank,
+            "max_rank": ro.rank,
+            "energy_tol": ro.energy_tol,
             "max_iterations": ro.max_iterations,
             "tv_lambda": ro.tv_lambda,
             "snyder_offset_dn": noise.snyder_offset_dn(),
@@ -145,7 +152,8 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
                 c.channel,
                 100.0 * c.stray_removed_share,
                 c.noise_var_dn2,
-                c.iterations.map_or(String::new(), |i| format!(", {i} iterations"))
+                c.iterations
+                    .map_or(String::new(), |i| format!(", {i} iterations"))
             );
         }
         for w in &r.warnings {

@@ -56,7 +56,7 @@ impl Default for ModelOptions {
         ModelOptions {
             n_theta: 7,
             n_phi: 12,
-            keep_share: 0.01,
+            keep_share: 0.03,
             max_half: 96,
             spectra: Spectra::default(),
         }
@@ -95,6 +95,82 @@ pub struct Model {
     pub kept: [Vec<(f64, f64)>; 3],
     /// Wavelengths no channel keeps, with their largest share.
     pub dropped_nm: Vec<(f64, f64)>,
+    /// The same blur by wavelength, lateral colour as a warp rather than a kernel shift
+    /// (the iterative restorers' model; see [`Spectral`]).
+    pub spectral: Vec<Spectral>,
+    /// Per channel: (index into `spectral`, the wavelength's share of the channel's white
+    /// signal at each pixel, reference geometry).
+    pub shares: [Vec<(usize, Vec<f64>)>; 3],
+}
+
+/// One kept wavelength's part of the model: y_l = B_l W_l z, where W_l carries a source from
+/// where the reference wavelength's chief ray lands to where this wavelength's does (a radial
+/// warp: bilinear, times the Jacobian so power is kept) and B_l blurs it by this wavelength's
+/// registered kernels (no shift: low rank), blended between the nodes at this wavelength's
+/// own field of each pixel.
+#[derive(Debug, Clone)]
+pub struct Spectral {
+    pub nm: f64,
+    /// Kernel support (pixels each side).
+    pub half: usize,
+    pub used: Vec<(usize, usize)>,
+    /// Per used node: the registered kernel (`side x side`, unit sum).
+    pub kernels: Vec<Vec<f64>>,
+    /// Per pixel: used-node slots and hat weights at this wavelength's field.
+    pub weights: Vec<Vec<(usize, f64)>>,
+    /// Per pixel: the reference-grid position (pixels, fractional) of the source landing
+    /// here, and the Jacobian (reference pixel area per pixel here); NaN where none.
+    pub warp: Vec<(f64, f64, f64)>,
+}
+
+impl Spectral {
+    /// Kernel side (pixels).
+    pub fn side(&self) -> usize {
+        2 * self.half + 1
+    }
+
+    /// W z: `z` on the reference grid (`n x n`) carried to this wavelength's landing.
+    pub fn warp(&self, z: &[f64], n: usize) -> Vec<f64> {
+        self.warp
+            .iter()
+            .map(|&(qx, qy, j)| {
+                if !j.is_finite() {
+                    return 0.0;
+                }
+                let mut acc = 0.0;
+                for_taps(qx, qy, n, |i, w| acc += w * z[i]);
+                j * acc
+            })
+            .collect()
+    }
+
+    /// W^T u: the adjoint (a splat back onto the reference grid).
+    pub fn warp_adjoint(&self, u: &[f64], n: usize) -> Vec<f64> {
+        let mut out = vec![0.0; n * n];
+        for (p, &(qx, qy, j)) in self.warp.iter().enumerate() {
+            if j.is_finite() && u[p] != 0.0 {
+                let v = j * u[p];
+                for_taps(qx, qy, n, |i, w| out[i] += w * v);
+            }
+        }
+        out
+    }
+}
+
+/// The bilinear taps of (x, y) (pixel units, centres at integers) on an `n x n` grid.
+#[inline]
+fn for_taps(x: f64, y: f64, n: usize, mut f: impl FnMut(usize, f64)) {
+    let (x0, y0) = (x.floor(), y.floor());
+    let (tx, ty) = (x - x0, y - y0);
+    for (dy, wy) in [(0.0, 1.0 - ty), (1.0, ty)] {
+        for (dx, wx) in [(0.0, 1.0 - tx), (1.0, tx)] {
+            let (i, j) = (x0 + dx, y0 + dy);
+            let w = wx * wy;
+            if w != 0.0 && i >= 0.0 && j >= 0.0 && i < n as f64 && j < n as f64 {
+                f(j as usize * n + i as usize, w);
+            }
+        }
+    }
 }
 
 impl Model {
@@ -402,7 +478,126 @@ pub fn build(
             })
             .collect::<Vec<f64>>()
     });
+    // The spectral parts.
+    let base_kg = KernelGrid {
+        half: base.half,
+        ..base
+    };
+    let bside = base_kg.side();
+    let (r_ref_max, _) = curve.eval(theta_max);
+    let _ = r_ref_max;
+    let mut spectral = Vec::new();
+    let mut index_of = vec![usize::MAX; nl];
+    for l in 0..nl {
+        if !keep[l].iter().any(|&k| k) {
+            continue;
+        }
+        let cl = &curves[l];
+        let tmax_l = theta_max.min(cl.theta_max());
+        let per: Vec<(f64, f64, f64, Vec<((usize, usize), f64)>)> = (0..n * n)
+            .into_par_iter()
+            .map(|i| {
+                let (x, y) = (grid.pos(i % n), grid.pos(i / n));
+                let rho = x.hypot(y);
+                match cl.inverse(rho) {
+                    Some(t) if t <= tmax_l + 1e-12 => {
+                        let (rr, drr) = curve.eval(t);
+                        let (rl, drl) = cl.eval(t);
+                        let j = if rho > 1e-9 && rl > 1e-9 {
+                            (rr * drr) / (rl * drl)
+                        } else {
+                            (drr / drl).powi(2)
+                        };
+                        let k = if rho > 1e-9 { rr / rho } else { 0.0 };
+                        // Reference-grid pixel coordinates (centres at integers).
+                        let (qx, qy) = (
+                            k * x / pixel_um + 0.5 * n as f64 - 0.5,
+                            k * y / pixel_um + 0.5 * n as f64 - 0.5,
+                        );
+                        (qx, qy, j, nodes.under(Weights::Blended, t, y.atan2(x)))
+                    }
+                    _ => (f64::NAN, f64::NAN, f64::NAN, Vec::new()),
+                }
+            })
+            .collect();
+        let mut hit = vec![false; nodes.len()];
+        for u in &per {
+            for &(nd, _) in &u.3 {
+                hit[nodes.index(nd)] = true;
+            }
+        }
+        let used_l: Vec<(usize, usize)> = nodes
+            .list()
+            .into_iter()
+            .filter(|&nd| hit[nodes.index(nd)])
+            .collect();
+        let mut slot_l = vec![usize::MAX; nodes.len()];
+        for (a, &nd) in used_l.iter().enumerate() {
+            slot_l[nodes.index(nd)] = a;
+        }
+        let kernels_l: Vec<Vec<f64>> = used_l
+            .par_iter()
+            .map(|&nd| {
+                let (t, phi) = nodes.at(nd);
+                let mut k = vec![0.0; bside * bside];
+                if let Some(f) = FieldPsf::new(
+                    rows[l],
+                    t.to_degrees()
+                        .min(rows[l].last().map_or(0.0, |p| p.field_deg)),
+                ) {
+                    super::kernel::build(&f, phi, &base_kg, &mut k);
+                }
+                let sum: f64 = k.iter().sum();
+                if sum > 0.0 {
+                    k.iter_mut().for_each(|v| *v /= sum);
+                } else {
+                    k[bside * bside / 2] = 1.0;
+                }
+                k
+            })
+            .collect();
+        index_of[l] = spectral.len();
+        spectral.push(Spectral {
+            nm: quad.wavelengths_nm[l],
+            half: base_kg.half,
+            used: used_l,
+            kernels: kernels_l,
+            weights: per
+                .iter()
+                .map(|u| {
+                    u.3.iter()
+                        .map(|&(nd, w)| (slot_l[nodes.index(nd)], w))
+                        .collect()
+                })
+                .collect(),
+            warp: per.iter().map(|u| (u.0, u.1, u.2)).collect(),
+        });
+    }
+    let shares = [0, 1, 2].map(|c| {
+        let ls: Vec<usize> = (0..nl).filter(|&l| keep[l][c]).collect();
+        ls.iter()
+            .map(|&l| {
+                let map: Vec<f64> = geo
+                    .par_iter()
+                    .map(|&(t, _, _)| {
+                        if !t.is_finite() {
+                            return 0.0;
+                        }
+                        let tot: f64 = ls.iter().map(|&m| white(m, c, t)).sum();
+                        if tot > 0.0 {
+                            white(l, c, t) / tot
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect();
+                (index_of[l], map)
+            })
+            .collect::<Vec<_>>()
+    });
     Ok(Model {
+        spectral,
+        shares,
         pixels,
         pixel_um,
         reference_nm: ref_nm,

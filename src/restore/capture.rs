@@ -58,7 +58,9 @@ pub fn load(path: &Path) -> Result<LoadedCapture> {
         Error::input(
             &json,
             format!("line {}", e.line()),
-            format!("{e} (allowed: a render.json written by metafab render, version 0.14 or later)"),
+            format!(
+                "{e} (allowed: a render.json written by metafab render, version 0.14 or later)"
+            ),
         )
     })?;
     let n = record.pixels;

@@ -48,13 +48,29 @@ fn figures(q: &Quality) -> Vec<(String, Option<f64>, bool)> {
         ("ssim".to_string(), Some(q.ssim), true),
     ];
     let names = ["R", "G", "B"];
-    for (label, c) in [("contrast_centre", q.contrast_centre), ("contrast_edge", q.contrast_edge)] {
+    for (label, c) in [
+        ("contrast_centre", q.contrast_centre),
+        ("contrast_edge", q.contrast_edge),
+    ] {
         for k in 0..3 {
             v.push((format!("{label}_{}", names[k]), c.map(|c| c[k]), true));
         }
     }
-    v.push(("mtf50_edge_cycles_per_mm".into(), q.mtf50_edge_cycles_per_mm, true));
-    v.push(("mtf50_star_cycles_per_mm".into(), q.mtf50_star_cycles_per_mm, true));
+    v.push((
+        "mtf50_edge_cycles_per_mm".into(),
+        q.mtf50_edge_cycles_per_mm,
+        true,
+    ));
+    v.push((
+        "mtf50_star_cycles_per_mm".into(),
+        q.mtf50_star_cycles_per_mm,
+        true,
+    ));
+    v.push((
+        "mtf_edge_half_nyquist".into(),
+        q.mtf_edge_half_nyquist,
+        true,
+    ));
     v.push(("delta_e00".into(), q.delta_e00, false));
     v
 }
@@ -72,17 +88,17 @@ pub fn compare(baseline: &Path, new: &Path, tolerance: f64) -> Result<Comparison
     let mut out = Vec::new();
     for bs in &b.scenes {
         let ns = n.scenes.iter().find(|s| s.scene == bs.scene);
-        let rows = std::iter::once(("capture".to_string(), &bs.capture)).chain(
-            bs.methods
-                .iter()
-                .map(|m| (m.method.clone(), &m.quality)),
-        );
+        let rows = std::iter::once(("capture".to_string(), &bs.capture))
+            .chain(bs.methods.iter().map(|m| (m.method.clone(), &m.quality)));
         for (method, bq) in rows {
             let nq = ns.and_then(|s| {
                 if method == "capture" {
                     Some(&s.capture)
                 } else {
-                    s.methods.iter().find(|m| m.method == method).map(|m| &m.quality)
+                    s.methods
+                        .iter()
+                        .find(|m| m.method == method)
+                        .map(|m| &m.quality)
                 }
             });
             let nf = nq.map(figures);

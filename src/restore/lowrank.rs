@@ -7,7 +7,8 @@
 //!
 //! ((*) convolution, (x) correlation), both linear (the grid padded by the kernel's reach, so
 //! nothing wraps), by FFT with the eigen-PSFs' spectra computed once. A forward and an adjoint
-//! cost 2 (rank + 1) FFTs of the padded grid.
+//! cost 2 (rank + 1) FFTs of the padded grid. Each pixel's coefficients are scaled so its
+//! kernel sums to one, as every node kernel does.
 
 use super::rl::Blur;
 use crate::fft2::{good_size, Fft2};
@@ -31,13 +32,32 @@ pub struct LowRank {
 }
 
 impl LowRank {
-    /// Channel `c` of `model`, kept to `rank` components.
-    pub fn new(model: &Model, c: usize, rank: usize) -> LowRank {
-        let n = model.pixels;
-        let half = model.half;
-        let side = model.side();
-        let j = model.used.len();
+    /// Channel `c` of `model`: the fewest components that leave at most `energy_tol` of the
+    /// node kernels' energy out, at most `rank`.
+    pub fn new(model: &Model, c: usize, rank: usize, energy_tol: f64) -> LowRank {
         let kernels: Vec<&Vec<f64>> = model.kernels.iter().map(|k| &k[c]).collect();
+        Self::from_nodes(
+            model.pixels,
+            model.half,
+            &kernels,
+            &model.weights,
+            rank,
+            energy_tol,
+        )
+    }
+
+    /// The blur of node `kernels` (`2 half + 1` a side, unit sum) blended by per-pixel
+    /// `weights` on an `n x n` grid.
+    pub fn from_nodes(
+        n: usize,
+        half: usize,
+        kernels: &[&Vec<f64>],
+        weights: &[Vec<(usize, f64)>],
+        rank: usize,
+        energy_tol: f64,
+    ) -> LowRank {
+        let side = 2 * half + 1;
+        let j = kernels.len();
         let rows: Vec<Vec<f64>> = (0..j)
             .into_par_iter()
             .map(|a| {
@@ -50,12 +70,18 @@ impl LowRank {
         let mut order: Vec<usize> = (0..j).collect();
         order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
         let total: f64 = eig.eigenvalues.iter().map(|v| v.max(0.0)).sum();
-        let r = order
+        let positive = order
             .iter()
             .take(rank.max(1))
             .take_while(|&&i| eig.eigenvalues[i] > 0.0)
             .count()
             .max(1);
+        let mut r = 1;
+        let mut acc = eig.eigenvalues[order[0]].max(0.0);
+        while r < positive && total > 0.0 && (total - acc) / total > energy_tol {
+            acc += eig.eigenvalues[order[r]].max(0.0);
+            r += 1;
+        }
         let kept: f64 = order[..r]
             .iter()
             .map(|&i| eig.eigenvalues[i].max(0.0))
@@ -93,15 +119,36 @@ impl LowRank {
                     .collect()
             })
             .collect();
-        let coef: Vec<Vec<f64>> = (0..r)
+        // Every node kernel has unit sum, so every pixel's must: the truncation's error in the
+        // sum is divided out (it would otherwise let a pixel whose kernel sums near zero grow
+        // without bound under Richardson-Lucy's multiplicative step).
+        let sums: Vec<f64> = order[..r]
+            .iter()
+            .map(|&k| {
+                let l = eig.eigenvalues[k].max(f64::MIN_POSITIVE).sqrt();
+                kernels
+                    .iter()
+                    .enumerate()
+                    .map(|(a, kern)| eig.eigenvectors[(a, k)] / l * kern.iter().sum::<f64>())
+                    .sum()
+            })
+            .collect();
+        let mut coef: Vec<Vec<f64>> = (0..r)
             .map(|k| {
-                model
-                    .weights
+                weights
                     .iter()
                     .map(|u| u.iter().map(|&(a, w)| w * node_coef[a][k]).sum())
                     .collect()
             })
             .collect();
+        for p in 0..n * n {
+            let total: f64 = (0..r).map(|k| coef[k][p] * sums[k]).sum();
+            if total > 0.0 && !weights[p].is_empty() {
+                for c in coef.iter_mut() {
+                    c[p] /= total;
+                }
+            }
+        }
         LowRank {
             n,
             half,
@@ -195,6 +242,75 @@ impl Blur for LowRank {
         for p in &parts {
             for (o, v) in out.iter_mut().zip(p) {
                 *o += v;
+            }
+        }
+        out
+    }
+}
+
+/// A channel's blur by wavelength (`render::model::Spectral`): y = sum_l B_l W_l (a_l . z),
+/// each wavelength's share a_l of the channel, carried by its lateral-colour warp W_l and
+/// blurred by its registered low-rank B_l. Exact lateral colour where the shifted kernels of
+/// [`LowRank::new`] blend displaced images between nodes.
+pub struct ChannelBlur<'a> {
+    model: &'a Model,
+    parts: Vec<(&'a [f64], usize, LowRank)>,
+}
+
+impl<'a> ChannelBlur<'a> {
+    /// Channel `c` of `model`, each wavelength's basis as [`LowRank::from_nodes`].
+    pub fn new(model: &'a Model, c: usize, rank: usize, energy_tol: f64) -> Self {
+        let parts = model.shares[c]
+            .iter()
+            .map(|(l, share)| {
+                let sp = &model.spectral[*l];
+                let ks: Vec<&Vec<f64>> = sp.kernels.iter().collect();
+                let lr =
+                    LowRank::from_nodes(model.pixels, sp.half, &ks, &sp.weights, rank, energy_tol);
+                (share.as_slice(), *l, lr)
+            })
+            .collect();
+        ChannelBlur { model, parts }
+    }
+
+    /// The largest rank and kernel energy left out over the wavelengths.
+    pub fn rank(&self) -> usize {
+        self.parts.iter().map(|p| p.2.rank).max().unwrap_or(0)
+    }
+
+    pub fn energy_left(&self) -> f64 {
+        self.parts
+            .iter()
+            .map(|p| p.2.energy_left)
+            .fold(0.0, f64::max)
+    }
+}
+
+impl Blur for ChannelBlur<'_> {
+    fn len(&self) -> usize {
+        self.model.pixels * self.model.pixels
+    }
+
+    fn forward(&self, z: &[f64]) -> Vec<f64> {
+        let n = self.model.pixels;
+        let mut out = vec![0.0; n * n];
+        for (share, l, lr) in &self.parts {
+            let a: Vec<f64> = z.iter().zip(share.iter()).map(|(v, s)| v * s).collect();
+            let w = self.model.spectral[*l].warp(&a, n);
+            for (o, v) in out.iter_mut().zip(lr.forward(&w)) {
+                *o += v;
+            }
+        }
+        out
+    }
+
+    fn adjoint(&self, y: &[f64]) -> Vec<f64> {
+        let n = self.model.pixels;
+        let mut out = vec![0.0; n * n];
+        for (share, l, lr) in &self.parts {
+            let u = self.model.spectral[*l].warp_adjoint(&lr.adjoint(y), n);
+            for ((o, v), s) in out.iter_mut().zip(u).zip(share.iter()) {
+                *o += v * s;
             }
         }
         out

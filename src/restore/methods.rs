@@ -13,7 +13,7 @@
 //! zeros (the share of the band below Nyquist where a kernel's MTF is under 0.02, the
 //! defocused wavelengths' doing) and a run stopped by the iteration cap rather than the noise.
 
-use super::lowrank::LowRank;
+use super::lowrank::ChannelBlur;
 use super::noise::NoiseModel;
 use super::rl::{richardson_lucy, RlOptions, Tv};
 use super::spatial;
@@ -23,6 +23,7 @@ use crate::fft2::good_size;
 use crate::render::bank::Bank;
 use crate::render::colour::Spectra;
 use crate::render::model::Model;
+use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -75,8 +76,10 @@ pub struct RestoreOptions {
     /// Multiplies the noise-to-signal ratio the noise model gives (Wiener; 1 in use, other
     /// values for the stability study).
     pub nsr_scale: f64,
-    /// Eigen-PSFs of the forward model (rl, tv-rl).
+    /// Eigen-PSFs of the forward model (rl, tv-rl): the fewest that leave at most
+    /// `energy_tol` of the node kernels' energy out, at most `rank`.
     pub rank: usize,
+    pub energy_tol: f64,
     pub max_iterations: usize,
     pub tv_lambda: f64,
     /// Estimate and subtract the stray light first.
@@ -88,8 +91,9 @@ impl Default for RestoreOptions {
         RestoreOptions {
             method: Method::MultiWiener,
             nsr_scale: 1.0,
-            rank: 8,
-            max_iterations: 30,
+            rank: 12,
+            energy_tol: 3e-3,
+            max_iterations: 25,
             tv_lambda: 0.002,
             subtract_stray: true,
         }
@@ -175,10 +179,8 @@ pub fn restore(
             ));
         }
     }
-    let mut ideal: [Vec<f64>; 3] = Default::default();
-    let mut reports = Vec::new();
-    let mut warnings = Vec::new();
-    for c in 0..3 {
+    let one = |c: usize| -> Result<(Vec<f64>, ChannelReport, Vec<String>)> {
+        let mut warnings = Vec::new();
         let stray = if o.subtract_stray {
             super::stray::estimate(bank, model, spectra, c, &y[c])
         } else {
@@ -222,7 +224,7 @@ pub fn restore(
                 z
             }
             Method::Rl | Method::TvRl => {
-                let blur = LowRank::new(model, c, o.rank);
+                let blur = ChannelBlur::new(model, c, o.rank, o.energy_tol);
                 let pos: Vec<f64> = yc.iter().map(|v| v.max(0.0)).collect();
                 let nvar: Vec<f64> = y[c].iter().map(|&v| var(v)).collect();
                 let (z, r) = richardson_lucy(
@@ -241,8 +243,8 @@ pub fn restore(
                 rep.iterations = Some(r.iterations);
                 rep.stopped_by_discrepancy = Some(r.by_discrepancy);
                 rep.discrepancy = Some(r.discrepancy);
-                rep.rank = Some(blur.rank);
-                rep.kernel_energy_left = Some(blur.energy_left);
+                rep.rank = Some(blur.rank());
+                rep.kernel_energy_left = Some(blur.energy_left());
                 if !r.by_discrepancy {
                     warnings.push(format!(
                         "{}: {} stopped at its cap of {} iterations with the residual {:.2} x the noise, not by the discrepancy principle",
@@ -264,7 +266,7 @@ pub fn restore(
             ));
         }
         let fmax = model.flat[c].iter().copied().fold(0.0, f64::max);
-        ideal[c] = z
+        let t: Vec<f64> = z
             .iter()
             .zip(&model.flat[c])
             .map(|(v, f)| {
@@ -275,7 +277,19 @@ pub fn restore(
                 }
             })
             .collect();
+        Ok((t, rep, warnings))
+    };
+    // The channels in parallel (each is independent; results in channel order).
+    let done: Vec<Result<(Vec<f64>, ChannelReport, Vec<String>)>> =
+        (0..3).into_par_iter().map(one).collect();
+    let mut ideal: [Vec<f64>; 3] = Default::default();
+    let mut reports = Vec::new();
+    let mut warnings = Vec::new();
+    for (c, d) in done.into_iter().enumerate() {
+        let (t, rep, w) = d?;
+        ideal[c] = t;
         reports.push(rep);
+        warnings.extend(w);
     }
     Ok(Restoration {
         ideal,

@@ -90,6 +90,9 @@ pub struct SceneQuality {
     pub scene: String,
     pub extent_deg: f64,
     pub pixels: usize,
+    /// The centred square restored: the crop and a kernel's reach around it.
+    #[serde(default)]
+    pub restored_pixels: usize,
     pub crop_pixels: usize,
     pub render_seconds: f64,
     pub model_seconds: f64,
@@ -218,26 +221,45 @@ pub fn run(
         let render_seconds = tr.elapsed().as_secs_f64();
         let tm = Instant::now();
         let n = cap.pixels;
-        let m = model::build(
-            bank,
-            n,
-            o.render.pixel_um,
-            scene.theta_max(),
-            dn_per_power(cap.report.electrons_per_unit_power, &o.render.sensor),
-            &o.model,
-        )?;
-        reference_nm = m.reference_nm;
-        let row = &bank.psfs[bank.wavelength(m.reference_nm).expect("bank wavelength")];
+        let dpp = dn_per_power(cap.report.electrons_per_unit_power, &o.render.sensor);
+        let full = model::build(bank, n, o.render.pixel_um, scene.theta_max(), dpp, &o.model)?;
+        reference_nm = full.reference_nm;
+        let row = &bank.psfs[bank.wavelength(full.reference_nm).expect("bank wavelength")];
         let curve = HeightCurve::new(row)
             .unwrap_or_else(|| HeightCurve::new(ref_row).expect("checked by the model"));
+        // Only the footprint the figures need: the crop and a kernel's reach around it (the
+        // grid is centred on the axis, so a smaller centred grid is the same geometry).
+        let crop = Layout::new(&scene, &curve, &full).side;
+        let want = (crop + 2 * (full.half + 8)).next_multiple_of(2);
+        let (m, y_full) = if want < n {
+            (
+                model::build(
+                    bank,
+                    want,
+                    o.render.pixel_um,
+                    scene.theta_max(),
+                    dpp,
+                    &o.model,
+                )?,
+                true,
+            )
+        } else {
+            (full, false)
+        };
+        let nr = m.pixels;
+        let off = (n - nr) / 2;
+        let cut = |c: &Vec<u16>| -> Vec<f64> {
+            (0..nr * nr)
+                .map(|i| c[(off + i / nr) * n + off + i % nr] as f64)
+                .collect()
+        };
+        let y: [Vec<f64>; 3] = [cut(&cap.dn[0]), cut(&cap.dn[1]), cut(&cap.dn[2])];
+        let _ = y_full;
         let ideal = m.ideal(bank, &scene, &o.render.spectra);
         let layout = Layout::new(&scene, &curve, &m);
         let model_seconds = tm.elapsed().as_secs_f64();
         progress.inc(1);
-        let y: [Vec<f64>; 3] = cap
-            .dn
-            .clone()
-            .map(|c| c.iter().map(|&v| v as f64).collect());
+        let n = nr;
         let flat = flat_fielded(&m, &y);
         let capture = layout.measure(&flat, &ideal, n)?;
         let noise = noise_of(&o.render.sensor);
@@ -278,7 +300,8 @@ pub fn run(
                 Extent::Angular { full_width_deg } => full_width_deg,
                 Extent::Planar { .. } => f64::NAN,
             },
-            pixels: n,
+            pixels: cap.pixels,
+            restored_pixels: n,
             crop_pixels: layout.side,
             render_seconds,
             model_seconds,

@@ -32,6 +32,9 @@ pub struct Quality {
     /// Slanted edge and Siemens star at the centre: MTF50 (cycles/mm, G channel).
     pub mtf50_edge_cycles_per_mm: Option<f64>,
     pub mtf50_star_cycles_per_mm: Option<f64>,
+    /// Slanted edge: MTF at half the Nyquist frequency (0.25 cycles/pixel), G channel.
+    #[serde(default)]
+    pub mtf_edge_half_nyquist: Option<f64>,
     /// Colour bars: mean CIEDE2000.
     pub delta_e00: Option<f64>,
 }
@@ -169,6 +172,7 @@ impl Layout {
             contrast_edge: None,
             mtf50_edge_cycles_per_mm: None,
             mtf50_star_cycles_per_mm: None,
+            mtf_edge_half_nyquist: None,
             delta_e00: None,
         };
         let full = Rgb::square(img, n, "restored")?;
@@ -194,7 +198,9 @@ impl Layout {
             }
         }
         if self.kind == "edge" || self.kind == "slanted-edge" {
-            q.mtf50_edge_cycles_per_mm = self.edge_mtf50(&full.channel(1))?;
+            let (m50, half) = self.edge_mtf(&full.channel(1))?;
+            q.mtf50_edge_cycles_per_mm = m50;
+            q.mtf_edge_half_nyquist = Some(half);
         }
         if self.kind == "star" {
             q.mtf50_star_cycles_per_mm = self.star_mtf50(&full.channel(1))?;
@@ -217,7 +223,9 @@ impl Layout {
 
     /// The slanted edge through the centre (the built-in `edge`, 5 deg from vertical): a 40 x
     /// 80 pixel region of interest about the centre.
-    fn edge_mtf50(&self, g: &Plane) -> Result<Option<f64>> {
+    /// MTF50 (cycles/mm; null when the MTF stays above 0.5 up to Nyquist, where the edge
+    /// method's curve stops meaning anything) and the MTF at half Nyquist.
+    fn edge_mtf(&self, g: &Plane) -> Result<(Option<f64>, f64)> {
         let (cx, cy) = self.centre;
         let roi = Roi {
             x0: cx.saturating_sub(20),
@@ -226,7 +234,21 @@ impl Layout {
             height: 80,
         };
         let e = slanted_edge(g, roi)?;
-        Ok(e.mtf50.map(|f| f / self.pixel_um * 1000.0))
+        let at = |f0: f64| -> f64 {
+            let k = e
+                .frequencies
+                .partition_point(|&f| f < f0)
+                .clamp(1, e.frequencies.len() - 1);
+            let (fa, fb) = (e.frequencies[k - 1], e.frequencies[k]);
+            let t = if fb > fa { (f0 - fa) / (fb - fa) } else { 0.0 };
+            (1.0 - t) * e.mtf[k - 1] + t * e.mtf[k]
+        };
+        Ok((
+            e.mtf50
+                .filter(|&f| f <= 0.5)
+                .map(|f| f / self.pixel_um * 1000.0),
+            at(0.25),
+        ))
     }
 
     /// The Siemens star at the centre (the built-in `star`, 36 cycles): circles from where a
