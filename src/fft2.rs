@@ -1,4 +1,4 @@
-//! Square 2-D FFTs (a shared room: the render's convolution methods, the restorers) (rustfft rows, a transpose, rows again).
+//! Square 2-D FFTs (a shared room: the render's convolution methods; the restorers keep its layout) (rustfft rows, a transpose, rows again).
 //! Forward transforms leave the spectrum transposed; products of two such spectra are in the
 //! same layout, and [`Fft2::inverse`] takes that layout back to the image's. Unnormalised
 //! forward, inverse divided by S^2 (the crate's convention, `lib.rs`).

@@ -3,7 +3,8 @@
 //! noise, the Wiener filter with the true spectra reaches its closed-form mean square error and
 //! beats the same filter with its regularisation halved or doubled (the MMSE property).
 //! Richardson-Lucy: keeps the flux and never lowers the Poisson likelihood; the discrepancy
-//! principle stops it at the noise level without looking at the scene.
+//! principle stops it at the noise level without looking at the scene. The blur and its
+//! adjoint are the direct periodic sums on even and odd grids.
 
 use metafab::restore::wiener::Wiener;
 use rand::SeedableRng;
@@ -148,6 +149,41 @@ fn wiener_with_the_true_spectra_is_the_mmse_estimate_of_a_gaussian_scene() {
         .sum::<f64>()
         / (S * S) as f64;
     assert!(want < 0.5 * var, "MSE {want:e} vs scene variance {var:e}");
+}
+
+/// The blur and its adjoint (the real-to-complex path: two rows per complex FFT, half the
+/// spectrum) against the direct periodic sums, with a kernel that is not symmetric, on even
+/// and odd grids (odd: a row left alone, no Nyquist column).
+#[test]
+fn convolution_and_its_adjoint_are_the_direct_sums_on_even_and_odd_grids() {
+    use metafab::restore::rl::{Blur, Convolution};
+    let side = 5;
+    let k: Vec<f64> = (0..side * side)
+        .map(|i| 1.0 + (i as f64 * 0.61).sin() + 0.3 * (i % side) as f64)
+        .collect();
+    for s in [6usize, 7, 15, 16] {
+        let x: Vec<f64> = (0..s * s).map(|i| (i as f64 * 0.37).cos() + 0.5).collect();
+        let c = Convolution::new(&k, side, s).unwrap();
+        let (fwd, adj) = (c.forward(&x), c.adjoint(&x));
+        let h = (side / 2) as isize;
+        let at = |v: isize| v.rem_euclid(s as isize) as usize;
+        let mut worst = 0.0f64;
+        for j in 0..s as isize {
+            for i in 0..s as isize {
+                let (mut a, mut b) = (0.0, 0.0);
+                for ky in 0..side as isize {
+                    for kx in 0..side as isize {
+                        let w = k[ky as usize * side + kx as usize];
+                        a += w * x[at(j - (ky - h)) * s + at(i - (kx - h))];
+                        b += w * x[at(j + (ky - h)) * s + at(i + (kx - h))];
+                    }
+                }
+                let n = j as usize * s + i as usize;
+                worst = worst.max((fwd[n] - a).abs()).max((adj[n] - b).abs());
+            }
+        }
+        assert!(worst < 1e-12, "{s} x {s}: worst {worst:e}");
+    }
 }
 
 #[test]

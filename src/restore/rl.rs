@@ -46,10 +46,10 @@ impl Blur for Convolution {
         self.w.s * self.w.s
     }
     fn forward(&self, x: &[f64]) -> Vec<f64> {
-        self.w.filtered(x, |_, h| h)
+        self.w.filtered(x, |_, _, h| h)
     }
     fn adjoint(&self, y: &[f64]) -> Vec<f64> {
-        self.w.filtered(y, |_, h| h.conj())
+        self.w.filtered(y, |_, _, h| h.conj())
     }
 }
 
