@@ -112,7 +112,12 @@ fn the_model_reproduces_the_render_of_a_grey_scene() {
         o.pixel_um,
         s.theta_max(),
         dn_per_power(cap.report.electrons_per_unit_power, &o.sensor),
-        &ModelOptions::default(),
+        // Every wavelength with 1 % of a channel (the default, 3 %, leaves G's 635 nm share
+        // out, and the model then misses G's capture by that share: 0.9 %).
+        &ModelOptions {
+            keep_share: 0.01,
+            ..ModelOptions::default()
+        },
     )
     .unwrap();
     // R keeps both wavelengths, G and B only 532 nm (the 635 nm share is below 1 %).

@@ -29,9 +29,13 @@ pub struct Args {
         default_value = "wiener,multi-wiener,rl,tv-rl"
     )]
     methods: Vec<String>,
-    /// Output folder (default `out/<recipe stem>/`); writes `DIR/predict/`.
+    /// Output folder (default `out/<recipe stem>/`); reads `DIR/backsim/`, writes
+    /// `DIR/<into>/`.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// The folder under DIR the prediction goes to.
+    #[arg(long, default_value = "predict")]
+    into: String,
 }
 
 /// Parse `--scenes`.
@@ -91,7 +95,14 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
         scene_pixels: 512,
     };
     let p = Progress::bar(0, "predict", global.quiet || global.json);
-    let rep = predict::run(&bank, &specs, &o, &dir.join("predict"), &p)?;
+    if a.into.is_empty() || a.into.contains(['/', '\\']) || a.into.starts_with('.') {
+        return Err(Error::input(
+            "--into",
+            a.into.clone(),
+            "allowed: a folder name (no path separators, not starting with a dot)",
+        ));
+    }
+    let rep = predict::run(&bank, &specs, &o, &dir.join(&a.into), &p)?;
     p.finish();
     let mut text = String::new();
     if global.json {
@@ -123,7 +134,7 @@ pub fn summary(rep: &predict::QualityReport) -> String {
         "SSIM",
         "C centre",
         "C edge",
-        "MTF50 e",
+        "MTF 1/4",
         "MTF50 s",
         "dE00",
         "s"

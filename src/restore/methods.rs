@@ -84,6 +84,9 @@ pub struct RestoreOptions {
     pub tv_lambda: f64,
     /// Estimate and subtract the stray light first.
     pub subtract_stray: bool,
+    /// Stop Richardson-Lucy by the discrepancy principle (off: run `max_iterations`, for the
+    /// stability study).
+    pub discrepancy_stop: bool,
 }
 
 impl Default for RestoreOptions {
@@ -96,6 +99,7 @@ impl Default for RestoreOptions {
             max_iterations: 25,
             tv_lambda: 0.002,
             subtract_stray: true,
+            discrepancy_stop: true,
         }
     }
 }
@@ -237,7 +241,7 @@ pub fn restore(
                         }),
                         max_iterations: o.max_iterations,
                         offset: noise.snyder_offset_dn(),
-                        noise_var: Some(nvar),
+                        noise_var: o.discrepancy_stop.then_some(nvar),
                     },
                 )?;
                 rep.iterations = Some(r.iterations);
@@ -245,7 +249,7 @@ pub fn restore(
                 rep.discrepancy = Some(r.discrepancy);
                 rep.rank = Some(blur.rank());
                 rep.kernel_energy_left = Some(blur.energy_left());
-                if !r.by_discrepancy {
+                if o.discrepancy_stop && !r.by_discrepancy {
                     warnings.push(format!(
                         "{}: {} stopped at its cap of {} iterations with the residual {:.2} x the noise, not by the discrepancy principle",
                         NAMES[c],

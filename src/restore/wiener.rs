@@ -277,7 +277,7 @@ impl Wiener {
     pub fn spectrum_of(&self, y: &[f64]) -> Vec<Complex64> {
         let mut a: Vec<Complex64> = y.iter().map(|&v| Complex64::new(v, 0.0)).collect();
         let mut tmp = Vec::new();
-        self.fft.forward(&mut a, &mut tmp);
+        crate::fft2::Fft2::new(self.s).forward(&mut a, &mut tmp);
         a
     }
 
