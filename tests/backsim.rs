@@ -746,15 +746,22 @@ fn metafab_run_runs_every_stage_then_skips_unchanged_ones() {
             "verify",
             "backsim",
             "render",
+            "predict",
             "compare-mtf"
         ]
     );
-    assert!(rec["stages"].as_array().unwrap()[..5]
+    assert!(rec["stages"].as_array().unwrap()[..6]
         .iter()
         .all(|s| s["ran"] == true));
     // The render the run ends with: this lens is simulated at one field, so no scene can be
     // placed; the stage says so and writes nothing.
     let render = &rec["stages"].as_array().unwrap()[4];
+    let predict = &rec["stages"].as_array().unwrap()[5];
+    assert!(
+        predict["summary"].as_str().unwrap().starts_with("skipped")
+            && !d.join("o/predict").exists(),
+        "{predict}"
+    );
     assert!(
         render["summary"].as_str().unwrap().starts_with("skipped") && !d.join("o/render").exists(),
         "{render}"

@@ -291,3 +291,190 @@ fn the_shifted_poisson_offset_keeps_rl_bounded_where_the_model_is_dark() {
     // The identity blur: shifted RL converges toward y (+ its offset's pull), never above 2x.
     assert!(shifted.iter().zip(&y).all(|(a, b)| *a <= 2.0 * b + 1.0));
 }
+
+/// A quality.json with one scene and one method.
+fn quality_json(psnr: f64, delta_e: f64) -> String {
+    let q = |p: f64| {
+        serde_json::json!({
+            "psnr_db": p, "ssim": 0.9, "ssim_channels": [0.9, 0.9, 0.9],
+            "contrast_centre": [0.8, 0.9, 0.7], "contrast_edge": null,
+            "mtf50_edge_cycles_per_mm": null, "mtf50_star_cycles_per_mm": null,
+            "mtf_edge_half_nyquist": null, "delta_e00": delta_e
+        })
+    };
+    serde_json::json!({
+        "bank": "backsim", "bank_mtf_sha256": "x", "reference_nm": 532.0, "seconds": 1.0,
+        "scenes": [{
+            "scene": "builtin:bars", "extent_deg": 99.0, "pixels": 10, "restored_pixels": 10,
+            "crop_pixels": 8, "render_seconds": 1.0, "model_seconds": 1.0,
+            "capture": q(14.0),
+            "methods": [{"method": "rl", "quality": q(psnr), "seconds": 1.0}]
+        }]
+    })
+    .to_string()
+}
+
+#[test]
+fn compare_quality_passes_itself_and_fails_a_regressed_figure_with_exit_3() {
+    let d = crate::util::tempdir();
+    let base = crate::util::write(d.path(), "base.json", &quality_json(26.0, 5.0));
+    let same = crate::util::write(d.path(), "same.json", &quality_json(26.0, 5.0));
+    let within = crate::util::write(d.path(), "within.json", &quality_json(25.9, 5.05));
+    let worse = crate::util::write(d.path(), "worse.json", &quality_json(24.0, 5.0));
+    let colour = crate::util::write(d.path(), "colour.json", &quality_json(26.0, 6.0));
+    let run = |new: &std::path::Path| {
+        crate::util::metafab(
+            d.path(),
+            &[
+                "compare-quality",
+                base.to_str().unwrap(),
+                new.to_str().unwrap(),
+                "--out",
+                d.path().join("cmp").to_str().unwrap(),
+            ],
+        )
+    };
+    for ok in [&same, &within] {
+        let o = run(ok);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    for bad in [&worse, &colour] {
+        let o = run(bad);
+        assert_eq!(
+            o.status.code(),
+            Some(3),
+            "{}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(String::from_utf8_lossy(&o.stdout).contains("REGRESSED builtin:bars rl"));
+    }
+    // A broken file is a one-line input error (exit 2).
+    let broken = crate::util::write(d.path(), "broken.json", "{\"scenes\": 3}");
+    let o = run(&broken);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("allowed"));
+}
+
+#[test]
+fn a_wrong_capture_is_a_one_line_error() {
+    use metafab::restore::capture::{check_bank, load};
+    let d = crate::util::tempdir();
+    let n = 6usize;
+    let record = |bits: u32, sha: &str| {
+        serde_json::json!({
+            "scene": "builtin:bars", "pixels": n, "pixel_um": 2.0, "scene_max_field_deg": 20.0,
+            "electrons_per_unit_power": 1.0, "bank": "backsim", "bank_mtf_sha256": sha,
+            "sensor": {"full_well_e": 10000.0, "read_noise_e": 2.5, "bits": bits, "noise": true}
+        })
+        .to_string()
+    };
+    let png = |w: u32, h: u32, sixteen: bool| -> Vec<u8> {
+        let mut out = Vec::new();
+        if sixteen {
+            image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(
+                w,
+                h,
+                vec![7u16; (w * h * 3) as usize],
+            )
+            .unwrap()
+            .write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png)
+            .unwrap();
+        } else {
+            image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(
+                w,
+                h,
+                vec![7u8; (w * h * 3) as usize],
+            )
+            .unwrap()
+            .write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png)
+            .unwrap();
+        }
+        out
+    };
+    let case = |name: &str, json: Option<String>, file: &str, bytes: Vec<u8>| {
+        let dir = d.path().join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        if let Some(j) = json {
+            std::fs::write(dir.join("render.json"), j).unwrap();
+        }
+        let p = dir.join(file);
+        std::fs::write(&p, bytes).unwrap();
+        p
+    };
+    // A good one loads, at its DN.
+    let good = case(
+        "good",
+        Some(record(8, "s")),
+        "capture.png",
+        png(6, 6, false),
+    );
+    let c = load(&good).unwrap();
+    assert!(c
+        .dn
+        .iter()
+        .all(|ch| ch.len() == n * n && ch.iter().all(|&v| v == 7.0)));
+    let expect = |p: &std::path::Path, words: &[&str]| {
+        let e = load(p)
+            .err()
+            .unwrap_or_else(|| panic!("{} loaded", p.display()))
+            .to_string();
+        assert_eq!(e.lines().count(), 1, "{e}");
+        for w in words {
+            assert!(e.contains(w), "{e} lacks {w}");
+        }
+    };
+    expect(
+        &case("nojson", None, "capture.png", png(6, 6, false)),
+        &["render.json", "allowed"],
+    );
+    expect(
+        &case(
+            "size",
+            Some(record(8, "s")),
+            "capture.png",
+            png(5, 6, false),
+        ),
+        &["5 x 6", "allowed"],
+    );
+    expect(
+        &case(
+            "bits",
+            Some(record(16, "s")),
+            "capture.png",
+            png(6, 6, false),
+        ),
+        &["bit depth", "allowed"],
+    );
+    expect(
+        &case("ext", Some(record(8, "s")), "capture.tif", png(6, 6, false)),
+        &["extension", "allowed"],
+    );
+    let mut data = vec![1.0; n * n * 3];
+    data[7] = f64::NAN;
+    let npy = metafab::npy::npy_bytes(&[n, n, 3], &data);
+    expect(
+        &case("nan", Some(record(8, "s")), "capture.npy", npy),
+        &["row 0, column 2, channel 1", "finite"],
+    );
+    let npy = metafab::npy::npy_bytes(&[n, n], &vec![1.0; n * n]);
+    expect(
+        &case("shape", Some(record(8, "s")), "capture.npy", npy),
+        &["shape", "allowed"],
+    );
+    // Another bank: the sha256 of its mtf.json differs.
+    let bank = d.path().join("bank");
+    std::fs::create_dir_all(&bank).unwrap();
+    std::fs::write(bank.join("mtf.json"), "{}").unwrap();
+    let e = check_bank(&c, &bank).unwrap_err().to_string();
+    assert!(
+        e.contains("another recipe") && e.lines().count() == 1,
+        "{e}"
+    );
+}

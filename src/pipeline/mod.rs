@@ -189,6 +189,12 @@ pub fn run(
                 .collect(),
             format!("metafab {exe_id}"),
         ),
+        (
+            "predict",
+            vec![recipe_file.clone(), f("backsim/mtf.json")],
+            vec![f("predict/quality.json")],
+            format!("metafab {exe_id}"),
+        ),
     ];
     let mut record = RunRecord {
         recipe: recipe.path.display().to_string(),
@@ -276,6 +282,46 @@ pub fn run(
                     ),
                     out.drc.pass,
                 )
+            }
+            "predict" => {
+                let p = progress("predict", 0);
+                let q = crate::restore::predict::stage(sys, dir, &p)?;
+                p.finish();
+                match q {
+                    None => (
+                        "skipped: the bank cannot place a scene (fewer than two fields, or chief-ray heights that do not rise)".to_string(),
+                        true,
+                    ),
+                    Some(q) => {
+                        let best = |scene: &str| {
+                            q.scenes
+                                .iter()
+                                .find(|s| s.scene == scene)
+                                .map(|s| {
+                                    let b = s
+                                        .methods
+                                        .iter()
+                                        .max_by(|a, b| a.quality.psnr_db.total_cmp(&b.quality.psnr_db));
+                                    format!(
+                                        "{scene} PSNR {:.1} dB -> {:.1} dB ({})",
+                                        s.capture.psnr_db,
+                                        b.map_or(f64::NAN, |m| m.quality.psnr_db),
+                                        b.map_or("-", |m| m.method.as_str())
+                                    )
+                                })
+                                .unwrap_or_default()
+                        };
+                        (
+                            format!(
+                                "{} scenes x {} methods; {}",
+                                q.scenes.len(),
+                                q.scenes.first().map_or(0, |s| s.methods.len()),
+                                best("builtin:bars")
+                            ),
+                            true,
+                        )
+                    }
+                }
             }
             "render" => {
                 let p = progress("render", 0);

@@ -352,3 +352,42 @@ pub fn scene_folder(name: &str) -> String {
         })
         .collect()
 }
+
+/// The prediction `metafab run` ends with: the default scenes through `dir/backsim/`, every
+/// method, into `dir/predict/`; `None` (and nothing written) when the bank cannot place a
+/// scene (fewer than two fields, or chief-ray heights that do not rise).
+pub fn stage(
+    system: &crate::system::System,
+    dir: &Path,
+    progress: &Progress,
+) -> Result<Option<QualityReport>> {
+    let bank = Bank::load(&dir.join("backsim"))?;
+    if bank.psfs.iter().any(|row| HeightCurve::new(row).is_none()) {
+        return Ok(None);
+    }
+    let o = PredictOptions {
+        methods: Method::ALL.to_vec(),
+        restore: RestoreOptions::default(),
+        render: RenderOptions {
+            pixel_um: system.sensor.pixel_pitch_um,
+            ..RenderOptions::default()
+        },
+        model: ModelOptions::default(),
+        half_fov_deg: system
+            .optics
+            .half_fov_deg
+            .min(bank.fields_deg.last().copied().unwrap_or(0.0)),
+        scene_pixels: 512,
+    };
+    // Scenes wider than the bank's fields are narrowed to them.
+    let specs: Vec<SceneSpec> = default_scenes()
+        .into_iter()
+        .map(|mut s| {
+            if let Some(e) = s.extent_deg {
+                s.extent_deg = Some(e.min(o.half_fov_deg * std::f64::consts::SQRT_2));
+            }
+            s
+        })
+        .collect();
+    run(&bank, &specs, &o, &dir.join("predict"), progress).map(Some)
+}
