@@ -494,7 +494,9 @@ pub fn build(
         }
         let cl = &curves[l];
         let tmax_l = theta_max.min(cl.theta_max());
-        let per: Vec<(f64, f64, f64, Vec<((usize, usize), f64)>)> = (0..n * n)
+        // Per pixel: reference position (x, y), Jacobian, node weights.
+        type Landing = (f64, f64, f64, Vec<((usize, usize), f64)>);
+        let per: Vec<Landing> = (0..n * n)
             .into_par_iter()
             .map(|i| {
                 let (x, y) = (grid.pos(i % n), grid.pos(i / n));

@@ -183,7 +183,8 @@ pub fn restore(
             ));
         }
     }
-    let one = |c: usize| -> Result<(Vec<f64>, ChannelReport, Vec<String>)> {
+    type Channel = (Vec<f64>, ChannelReport, Vec<String>);
+    let one = |c: usize| -> Result<Channel> {
         let mut warnings = Vec::new();
         let stray = if o.subtract_stray {
             super::stray::estimate(bank, model, spectra, c, &y[c])
@@ -284,8 +285,7 @@ pub fn restore(
         Ok((t, rep, warnings))
     };
     // The channels in parallel (each is independent; results in channel order).
-    let done: Vec<Result<(Vec<f64>, ChannelReport, Vec<String>)>> =
-        (0..3).into_par_iter().map(one).collect();
+    let done: Vec<Result<Channel>> = (0..3).into_par_iter().map(one).collect();
     let mut ideal: [Vec<f64>; 3] = Default::default();
     let mut reports = Vec::new();
     let mut warnings = Vec::new();
