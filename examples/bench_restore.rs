@@ -310,6 +310,9 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
     let fixed = RlOptions {
         max_iterations: RL_ITERATIONS,
         noise_var: None,
+        // Plain Richardson-Lucy, as skimage's.
+        offset: 0.0,
+        tv: None,
     };
     let (x, t, ts, cpu) = timed(repeats, || {
         let c = Convolution::new(kernel, KSIDE, s).expect("kernel");
@@ -320,6 +323,8 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
     let stopped = RlOptions {
         max_iterations: 500,
         noise_var: Some(var_px),
+        offset: 0.0,
+        tv: None,
     };
     let ((x, rep), t, ts, cpu) = timed(repeats, || {
         let c = Convolution::new(kernel, KSIDE, s).expect("kernel");
