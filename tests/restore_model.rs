@@ -120,15 +120,11 @@ fn the_model_reproduces_the_render_of_a_grey_scene() {
         },
     )
     .unwrap();
-    // R keeps both wavelengths, G and B only 532 nm (the 635 nm share is below 1 %).
+    // R keeps both wavelengths.
     assert_eq!(m.kept[0].len(), 2, "{:?}", m.kept);
     let ideal = m.ideal(&b, &s, &o.spectra);
-    for c in 0..3 {
-        let z: Vec<f64> = ideal[c]
-            .iter()
-            .zip(&m.flat[c])
-            .map(|(a, f)| a * f)
-            .collect();
+    for (c, t) in ideal.iter().enumerate() {
+        let z: Vec<f64> = t.iter().zip(&m.flat[c]).map(|(a, f)| a * f).collect();
         let hz = LowRank::new(&m, c, 60, 1e-6).forward(&z);
         let hs = ChannelBlur::new(&m, c, 60, 1e-6).forward(&z);
         let y: Vec<f64> = cap.dn[c].iter().map(|&v| v as f64).collect();
