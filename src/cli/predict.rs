@@ -82,17 +82,7 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
     let sys = &loaded.recipe.system;
     let o = PredictOptions {
         methods,
-        restore: Default::default(),
-        render: metafab::render::RenderOptions {
-            pixel_um: sys.sensor.pixel_pitch_um,
-            ..Default::default()
-        },
-        model: Default::default(),
-        half_fov_deg: sys
-            .optics
-            .half_fov_deg
-            .min(bank.fields_deg.last().copied().unwrap_or(0.0)),
-        scene_pixels: 512,
+        ..PredictOptions::for_system(sys, &bank)
     };
     let p = Progress::bar(0, "predict", global.quiet || global.json);
     if a.into.is_empty() || a.into.contains(['/', '\\']) || a.into.starts_with('.') {

@@ -72,6 +72,27 @@ pub struct PredictOptions {
     pub scene_pixels: usize,
 }
 
+impl PredictOptions {
+    /// The defaults for `system`'s sensor through `bank`: every method, the default render
+    /// at the sensor's pitch, 512-pixel built-in scenes, the field of view the bank covers.
+    pub fn for_system(system: &crate::system::System, bank: &Bank) -> Self {
+        PredictOptions {
+            methods: Method::ALL.to_vec(),
+            restore: RestoreOptions::default(),
+            render: RenderOptions {
+                pixel_um: system.sensor.pixel_pitch_um,
+                ..RenderOptions::default()
+            },
+            model: ModelOptions::default(),
+            half_fov_deg: system
+                .optics
+                .half_fov_deg
+                .min(bank.fields_deg.last().copied().unwrap_or(0.0)),
+            scene_pixels: 512,
+        }
+    }
+}
+
 /// One method's figures on one scene.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct MethodQuality {
@@ -365,20 +386,7 @@ pub fn stage(
     if bank.psfs.iter().any(|row| HeightCurve::new(row).is_none()) {
         return Ok(None);
     }
-    let o = PredictOptions {
-        methods: Method::ALL.to_vec(),
-        restore: RestoreOptions::default(),
-        render: RenderOptions {
-            pixel_um: system.sensor.pixel_pitch_um,
-            ..RenderOptions::default()
-        },
-        model: ModelOptions::default(),
-        half_fov_deg: system
-            .optics
-            .half_fov_deg
-            .min(bank.fields_deg.last().copied().unwrap_or(0.0)),
-        scene_pixels: 512,
-    };
+    let o = PredictOptions::for_system(system, &bank);
     // Scenes wider than the bank's fields are narrowed to them.
     let specs: Vec<SceneSpec> = default_scenes()
         .into_iter()
