@@ -15,6 +15,17 @@ pub struct HeightCurve {
 }
 
 impl HeightCurve {
+    /// [`HeightCurve::new`], or the one-line error naming the bank's `mtf.json` in `dir`.
+    pub fn of_bank_row(row: &[BankPsf], dir: &std::path::Path) -> crate::error::Result<Self> {
+        Self::new(row).ok_or_else(|| {
+            crate::error::Error::input(
+                dir.join("mtf.json"),
+                "predicted_image_um",
+                "chief-ray heights must rise strictly with the field angle (at least two fields)",
+            )
+        })
+    }
+
     /// From one wavelength's row of the bank (fields ascending). `None` if the chief-ray
     /// heights do not rise strictly with the field (no inverse: the bank cannot place a scene).
     pub fn new(row: &[BankPsf]) -> Option<Self> {

@@ -270,13 +270,7 @@ fn plan(
     }
     let mut r_max = 0.0f64;
     for row in &bank.psfs {
-        let c = HeightCurve::new(row).ok_or_else(|| {
-            Error::input(
-                bank.dir.join("mtf.json"),
-                "predicted_image_um",
-                "chief-ray heights must rise strictly with the field angle",
-            )
-        })?;
+        let c = HeightCurve::of_bank_row(row, &bank.dir)?;
         r_max = r_max.max(c.eval(ts.to_radians()).0);
     }
     let half_px = ((r_max + kg.half as f64 * cell) / opts.pixel_um).ceil() as usize + 1;

@@ -260,13 +260,7 @@ pub fn build(
     let quad = o.spectra.quadrature(&bank.wavelengths_nm);
     let ref_nm = reference_wavelength(bank);
     let ref_row = &bank.psfs[bank.wavelength(ref_nm).expect("bank wavelength")];
-    let curve = HeightCurve::new(ref_row).ok_or_else(|| {
-        Error::input(
-            bank.dir.join("mtf.json"),
-            "predicted_image_um",
-            "chief-ray heights must rise strictly with the field angle (at least two fields)",
-        )
-    })?;
+    let curve = HeightCurve::of_bank_row(ref_row, &bank.dir)?;
     let theta_max = theta_max.min(curve.theta_max());
     let rows: Vec<_> = quad
         .wavelengths_nm
@@ -275,15 +269,8 @@ pub fn build(
         .collect();
     let curves: Vec<HeightCurve> = rows
         .iter()
-        .map(|r| HeightCurve::new(r))
-        .collect::<Option<_>>()
-        .ok_or_else(|| {
-            Error::input(
-                bank.dir.join("mtf.json"),
-                "predicted_image_um",
-                "chief-ray heights must rise strictly with the field angle at every wavelength",
-            )
-        })?;
+        .map(|r| HeightCurve::of_bank_row(r, &bank.dir))
+        .collect::<Result<_>>()?;
     // Each wavelength's weight in each channel's white signal at field t.
     let powers: Vec<Vec<f64>> = rows
         .iter()
@@ -484,8 +471,6 @@ pub fn build(
         ..base
     };
     let bside = base_kg.side();
-    let (r_ref_max, _) = curve.eval(theta_max);
-    let _ = r_ref_max;
     let mut spectral = Vec::new();
     let mut index_of = vec![usize::MAX; nl];
     for l in 0..nl {

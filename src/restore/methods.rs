@@ -219,13 +219,13 @@ pub fn restore(
         };
         let z = match o.method {
             Method::Wiener | Method::MultiWiener => {
-                let (z, used) = if o.method == Method::Wiener {
+                let (z, prior) = if o.method == Method::Wiener {
                     spatial::wiener_global(model, c, &yc, nv, o.nsr_scale)?
                 } else {
                     spatial::wiener_blended(model, c, &yc, nv, o.nsr_scale)?
                 };
-                rep.prior_amplitude = Some(used.prior.amplitude);
-                rep.prior_samples = Some(used.prior.samples);
+                rep.prior_amplitude = Some(prior.amplitude);
+                rep.prior_samples = Some(prior.samples);
                 z
             }
             Method::Rl | Method::TvRl => {

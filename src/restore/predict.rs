@@ -219,16 +219,6 @@ pub fn run(
     progress: &Progress,
 ) -> Result<QualityReport> {
     let t0 = Instant::now();
-    let ref_row = bank
-        .psfs
-        .get(bank.wavelength(532.0).unwrap_or(0))
-        .ok_or_else(|| {
-            Error::input(
-                bank.dir.join("mtf.json"),
-                "fields",
-                "allowed: a bank with PSFs",
-            )
-        })?;
     let mut scenes = Vec::new();
     let mut reference_nm = 532.0;
     progress.set_len((specs.len() * (o.methods.len() + 1)) as u64);
@@ -246,26 +236,22 @@ pub fn run(
         let full = model::build(bank, n, o.render.pixel_um, scene.theta_max(), dpp, &o.model)?;
         reference_nm = full.reference_nm;
         let row = &bank.psfs[bank.wavelength(full.reference_nm).expect("bank wavelength")];
-        let curve = HeightCurve::new(row)
-            .unwrap_or_else(|| HeightCurve::new(ref_row).expect("checked by the model"));
+        let curve = HeightCurve::new(row).expect("checked by the model");
         // Only the footprint the figures need: the crop and a kernel's reach around it (the
         // grid is centred on the axis, so a smaller centred grid is the same geometry).
         let crop = Layout::new(&scene, &curve, &full).side;
         let want = (crop + 2 * (full.half + 8)).next_multiple_of(2);
-        let (m, y_full) = if want < n {
-            (
-                model::build(
-                    bank,
-                    want,
-                    o.render.pixel_um,
-                    scene.theta_max(),
-                    dpp,
-                    &o.model,
-                )?,
-                true,
-            )
+        let m = if want < n {
+            model::build(
+                bank,
+                want,
+                o.render.pixel_um,
+                scene.theta_max(),
+                dpp,
+                &o.model,
+            )?
         } else {
-            (full, false)
+            full
         };
         let nr = m.pixels;
         let off = (n - nr) / 2;
@@ -275,7 +261,6 @@ pub fn run(
                 .collect()
         };
         let y: [Vec<f64>; 3] = [cut(&cap.dn[0]), cut(&cap.dn[1]), cut(&cap.dn[2])];
-        let _ = y_full;
         let ideal = m.ideal(bank, &scene, &o.render.spectra);
         let layout = Layout::new(&scene, &curve, &m);
         let model_seconds = tm.elapsed().as_secs_f64();

@@ -43,15 +43,6 @@ fn extract(img: &[f64], n: usize, b: BoxPx, s: usize) -> Vec<f64> {
     out
 }
 
-/// What a Wiener restoration used.
-#[derive(Debug, Clone)]
-pub struct WienerUsed {
-    pub noise_var: f64,
-    pub prior: PowerLaw,
-    pub boxes: usize,
-    pub largest_grid: usize,
-}
-
 /// A kernel and the regularisation a box is restored with.
 struct BoxFilter<'a> {
     kernel: &'a [f64],
@@ -96,25 +87,30 @@ pub fn mean_noise_var(model: &Model, y: &[f64], var: &dyn Fn(f64) -> f64) -> f64
     }
 }
 
-/// Shift-invariant Wiener of channel `c` with the on-axis node's kernel.
+/// The whole capture padded by the kernel's reach.
+fn whole(model: &Model) -> BoxPx {
+    let h = model.half as isize;
+    BoxPx {
+        x0: -h,
+        y0: -h,
+        w: model.pixels + 2 * model.half,
+    }
+}
+
+/// Shift-invariant Wiener of channel `c` with the on-axis node's kernel; returns the image
+/// and the scene's power law fitted to the capture.
 pub fn wiener_global(
     model: &Model,
     c: usize,
     y: &[f64],
     noise_var: f64,
     nsr_scale: f64,
-) -> Result<(Vec<f64>, WienerUsed)> {
+) -> Result<(Vec<f64>, PowerLaw)> {
     let n = model.pixels;
-    let h = model.half as isize;
-    let b = BoxPx {
-        x0: -h,
-        y0: -h,
-        w: n + 2 * model.half,
-    };
     let (out, p, s) = restore_box(
         y,
         n,
-        b,
+        whole(model),
         &BoxFilter {
             kernel: &model.kernels[0][c],
             side: model.side(),
@@ -129,15 +125,7 @@ pub fn wiener_global(
             img[j * n + i] = out[(j + model.half) * s + i + model.half];
         }
     }
-    Ok((
-        img,
-        WienerUsed {
-            noise_var,
-            prior: p,
-            boxes: 1,
-            largest_grid: s,
-        },
-    ))
+    Ok((img, p))
 }
 
 /// Space-variant Wiener of channel `c`: every used node's box restored with its kernel and
@@ -149,9 +137,15 @@ pub fn wiener_blended(
     y: &[f64],
     noise_var: f64,
     nsr_scale: f64,
-) -> Result<(Vec<f64>, WienerUsed)> {
+) -> Result<(Vec<f64>, PowerLaw)> {
     let n = model.pixels;
-    let (_, global) = wiener_global(model, c, y, noise_var, 1.0)?;
+    // The power law, fitted as the shift-invariant restorer fits it (no restoration needed).
+    let prior = {
+        let b = whole(model);
+        let s = good_size(b.w);
+        let w = Wiener::new(&model.kernels[0][c], model.side(), s)?;
+        prior::fit(&w, &extract(y, n, b, s), noise_var)
+    };
     let j = model.used.len();
     // Each node's bounding box.
     let mut bb = vec![(usize::MAX, usize::MAX, 0usize, 0usize); j];
@@ -188,7 +182,7 @@ pub fn wiener_blended(
                     kernel: &model.kernels[a][c],
                     side: model.side(),
                     noise_var,
-                    prior: Some(global.prior),
+                    prior: Some(prior),
                     nsr_scale,
                 },
             )?;
@@ -196,12 +190,8 @@ pub fn wiener_blended(
         })
         .collect();
     let mut img = vec![0.0; n * n];
-    let mut largest = 0;
-    let mut boxes = 0;
     for part in parts {
         let (a, b, out, s) = part?;
-        boxes += 1;
-        largest = largest.max(s);
         let (x0, y0, x1, y1) = bb[a];
         for yy in y0..=y1 {
             for x in x0..=x1 {
@@ -213,13 +203,5 @@ pub fn wiener_blended(
             }
         }
     }
-    Ok((
-        img,
-        WienerUsed {
-            noise_var,
-            prior: global.prior,
-            boxes,
-            largest_grid: largest,
-        },
-    ))
+    Ok((img, prior))
 }
