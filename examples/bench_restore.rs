@@ -312,6 +312,9 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
         noise_var: None,
         // Plain Richardson-Lucy, as skimage's.
         offset: 0.0,
+        accelerate: false,
+        stall: 0.0,
+        start: None,
         tv: None,
     };
     let (x, t, ts, cpu) = timed(repeats, || {
@@ -324,6 +327,9 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
         max_iterations: 500,
         noise_var: Some(var_px),
         offset: 0.0,
+        accelerate: true,
+        stall: 0.0,
+        start: None,
         tv: None,
     };
     let ((x, rep), t, ts, cpu) = timed(repeats, || {

@@ -230,6 +230,9 @@ fn richardson_lucy_keeps_the_flux_and_never_lowers_the_likelihood() {
                 noise_var: None,
                 tv: None,
                 offset: 0.0,
+                accelerate: false,
+                stall: 0.0,
+                start: None,
             },
         )
         .unwrap();
@@ -267,11 +270,15 @@ fn richardson_lucy_stops_at_the_noise_level_without_the_ground_truth() {
             noise_var: Some(vec![s2; S * S]),
             tv: None,
             offset: 0.0,
+            accelerate: true,
+            stall: 0.0,
+            start: None,
         },
     )
     .unwrap();
     assert!(rep.by_discrepancy && rep.iterations < 500, "{rep:?}");
-    assert!(rep.discrepancy <= 1.0, "{rep:?}");
+    // The stop meets the noise exactly between two iterates (to rounding).
+    assert!(rep.discrepancy <= 1.0 + 1e-9, "{rep:?}");
     let err = |a: &[f64]| {
         a.iter()
             .zip(&scene)

@@ -1,6 +1,8 @@
 //! The restorers' forward model and the restorers end to end on a synthetic PSF bank (two
 //! wavelengths with Gaussian PSFs and lateral colour): the model reproduces the renderer's
-//! capture of a grey scene; every restorer raises PSNR and SSIM over the flat-fielded capture;
+//! capture of a grey scene, and jointly over the channels of a coloured one (where the
+//! per-channel white-spectrum kernels miss it), with the joint blur's adjoint its transpose;
+//! every restorer raises PSNR and SSIM over the flat-fielded capture;
 //! TV-RL with lambda 0 is plain RL; the TV term vanishes on flat images and ramps;
 //! compare-quality passes a file against itself and fails a regressed figure with exit 3; a
 //! capture of the wrong size, bit depth, shape, a NaN pixel, or another bank is refused in one
@@ -12,7 +14,7 @@ use metafab::render::field::HeightCurve;
 use metafab::render::model::{self, ModelOptions};
 use metafab::render::scene::{Extent, Scene};
 use metafab::render::{render, RenderOptions};
-use metafab::restore::lowrank::{ChannelBlur, LowRank};
+use metafab::restore::lowrank::{ChannelBlur, JointBlur, LowRank};
 use metafab::restore::methods::{flat_fielded, restore, Method, RestoreOptions};
 use metafab::restore::predict::{dn_per_power, noise_of};
 use metafab::restore::quality::Layout;
@@ -97,6 +99,78 @@ fn rel_l2(a: &[f64], b: &[f64]) -> f64 {
     let num: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
     let den: f64 = b.iter().map(|y| y * y).sum();
     (num / den).sqrt()
+}
+
+#[test]
+fn the_joint_model_reproduces_the_render_of_a_coloured_scene() {
+    let b = bank();
+    let s = scene("colour-bars");
+    let o = opts(false);
+    let cap = render(&b, &s, &o, &Progress::hidden()).unwrap();
+    let n = cap.pixels;
+    let m = model::build(
+        &b,
+        n,
+        o.pixel_um,
+        s.theta_max(),
+        dn_per_power(cap.report.electrons_per_unit_power, &o.sensor),
+        &ModelOptions {
+            keep_share: 0.01,
+            ..ModelOptions::default()
+        },
+    )
+    .unwrap();
+    let ideal = m.ideal(&b, &s, &o.spectra);
+    let joint = JointBlur::new(&m, 60, 1e-6);
+    let u = joint.from_ideal(&ideal);
+    // The primaries map back to the ideal image.
+    let back = joint.ideal(&u);
+    for c in 0..3 {
+        let e = rel_l2(&back[c], &ideal[c]);
+        assert!(e < 1e-9, "channel {c}: ideal -> primaries -> ideal {e}");
+    }
+    let hu = joint.forward(&u);
+    let nn = n * n;
+    for c in 0..3 {
+        let y: Vec<f64> = cap.dn[c].iter().map(|&v| v as f64).collect();
+        if y.iter().all(|v| *v == 0.0) {
+            continue;
+        }
+        let ej = rel_l2(&hu[c * nn..(c + 1) * nn], &y);
+        let z: Vec<f64> = ideal[c]
+            .iter()
+            .zip(&m.flat[c])
+            .map(|(a, f)| a * f)
+            .collect();
+        let ec = rel_l2(&ChannelBlur::new(&m, c, 60, 1e-6).forward(&z), &y);
+        eprintln!("channel {c}: joint model vs render {ej:.4}, per-channel white kernel {ec:.4}");
+        // Measured 0.0055 (R), 0.0002 (G, B) joint; 0.0895, 0.0041, 0.0002 with the white
+        // kernels. The joint model is exact but for the warp's bilinear smoothing (as by wavelength on
+        // the grey scene); the white kernel gives each colour bar white's 532 / 635 nm mix.
+        assert!(ej < 0.015, "channel {c}: joint model vs render {ej}");
+        if c == 0 {
+            assert!(ec > 2.0 * ej, "R: white kernel {ec} vs joint {ej}");
+        }
+    }
+    // <H u, v> = <u, H^T v> on seeded vectors.
+    let mut seed = 7u64;
+    let mut draw = |k: usize| -> Vec<f64> {
+        (0..k)
+            .map(|_| {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (seed >> 11) as f64 / (1u64 << 53) as f64
+            })
+            .collect()
+    };
+    let (a, v) = (draw(3 * nn), draw(3 * nn));
+    let lhs: f64 = joint.forward(&a).iter().zip(&v).map(|(x, y)| x * y).sum();
+    let rhs: f64 = a.iter().zip(joint.adjoint(&v)).map(|(x, y)| x * y).sum();
+    assert!(
+        (lhs - rhs).abs() < 1e-10 * lhs.abs(),
+        "adjoint: {lhs} vs {rhs}"
+    );
 }
 
 #[test]
@@ -220,6 +294,9 @@ fn tv_rl_with_lambda_zero_is_plain_rl_and_tv_vanishes_on_ramps() {
                 tv,
                 max_iterations: 15,
                 offset: 0.0,
+                accelerate: true,
+                stall: 0.0,
+                start: None,
                 noise_var: None,
             },
         )
@@ -230,7 +307,7 @@ fn tv_rl_with_lambda_zero_is_plain_rl_and_tv_vanishes_on_ramps() {
         go(None),
         go(Some(Tv {
             lambda: 0.0,
-            width: s
+            width: s,
         }))
     );
     // A positive lambda changes the result but keeps it non-negative and finite.
@@ -277,6 +354,9 @@ fn the_shifted_poisson_offset_keeps_rl_bounded_where_the_model_is_dark() {
                 tv: None,
                 max_iterations: 30,
                 offset,
+                accelerate: true,
+                stall: 0.0,
+                start: None,
                 noise_var: None,
             },
         )

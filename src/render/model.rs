@@ -20,10 +20,13 @@
 //!   reference's at that field) and turned to the azimuth, blended between the polar nodes by
 //!   the renderer's hat weights ([`super::sectors`]).
 //!
-//! What it leaves out, by construction: a source whose spectrum within a channel differs from
-//! white's gets white's kernel (colour-dependent blur: the R channel of this lens sees the
-//! design wavelength's sharp image and 635 nm's defocused one 112 um away at 70 deg); the
-//! variation of lateral colour across a node's footprint; wavelengths whose share of every
+//! What the per-channel kernels leave out, by construction: a source whose spectrum within a
+//! channel differs from white's gets white's kernel (colour-dependent blur: the R channel of
+//! this lens sees the design wavelength's sharp image and 635 nm's defocused one 112 um away
+//! at 70 deg); `Spectral` carries each wavelength separately, with its own weights `white`,
+//! the channels' responses and the display primaries' shares, so the joint blur of the three
+//! channels (`restore::lowrank::JointBlur`) blurs any scene of the display's span exactly. Both
+//! leave out the variation of lateral colour across a node's footprint; wavelengths whose share of every
 //! channel is below [`ModelOptions::keep_share`] (listed in `dropped_nm`), and the kernels'
 //! power beyond the support (`power_outside`).
 
@@ -63,6 +66,10 @@ impl Default for ModelOptions {
     }
 }
 
+/// One kept wavelength's kernel at a node: its index into `Model::spectral`, the kernel
+/// (displaced by its lateral colour, unit sum), its share of each channel's white signal.
+pub type WavelengthKernel = (usize, Vec<f64>, [f64; 3]);
+
 /// The model of one capture.
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -80,6 +87,11 @@ pub struct Model {
     pub kernels: Vec<[Vec<f64>; 3]>,
     /// Per used node and channel: the kernel's power beyond the support, relative.
     pub power_outside: Vec<[f64; 3]>,
+    /// Per used node, per kept wavelength: (its index into `spectral`, its kernel displaced by
+    /// its lateral colour, unit sum, and its share of each channel's white signal at the
+    /// node). A channel's kernel is the shares' mix of these; the joint Wiener
+    /// (`restore::joint`) mixes them by the scene's primaries instead.
+    pub by_wavelength: Vec<Vec<WavelengthKernel>>,
     /// Per pixel: the used-node slots and hat weights (empty outside the image circle).
     pub weights: Vec<Vec<(usize, f64)>>,
     /// Per pixel: field angle and azimuth (rad) in the reference geometry (NaN outside).
@@ -121,6 +133,15 @@ pub struct Spectral {
     /// Per pixel: the reference-grid position (pixels, fractional) of the source landing
     /// here, and the Jacobian (reference pixel area per pixel here); NaN where none.
     pub warp: Vec<(f64, f64, f64)>,
+    /// Per pixel of the reference grid: G_l, the DN this wavelength carries from a source of
+    /// unit relative radiance there before the channel response (dn x cos(theta) dOmega x
+    /// (E . 1) x the PSF power P_l(theta)); a channel's white signal is `resp[c] * white`.
+    pub white: Vec<f64>,
+    /// The channels' responses S_c dlambda / norm_c at this wavelength (the quadrature's).
+    pub resp: [f64; 3],
+    /// The display primaries' share of this wavelength's white radiance, E_k / (E . 1): the
+    /// relative radiance here of a scene of primaries x is `primaries . x`.
+    pub primaries: [f64; 3],
 }
 
 impl Spectral {
@@ -174,6 +195,72 @@ fn for_taps(x: f64, y: f64, n: usize, mut f: impl FnMut(usize, f64)) {
 }
 
 impl Model {
+    /// Per pixel, the 3 x 3 map A from the scene's primaries (relative to white) to the ideal
+    /// image: t_c = sum_k A_ck x_k, A_ck = sum_l resp_c G_l primaries_lk / sum_l resp_c G_l
+    /// over the kept wavelengths (`Spectral`).
+    pub fn primaries_map(&self, q: usize) -> [[f64; 3]; 3] {
+        let mut a = [[0.0; 3]; 3];
+        for (c, row) in a.iter_mut().enumerate() {
+            let mut den = 0.0;
+            for sp in &self.spectral {
+                let w = sp.resp[c] * sp.white[q];
+                den += w;
+                for (k, v) in row.iter_mut().enumerate() {
+                    *v += w * sp.primaries[k];
+                }
+            }
+            if den > 0.0 {
+                row.iter_mut().for_each(|v| *v /= den);
+            }
+        }
+        a
+    }
+
+    /// The ideal image of primaries `x` (three planes concatenated, relative to white).
+    pub fn ideal_of_primaries(&self, x: &[f64]) -> [Vec<f64>; 3] {
+        let m = self.pixels * self.pixels;
+        let maps: Vec<[[f64; 3]; 3]> = (0..m)
+            .into_par_iter()
+            .map(|q| self.primaries_map(q))
+            .collect();
+        [0, 1, 2].map(|c| {
+            (0..m)
+                .map(|q| {
+                    (0..3)
+                        .map(|k| maps[q][c][k] * x[k * m + q])
+                        .sum::<f64>()
+                        .max(0.0)
+                })
+                .collect()
+        })
+    }
+
+    /// The primaries (three planes, relative to white) whose ideal image is `t`: per pixel
+    /// the pseudo-inverse of [`Model::primaries_map`], so a primary no kept wavelength
+    /// carries is 0.
+    pub fn primaries_of_ideal(&self, t: &[Vec<f64>; 3]) -> Vec<f64> {
+        let m = self.pixels * self.pixels;
+        let per: Vec<[f64; 3]> = (0..m)
+            .into_par_iter()
+            .map(|q| {
+                let a = nalgebra::Matrix3::from_fn(|i, j| self.primaries_map(q)[i][j]);
+                let b = nalgebra::Vector3::new(t[0][q], t[1][q], t[2][q]);
+                match a.pseudo_inverse(1e-9 * a.amax()) {
+                    Ok(p) => {
+                        let x = p * b;
+                        if x.iter().all(|v| v.is_finite()) {
+                            [x[0], x[1], x[2]]
+                        } else {
+                            [0.0; 3]
+                        }
+                    }
+                    Err(_) => [0.0; 3],
+                }
+            })
+            .collect();
+        (0..3).flat_map(|k| per.iter().map(move |v| v[k])).collect()
+    }
+
     /// Kernel side (pixels).
     pub fn side(&self) -> usize {
         2 * self.half + 1
@@ -393,7 +480,18 @@ pub fn build(
         .collect();
     // The node kernels.
     let offs = offsets(&kg);
-    let built: Vec<([Vec<f64>; 3], [f64; 3])> = used
+    let mut index_of = vec![usize::MAX; nl];
+    {
+        let mut next = 0;
+        for (l, k) in keep.iter().enumerate() {
+            if k.iter().any(|&k| k) {
+                index_of[l] = next;
+                next += 1;
+            }
+        }
+    }
+    type NodeKernels = ([Vec<f64>; 3], [f64; 3], Vec<WavelengthKernel>);
+    let built: Vec<NodeKernels> = used
         .par_iter()
         .map(|&nd| {
             let (t, phi) = nodes.at(nd);
@@ -405,6 +503,7 @@ pub fn build(
             ];
             let mut want = [0.0f64; 3];
             let mut one = vec![0.0; side * side];
+            let mut per_l: Vec<WavelengthKernel> = Vec::new();
             for l in 0..nl {
                 if !keep[l].iter().any(|&k| k) {
                     continue;
@@ -425,15 +524,33 @@ pub fn build(
                         *v = cell(&f, sc, &kg, &offs, xc, yc);
                     }
                 }
+                let mut weight = [0.0; 3];
                 for c in 0..3 {
                     if !keep[l][c] {
                         continue;
                     }
                     let w = quad.resp[l][c] * quad.mix[l].iter().sum::<f64>();
                     want[c] += w * power_at(l, t);
+                    weight[c] = w;
                     for (o, v) in ks[c].iter_mut().zip(&one) {
                         *o += w * v;
                     }
+                }
+                let sum: f64 = one.iter().sum();
+                let mut unit = one.clone();
+                if sum > 0.0 {
+                    unit.iter_mut().for_each(|v| *v /= sum);
+                } else {
+                    unit.fill(0.0);
+                    unit[side * side / 2] = 1.0;
+                }
+                // `weight * sum` is the wavelength's part of each channel's kernel sum.
+                per_l.push((index_of[l], unit, weight.map(|w| w * sum)));
+            }
+            for c in 0..3 {
+                let tot: f64 = per_l.iter().map(|p| p.2[c]).sum();
+                for p in per_l.iter_mut() {
+                    p.2[c] = if tot > 0.0 { p.2[c] / tot } else { 0.0 };
                 }
             }
             let mut outside = [0.0; 3];
@@ -450,10 +567,17 @@ pub fn build(
                     ks[c][side * side / 2] = 1.0;
                 }
             }
-            (ks, outside)
+            (ks, outside, per_l)
         })
         .collect();
-    let (kernels, power_outside): (Vec<_>, Vec<_>) = built.into_iter().unzip();
+    let mut kernels = Vec::with_capacity(built.len());
+    let mut power_outside = Vec::with_capacity(built.len());
+    let mut by_wavelength = Vec::with_capacity(built.len());
+    for (k, o, b) in built {
+        kernels.push(k);
+        power_outside.push(o);
+        by_wavelength.push(b);
+    }
     // The flat field.
     let flat = [0, 1, 2].map(|c| {
         geo.par_iter()
@@ -472,7 +596,6 @@ pub fn build(
     };
     let bside = base_kg.side();
     let mut spectral = Vec::new();
-    let mut index_of = vec![usize::MAX; nl];
     for l in 0..nl {
         if !keep[l].iter().any(|&k| k) {
             continue;
@@ -543,7 +666,7 @@ pub fn build(
                 k
             })
             .collect();
-        index_of[l] = spectral.len();
+        debug_assert_eq!(index_of[l], spectral.len());
         spectral.push(Spectral {
             nm: quad.wavelengths_nm[l],
             half: base_kg.half,
@@ -558,6 +681,21 @@ pub fn build(
                 })
                 .collect(),
             warp: per.iter().map(|u| (u.0, u.1, u.2)).collect(),
+            white: geo
+                .par_iter()
+                .map(|&(t, _, w)| {
+                    if t.is_finite() {
+                        dn_per_power * w * quad.mix[l].iter().sum::<f64>() * power_at(l, t)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+            resp: quad.resp[l],
+            primaries: {
+                let e: f64 = quad.mix[l].iter().sum();
+                quad.mix[l].map(|m| if e > 0.0 { m / e } else { 0.0 })
+            },
         });
     }
     let shares = [0, 1, 2].map(|c| {
@@ -593,6 +731,7 @@ pub fn build(
         used,
         kernels,
         power_outside,
+        by_wavelength,
         weights,
         theta: geo.iter().map(|g| g.0).collect(),
         phi: geo.iter().map(|g| g.1).collect(),

@@ -186,25 +186,54 @@ impl LowRank {
     }
 }
 
+/// The index of -f on an `s x s` spectrum (either layout: both axes negate).
+fn negated(i: usize, s: usize) -> usize {
+    let (u, v) = (i / s, i % s);
+    ((s - u) % s) * s + (s - v) % s
+}
+
 impl Blur for LowRank {
     fn len(&self) -> usize {
         self.n * self.n
     }
 
+    /// Two components per complex FFT: the transform Z of a + i b (both real) splits into
+    /// A(f) = (Z(f) + conj Z(-f)) / 2 and B(f) = (Z(f) - conj Z(-f)) / 2i, so a forward costs
+    /// ceil(rank / 2) + 1 FFTs.
     fn forward(&self, z: &[f64]) -> Vec<f64> {
         let s = self.fft.s;
-        let parts: Vec<Vec<Complex64>> = (0..self.rank)
+        let pairs: Vec<usize> = (0..self.rank).step_by(2).collect();
+        let parts: Vec<Vec<Complex64>> = pairs
             .into_par_iter()
             .map(|k| {
-                let m: Vec<f64> = z.iter().zip(&self.coef[k]).map(|(a, b)| a * b).collect();
+                let two = k + 1 < self.rank;
+                let (n, h) = (self.n, self.half);
                 let mut a = vec![Complex64::new(0.0, 0.0); s * s];
-                self.pad(&m, &mut a);
+                for y in 0..n {
+                    for i in 0..n {
+                        let p = y * n + i;
+                        let im = if two { z[p] * self.coef[k + 1][p] } else { 0.0 };
+                        a[(y + h) * s + i + h] = Complex64::new(z[p] * self.coef[k][p], im);
+                    }
+                }
                 let mut tmp = Vec::new();
                 self.fft.forward(&mut a, &mut tmp);
-                for (v, e) in a.iter_mut().zip(&self.spectra[k]) {
-                    *v *= e;
+                if !two {
+                    for (v, e) in a.iter_mut().zip(&self.spectra[k]) {
+                        *v *= e;
+                    }
+                    return a;
                 }
-                a
+                let half = Complex64::new(0.5, 0.0);
+                let mhalf_i = Complex64::new(0.0, -0.5);
+                (0..s * s)
+                    .map(|i| {
+                        let zf = a[i];
+                        let zn = a[negated(i, s)].conj();
+                        (zf + zn) * half * self.spectra[k][i]
+                            + (zf - zn) * mhalf_i * self.spectra[k + 1][i]
+                    })
+                    .collect()
             })
             .collect();
         let mut acc = vec![Complex64::new(0.0, 0.0); s * s];
@@ -218,24 +247,45 @@ impl Blur for LowRank {
         self.crop(&acc)
     }
 
+    /// Two components per inverse FFT: Y conj(E_k) is Hermitian (real kernels, real y), so
+    /// the inverse of Y conj(E_a) + i Y conj(E_b) is u_a + i u_b.
     fn adjoint(&self, y: &[f64]) -> Vec<f64> {
         let s = self.fft.s;
         let mut a = vec![Complex64::new(0.0, 0.0); s * s];
         self.pad(y, &mut a);
         let mut tmp = Vec::new();
         self.fft.forward(&mut a, &mut tmp);
-        let parts: Vec<Vec<f64>> = (0..self.rank)
+        let pairs: Vec<usize> = (0..self.rank).step_by(2).collect();
+        let parts: Vec<Vec<f64>> = pairs
             .into_par_iter()
             .map(|k| {
-                let mut b: Vec<Complex64> = a
-                    .iter()
-                    .zip(&self.spectra[k])
-                    .map(|(v, e)| v * e.conj())
-                    .collect();
+                let two = k + 1 < self.rank;
+                let i_unit = Complex64::new(0.0, 1.0);
+                let mut b: Vec<Complex64> = if two {
+                    a.iter()
+                        .zip(&self.spectra[k])
+                        .zip(&self.spectra[k + 1])
+                        .map(|((v, e), f)| v * e.conj() + i_unit * v * f.conj())
+                        .collect()
+                } else {
+                    a.iter()
+                        .zip(&self.spectra[k])
+                        .map(|(v, e)| v * e.conj())
+                        .collect()
+                };
                 let mut tmp = Vec::new();
                 self.fft.inverse(&mut b, &mut tmp);
-                let u = self.crop(&b);
-                u.iter().zip(&self.coef[k]).map(|(a, c)| a * c).collect()
+                let (n, h) = (self.n, self.half);
+                let mut u = vec![0.0; n * n];
+                for yy in 0..n {
+                    for i in 0..n {
+                        let p = yy * n + i;
+                        let v = b[(yy + h) * s + i + h];
+                        u[p] = v.re * self.coef[k][p]
+                            + if two { v.im * self.coef[k + 1][p] } else { 0.0 };
+                    }
+                }
+                u
             })
             .collect();
         let mut out = vec![0.0; self.n * self.n];
@@ -311,6 +361,137 @@ impl Blur for ChannelBlur<'_> {
             let u = self.model.spectral[*l].warp_adjoint(&lr.adjoint(y), n);
             for ((o, v), s) in out.iter_mut().zip(u).zip(share.iter()) {
                 *o += v * s;
+            }
+        }
+        out
+    }
+}
+
+/// The three channels' blur of the scene's display primaries, jointly
+/// (`render::model::Spectral`): per kept wavelength l, the relative radiance of primaries u
+/// at each reference pixel is `primaries_l . u`, carried to the sensor by its lateral-colour
+/// warp W_l and blurred by its low-rank B_l once, then shared among the channels by their
+/// responses:
+///
+/// y_c = (1 / s) sum_l resp_c(l) B_l W_l (G_l . (primaries_l . u)),
+///
+/// one blur per wavelength for all three channels. Exact for any scene in the display's
+/// span, where [`ChannelBlur`] gives every source its channel's white-spectrum kernel (a blue
+/// bar seen by the B channel through 450 nm only, not white's 450 and 532 nm). The scale s
+/// (the brightest pixel's white DN) keeps the adjoint of ones near 1, as a unit-sum blur's
+/// is, so Richardson-Lucy's TV weight means what it means on one channel. The three planes
+/// are concatenated R, G, B (`3 n^2` values, in and out).
+pub struct JointBlur<'a> {
+    model: &'a Model,
+    parts: Vec<(usize, LowRank)>,
+    scale: f64,
+}
+
+impl<'a> JointBlur<'a> {
+    /// Every kept wavelength of `model`, each basis as [`LowRank::from_nodes`].
+    pub fn new(model: &'a Model, rank: usize, energy_tol: f64) -> Self {
+        let parts = (0..model.spectral.len())
+            .map(|l| {
+                let sp = &model.spectral[l];
+                let ks: Vec<&Vec<f64>> = sp.kernels.iter().collect();
+                let lr =
+                    LowRank::from_nodes(model.pixels, sp.half, &ks, &sp.weights, rank, energy_tol);
+                (l, lr)
+            })
+            .collect();
+        let peak = model.flat.iter().flatten().copied().fold(0.0, f64::max);
+        JointBlur {
+            model,
+            parts,
+            scale: if peak > 0.0 { peak } else { 1.0 },
+        }
+    }
+
+    /// The largest rank and kernel energy left out over the wavelengths.
+    pub fn rank(&self) -> usize {
+        self.parts.iter().map(|p| p.1.rank).max().unwrap_or(0)
+    }
+
+    pub fn energy_left(&self) -> f64 {
+        self.parts
+            .iter()
+            .map(|p| p.1.energy_left)
+            .fold(0.0, f64::max)
+    }
+
+    /// The ideal image t_c of the estimate `u` (`render::model`'s definition: each channel's
+    /// signal relative to white, no blur): [`Model::ideal_of_primaries`] of u / s.
+    pub fn ideal(&self, u: &[f64]) -> [Vec<f64>; 3] {
+        let x: Vec<f64> = u.iter().map(|v| v / self.scale).collect();
+        self.model.ideal_of_primaries(&x)
+    }
+
+    /// The estimate `u` whose ideal image is `t` ([`Model::primaries_of_ideal`] times s).
+    pub fn from_ideal(&self, t: &[Vec<f64>; 3]) -> Vec<f64> {
+        self.model
+            .primaries_of_ideal(t)
+            .into_iter()
+            .map(|v| v * self.scale)
+            .collect()
+    }
+}
+
+impl Blur for JointBlur<'_> {
+    fn len(&self) -> usize {
+        3 * self.model.pixels * self.model.pixels
+    }
+
+    fn forward(&self, u: &[f64]) -> Vec<f64> {
+        let n = self.model.pixels;
+        let m = n * n;
+        let blurred: Vec<Vec<f64>> = self
+            .parts
+            .par_iter()
+            .map(|(l, lr)| {
+                let sp = &self.model.spectral[*l];
+                let v: Vec<f64> = (0..m)
+                    .map(|q| {
+                        sp.white[q] * (0..3).map(|k| sp.primaries[k] * u[k * m + q]).sum::<f64>()
+                    })
+                    .collect();
+                lr.forward(&sp.warp(&v, n))
+            })
+            .collect();
+        let mut out = vec![0.0; 3 * m];
+        for ((l, _), b) in self.parts.iter().zip(&blurred) {
+            let sp = &self.model.spectral[*l];
+            for c in 0..3 {
+                let r = sp.resp[c] / self.scale;
+                for (o, v) in out[c * m..(c + 1) * m].iter_mut().zip(b) {
+                    *o += r * v;
+                }
+            }
+        }
+        out
+    }
+
+    fn adjoint(&self, y: &[f64]) -> Vec<f64> {
+        let n = self.model.pixels;
+        let m = n * n;
+        let back: Vec<Vec<f64>> = self
+            .parts
+            .par_iter()
+            .map(|(l, lr)| {
+                let sp = &self.model.spectral[*l];
+                let a: Vec<f64> = (0..m)
+                    .map(|p| (0..3).map(|c| sp.resp[c] * y[c * m + p]).sum::<f64>() / self.scale)
+                    .collect();
+                sp.warp_adjoint(&lr.adjoint(&a), n)
+            })
+            .collect();
+        let mut out = vec![0.0; 3 * m];
+        for ((l, _), b) in self.parts.iter().zip(&back) {
+            let sp = &self.model.spectral[*l];
+            for k in 0..3 {
+                let g = sp.primaries[k];
+                for ((o, v), w) in out[k * m..(k + 1) * m].iter_mut().zip(b).zip(&sp.white) {
+                    *o += g * w * v;
+                }
             }
         }
         out

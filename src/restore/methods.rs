@@ -1,19 +1,27 @@
-//! The restorers and what each reports: `wiener` (shift-invariant, the on-axis kernel),
-//! `multi-wiener` (the renderer's blended sectors, [`super::spatial`]), `rl` (Richardson-Lucy
-//! with the low-rank space-variant forward model, [`super::lowrank`]) and `tv-rl` (the same
-//! with total-variation regularisation, Dey et al. 2006). Every one works per channel on the
-//! capture in DN, after the stray-light term is estimated and subtracted ([`super::stray`]),
-//! and returns the ideal image t_c = z_c / F_c (`render::model`), so every restoration and the
-//! flat-fielded capture are compared on one scale (1 = white). Negative values (a linear
-//! filter's ringing) are clipped to 0, as a camera's output is.
+//! The restorers and what each reports: `wiener` (shift-invariant, the on-axis node),
+//! `multi-wiener` (the renderer's blended sectors), `rl` (Richardson-Lucy with the low-rank
+//! space-variant forward model, [`super::lowrank`]) and `tv-rl` (the same with
+//! total-variation regularisation, Dey et al. 2006). Every one works on the capture in DN,
+//! after the stray-light term is estimated and subtracted per channel ([`super::stray`]),
+//! restores the three channels jointly (the unknown is the scene's display primaries, each
+//! wavelength under its own blur, so a coloured source is not given white's kernel), and
+//! returns the ideal image t_c (`render::model`), so every restoration and the flat-fielded
+//! capture are compared on one scale (1 = white). The Wieners are the multichannel Wiener
+//! filter ([`super::joint`]); the Richardson-Lucys iterate on [`super::lowrank::JointBlur`]
+//! from the multi-Wiener restoration (Richardson-Lucy never changes what the blur cannot see,
+//! and the Wiener's correlated prior supplies it). Negative values (a linear filter's ringing)
+//! are clipped to 0, as a camera's output is.
 //!
-//! Regularisation and stopping come from the sensor's noise model ([`super::noise`]): the
-//! Wiener noise variance, and the Richardson-Lucy discrepancy stop; TV's lambda is Dey et
-//! al.'s 0.002. Where a method cannot recover the scene it says so in `warnings`: spectral
-//! zeros (the share of the band below Nyquist where a kernel's MTF is under 0.02, the
-//! defocused wavelengths' doing) and a run stopped by the iteration cap rather than the noise.
+//! Regularisation and stopping come from the sensor's noise model ([`super::noise`]) and the
+//! capture: the Wiener noise variances, the scene's fitted spectra and colour correlation
+//! ([`super::joint::fit_prior`]); the Richardson-Lucy discrepancy stop, met exactly between
+//! two iterates, or a stall of the residual above the noise (the model's mismatch); TV's
+//! lambda is Dey et al.'s 0.002. Where a method cannot recover the scene it says so in
+//! `warnings`: spectral zeros (the share of the band below Nyquist where a kernel's MTF is
+//! under 0.02, the defocused wavelengths' doing), a stall, and a run stopped by the iteration
+//! cap rather than the noise.
 
-use super::lowrank::ChannelBlur;
+use super::lowrank::JointBlur;
 use super::noise::NoiseModel;
 use super::rl::{richardson_lucy, RlOptions, Tv};
 use super::spatial;
@@ -87,6 +95,11 @@ pub struct RestoreOptions {
     /// Stop Richardson-Lucy by the discrepancy principle (off: run `max_iterations`, for the
     /// stability study).
     pub discrepancy_stop: bool,
+    /// Biggs-Andrews acceleration of Richardson-Lucy (off: plain, for the ablation).
+    pub accelerate: bool,
+    /// Richardson-Lucy also stops when its residual falls by less than this share in an
+    /// iteration while above the noise ([`super::rl::RlOptions::stall`]).
+    pub stall: f64,
 }
 
 impl Default for RestoreOptions {
@@ -100,6 +113,8 @@ impl Default for RestoreOptions {
             tv_lambda: 0.002,
             subtract_stray: true,
             discrepancy_stop: true,
+            accelerate: true,
+            stall: 0.005,
         }
     }
 }
@@ -115,9 +130,17 @@ pub struct ChannelReport {
     /// Wiener: the fitted scene power law's amplitude and the frequencies it was fitted on.
     pub prior_amplitude: Option<f64>,
     pub prior_samples: Option<usize>,
-    /// Richardson-Lucy: iterations, and whether the discrepancy principle stopped it.
+    /// Joint Wiener: this primary's correlation with the R, G, B primaries, measured on the
+    /// capture (shrunk 2 % toward independence).
+    pub primaries_correlation: Option<[f64; 3]>,
+    /// Richardson-Lucy (the channels jointly, so the same for each): iterations, the share
+    /// of the last update taken (the stop meets the noise between two iterates), and whether
+    /// the discrepancy principle stopped it.
     pub iterations: Option<usize>,
+    pub last_step: Option<f64>,
     pub stopped_by_discrepancy: Option<bool>,
+    /// Stopped because the residual stalled above the noise.
+    pub stalled: Option<bool>,
     pub discrepancy: Option<f64>,
     /// Low-rank forward model: rank and kernel energy left out.
     pub rank: Option<usize>,
@@ -172,6 +195,21 @@ pub fn restore(
     y: &[Vec<f64>; 3],
     o: &RestoreOptions,
 ) -> Result<Restoration> {
+    restore_from(bank, model, spectra, noise, y, o, None)
+}
+
+/// [`restore`], with the Richardson-Lucys' start given: the multi-Wiener restoration of the
+/// same capture with the same options (`None`: computed here). A caller that ran
+/// `multi-wiener` already passes its ideal image, which is the same start.
+pub fn restore_from(
+    bank: &Bank,
+    model: &Model,
+    spectra: &Spectra,
+    noise: &NoiseModel,
+    y: &[Vec<f64>; 3],
+    o: &RestoreOptions,
+    start: Option<&[Vec<f64>; 3]>,
+) -> Result<Restoration> {
     let t0 = Instant::now();
     let n = model.pixels;
     for (c, ch) in y.iter().enumerate() {
@@ -183,8 +221,9 @@ pub fn restore(
             ));
         }
     }
-    type Channel = (Vec<f64>, ChannelReport, Vec<String>);
-    let one = |c: usize| -> Result<Channel> {
+    // Per channel: the stray light subtracted, the noise, the kernels' spectral zeros.
+    type Prepared = (Vec<f64>, ChannelReport, Vec<String>);
+    let prepare = |c: usize| -> Prepared {
         let mut warnings = Vec::new();
         let stray = if o.subtract_stray {
             super::stray::estimate(bank, model, spectra, c, &y[c])
@@ -194,73 +233,30 @@ pub fn restore(
         let total: f64 = y[c].iter().sum();
         let removed: f64 = stray.iter().sum();
         let yc: Vec<f64> = y[c].iter().zip(&stray).map(|(a, b)| a - b).collect();
-        let var = |v: f64| noise.variance_dn(v);
-        let nv = spatial::mean_noise_var(model, &y[c], &var);
+        let nv = spatial::mean_noise_var(model, &y[c], &|v| noise.variance_dn(v));
         let side = model.side();
         let zeros: Vec<f64> = model
             .kernels
             .iter()
             .map(|k| spectral_zeros(&k[c], side))
             .collect();
-        let mut rep = ChannelReport {
+        let rep = ChannelReport {
             channel: NAMES[c],
             stray_removed_share: if total > 0.0 { removed / total } else { 0.0 },
             noise_var_dn2: nv,
             prior_amplitude: None,
             prior_samples: None,
+            primaries_correlation: None,
             iterations: None,
+            last_step: None,
             stopped_by_discrepancy: None,
+            stalled: None,
             discrepancy: None,
             rank: None,
             kernel_energy_left: None,
             spectral_zeros_axis: zeros.first().copied().unwrap_or(0.0),
             spectral_zeros_worst: zeros.iter().copied().fold(0.0, f64::max),
             kernel_power_outside: model.power_outside.iter().map(|p| p[c]).fold(0.0, f64::max),
-        };
-        let z = match o.method {
-            Method::Wiener | Method::MultiWiener => {
-                let (z, prior) = if o.method == Method::Wiener {
-                    spatial::wiener_global(model, c, &yc, nv, o.nsr_scale)?
-                } else {
-                    spatial::wiener_blended(model, c, &yc, nv, o.nsr_scale)?
-                };
-                rep.prior_amplitude = Some(prior.amplitude);
-                rep.prior_samples = Some(prior.samples);
-                z
-            }
-            Method::Rl | Method::TvRl => {
-                let blur = ChannelBlur::new(model, c, o.rank, o.energy_tol);
-                let pos: Vec<f64> = yc.iter().map(|v| v.max(0.0)).collect();
-                let nvar: Vec<f64> = y[c].iter().map(|&v| var(v)).collect();
-                let (z, r) = richardson_lucy(
-                    &pos,
-                    &blur,
-                    &RlOptions {
-                        tv: (o.method == Method::TvRl).then_some(Tv {
-                            lambda: o.tv_lambda,
-                            width: n,
-                        }),
-                        max_iterations: o.max_iterations,
-                        offset: noise.snyder_offset_dn(),
-                        noise_var: o.discrepancy_stop.then_some(nvar),
-                    },
-                )?;
-                rep.iterations = Some(r.iterations);
-                rep.stopped_by_discrepancy = Some(r.by_discrepancy);
-                rep.discrepancy = Some(r.discrepancy);
-                rep.rank = Some(blur.rank());
-                rep.kernel_energy_left = Some(blur.energy_left());
-                if o.discrepancy_stop && !r.by_discrepancy {
-                    warnings.push(format!(
-                        "{}: {} stopped at its cap of {} iterations with the residual {:.2} x the noise, not by the discrepancy principle",
-                        NAMES[c],
-                        o.method.name(),
-                        o.max_iterations,
-                        r.discrepancy
-                    ));
-                }
-                z
-            }
         };
         if rep.spectral_zeros_worst > 0.2 {
             warnings.push(format!(
@@ -270,37 +266,152 @@ pub fn restore(
                 100.0 * rep.spectral_zeros_axis
             ));
         }
-        let fmax = model.flat[c].iter().copied().fold(0.0, f64::max);
-        let t: Vec<f64> = z
-            .iter()
-            .zip(&model.flat[c])
-            .map(|(v, f)| {
-                if *f > 1e-3 * fmax {
-                    (v / f).max(0.0)
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        Ok((t, rep, warnings))
+        (yc, rep, warnings)
     };
-    // The channels in parallel (each is independent; results in channel order).
-    let done: Vec<Result<Channel>> = (0..3).into_par_iter().map(one).collect();
-    let mut ideal: [Vec<f64>; 3] = Default::default();
-    let mut reports = Vec::new();
+    let prepared: Vec<Prepared> = (0..3).into_par_iter().map(prepare).collect();
+    let mut yc: Vec<Vec<f64>> = Vec::with_capacity(3);
+    let mut reports = Vec::with_capacity(3);
     let mut warnings = Vec::new();
-    for (c, d) in done.into_iter().enumerate() {
-        let (t, rep, w) = d?;
-        ideal[c] = t;
-        reports.push(rep);
+    for (a, r, w) in prepared {
+        yc.push(a);
+        reports.push(r);
         warnings.extend(w);
     }
+    let ideal: [Vec<f64>; 3] = match o.method {
+        Method::Wiener | Method::MultiWiener => {
+            // The three channels jointly (`joint`): the primaries under each wavelength's own
+            // kernel, regularised by their fitted spectra and correlation.
+            let (x, prior) = joint_wiener(model, noise, y, &yc, o)?;
+            for (c, rep) in reports.iter_mut().enumerate() {
+                rep.prior_amplitude = Some(prior.laws[c].amplitude);
+                rep.prior_samples = Some(prior.laws[c].samples);
+                rep.primaries_correlation = Some(prior.correlation[c]);
+            }
+            model.ideal_of_primaries(&x)
+        }
+        Method::Rl | Method::TvRl => {
+            // The three channels jointly: the unknown is the scene's display primaries, so a
+            // source of any colour gets its own spectrum's blur in every channel.
+            let blur = JointBlur::new(model, o.rank, o.energy_tol);
+            // The start: the per-channel multi-Wiener restoration (each channel's white-spectrum
+            // kernel), as primaries. Richardson-Lucy never changes what the blur cannot see,
+            // and the joint blur cannot see the R primary's detail (635 nm is defocused) that
+            // the grey-world kernel recovers from R's share of 532 nm; where the data show a
+            // colour, the iterations correct it.
+            let t = match start {
+                Some(t) if t.iter().all(|c| c.len() == n * n) => t.to_vec(),
+                _ => {
+                    let o2 = RestoreOptions {
+                        method: Method::MultiWiener,
+                        ..o.clone()
+                    };
+                    let (x, _) = joint_wiener(model, noise, y, &yc, &o2)?;
+                    model.ideal_of_primaries(&x).to_vec()
+                }
+            };
+            let start = Some(blur.from_ideal(&[t[0].clone(), t[1].clone(), t[2].clone()]));
+            let pos: Vec<f64> = yc.iter().flatten().map(|v| v.max(0.0)).collect();
+            let nvar: Vec<f64> = y.iter().flatten().map(|&v| noise.variance_dn(v)).collect();
+            let (u, r) = richardson_lucy(
+                &pos,
+                &blur,
+                &RlOptions {
+                    tv: (o.method == Method::TvRl).then_some(Tv {
+                        lambda: o.tv_lambda,
+                        width: n,
+                    }),
+                    max_iterations: o.max_iterations,
+                    offset: noise.snyder_offset_dn(),
+                    noise_var: o.discrepancy_stop.then_some(nvar),
+                    accelerate: o.accelerate,
+                    stall: if o.discrepancy_stop { o.stall } else { 0.0 },
+                    start,
+                },
+            )?;
+            for rep in reports.iter_mut() {
+                rep.iterations = Some(r.iterations);
+                rep.last_step = Some(r.last_step);
+                rep.stopped_by_discrepancy = Some(r.by_discrepancy);
+                rep.stalled = Some(r.by_stall);
+                rep.discrepancy = Some(r.discrepancy);
+                rep.rank = Some(blur.rank());
+                rep.kernel_energy_left = Some(blur.energy_left());
+            }
+            if r.by_stall {
+                warnings.push(format!(
+                    "{} stopped after {} iterations with the residual {:.2} x the noise, falling by less than {:.1} % an iteration: the rest is the model's mismatch with the capture (demosaicking, interpolation), not noise",
+                    o.method.name(),
+                    r.iterations,
+                    r.discrepancy,
+                    100.0 * o.stall
+                ));
+            } else if o.discrepancy_stop && !r.by_discrepancy {
+                warnings.push(format!(
+                    "{} stopped at its cap of {} iterations with the residual {:.2} x the noise, not by the discrepancy principle",
+                    o.method.name(),
+                    o.max_iterations,
+                    r.discrepancy
+                ));
+            }
+            blur.ideal(&u)
+        }
+    };
     Ok(Restoration {
         ideal,
         channels: reports,
         seconds: t0.elapsed().as_secs_f64(),
         warnings,
     })
+}
+
+/// The joint Wiener (global for `wiener`, blended for `multi-wiener`) of the stray-subtracted
+/// channels `yc` of the capture `y`: the primaries and the prior it fitted.
+fn joint_wiener(
+    model: &Model,
+    noise: &NoiseModel,
+    y: &[Vec<f64>; 3],
+    yc: &[Vec<f64>],
+    o: &RestoreOptions,
+) -> Result<(Vec<f64>, super::joint::JointPrior)> {
+    let n = model.pixels;
+    let yhat: [Vec<f64>; 3] = [0, 1, 2].map(|c| to_ideal_signed(model, c, &yc[c]));
+    // Each channel's noise variance in flat-fielded units: the median over the image circle
+    // of var(y) / F^2 (the mean would be ruled by the dark rim).
+    let noise_var = [0, 1, 2].map(|c| {
+        let fmax = model.flat[c].iter().copied().fold(0.0, f64::max);
+        let mut v: Vec<f64> = (0..n * n)
+            .filter(|&q| model.flat[c][q] > 1e-3 * fmax)
+            .map(|q| noise.variance_dn(y[c][q]) / model.flat[c][q].powi(2))
+            .collect();
+        if v.is_empty() {
+            return 1.0;
+        }
+        let mid = v.len() / 2;
+        v.select_nth_unstable_by(mid, f64::total_cmp);
+        v[mid].max(f64::MIN_POSITIVE)
+    });
+    let inp = super::joint::JointInput {
+        model,
+        yhat: &yhat,
+        noise_var,
+        nsr_scale: o.nsr_scale,
+    };
+    let prior = super::joint::fit_prior(&inp)?;
+    let x = if o.method == Method::Wiener {
+        super::joint::global(&inp, &prior)
+    } else {
+        super::joint::blended(&inp, &prior)
+    };
+    Ok((x, prior))
+}
+
+/// z_c / F_c without the clip (a capture's noise goes negative; the filter must see it).
+fn to_ideal_signed(model: &Model, c: usize, z: &[f64]) -> Vec<f64> {
+    let fmax = model.flat[c].iter().copied().fold(0.0, f64::max);
+    z.iter()
+        .zip(&model.flat[c])
+        .map(|(v, f)| if *f > 1e-3 * fmax { v / f } else { 0.0 })
+        .collect()
 }
 
 /// The flat-fielded capture t = (y - stray?) / F: what a camera without restoration shows,

@@ -11,6 +11,7 @@
 
 pub mod capture;
 pub mod compare;
+pub mod joint;
 pub mod lowrank;
 pub mod methods;
 pub mod metrics;

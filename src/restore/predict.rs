@@ -3,7 +3,7 @@
 //! ([`super::quality`]); `quality.json` and a side-by-side PNG per scene (ideal, capture,
 //! each restoration) show what image quality the masks will give before fabrication.
 
-use super::methods::{flat_fielded, restore, ChannelReport, Method, RestoreOptions};
+use super::methods::{flat_fielded, restore_from, ChannelReport, Method, RestoreOptions};
 use super::noise::NoiseModel;
 use super::quality::{Layout, Quality};
 use crate::error::{Error, Result};
@@ -271,8 +271,9 @@ pub fn run(
         let noise = noise_of(&o.render.sensor);
         let mut methods = Vec::new();
         let mut restored = Vec::new();
+        let mut multi: Option<[Vec<f64>; 3]> = None;
         for &method in &o.methods {
-            let r = restore(
+            let r = restore_from(
                 bank,
                 &m,
                 &o.render.spectra,
@@ -282,7 +283,11 @@ pub fn run(
                     method,
                     ..o.restore.clone()
                 },
+                multi.as_ref(),
             )?;
+            if method == Method::MultiWiener {
+                multi = Some(r.ideal.clone());
+            }
             let q = layout.measure(&r.ideal, &ideal, n)?;
             methods.push(MethodQuality {
                 method: method.name().to_string(),

@@ -73,12 +73,23 @@ pub struct Tv {
     pub width: usize,
 }
 
-/// div(grad x / |grad x|) on a `w x w` image: forward differences, the divergence by backward
-/// differences (its adjoint), |grad x| smoothed by eps (relative to the image's mean).
+/// div(grad x / |grad x|) on each `w x w` plane of `x` (one or more planes, concatenated):
+/// forward differences, the divergence by backward differences (its adjoint), |grad x|
+/// smoothed by eps (relative to the plane's mean).
 pub fn tv_divergence(x: &[f64], w: usize) -> Vec<f64> {
+    if w == 0 || x.len() <= w * w {
+        return tv_plane(x, w);
+    }
+    x.chunks(w * w).flat_map(|p| tv_plane(p, w)).collect()
+}
+
+fn tv_plane(x: &[f64], w: usize) -> Vec<f64> {
+    let mean = x.iter().sum::<f64>() / x.len().max(1) as f64;
+    tv_plane_eps(x, w, (1e-3 * mean.abs()).max(f64::MIN_POSITIVE))
+}
+
+fn tv_plane_eps(x: &[f64], w: usize, eps: f64) -> Vec<f64> {
     let n = x.len();
-    let mean = x.iter().sum::<f64>() / n.max(1) as f64;
-    let eps = (1e-3 * mean.abs()).max(f64::MIN_POSITIVE);
     let mut gx = vec![0.0; n];
     let mut gy = vec![0.0; n];
     for j in 0..w {
@@ -113,6 +124,15 @@ pub struct RlOptions {
     pub offset: f64,
     /// Noise variance per pixel for the discrepancy stop (`None`: run `max_iterations`).
     pub noise_var: Option<Vec<f64>>,
+    /// Biggs-Andrews vector extrapolation (same fixed points, fewer iterations).
+    pub accelerate: bool,
+    /// Stop also when the discrepancy falls by less than this share in an iteration while
+    /// still above the noise (0: never): what is left is the model's mismatch with the
+    /// capture, which more iterations only fit.
+    pub stall: f64,
+    /// The first iterate (`None`: flat, at the flux-conserving level). Richardson-Lucy never
+    /// changes what the blur cannot see, so the start supplies it.
+    pub start: Option<Vec<f64>>,
 }
 
 impl Default for RlOptions {
@@ -122,6 +142,9 @@ impl Default for RlOptions {
             max_iterations: 200,
             offset: 0.0,
             noise_var: None,
+            accelerate: true,
+            stall: 0.0,
+            start: None,
         }
     }
 }
@@ -130,10 +153,15 @@ impl Default for RlOptions {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RlReport {
     pub iterations: usize,
-    /// True when the discrepancy principle stopped it (false: `max_iterations`).
+    /// True when the discrepancy principle stopped it (false: `max_iterations` or a stall).
     pub by_discrepancy: bool,
+    /// True when the residual stalled above the noise ([`RlOptions::stall`]).
+    pub by_stall: bool,
     /// sum (y - H x)^2 / var per pixel at the end (NaN-free; 0 without a noise model).
     pub discrepancy: f64,
+    /// The share of the last update taken (1, or less where the discrepancy stop met the
+    /// noise between two iterates).
+    pub last_step: f64,
 }
 
 /// Richardson-Lucy from a flat start (the capture's mean) on `y` (values >= 0).
@@ -147,11 +175,14 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
         ));
     }
     if let Some(tv) = o.tv {
-        if tv.width * tv.width != n || !(tv.lambda.is_finite() && tv.lambda >= 0.0) {
+        if tv.width == 0
+            || n % (tv.width * tv.width) != 0
+            || !(tv.lambda.is_finite() && tv.lambda >= 0.0)
+        {
             return Err(Error::input(
                 "richardson-lucy tv",
                 format!("lambda {} on {} x {}", tv.lambda, tv.width, tv.width),
-                format!("allowed: lambda >= 0 on the {n}-pixel square image"),
+                format!("allowed: lambda >= 0 on square planes that tile the {n} values"),
             ));
         }
     }
@@ -164,9 +195,21 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
             ));
         }
     }
-    let mean = y.iter().sum::<f64>() / n as f64;
-    let mut x = vec![mean.max(f64::MIN_POSITIVE); n];
     let norm = blur.adjoint(&vec![1.0; n]);
+    // A flat start at the scale that conserves flux: sum H x = sum y (sum H 1 = sum H^T 1).
+    let reach: f64 = norm.iter().sum();
+    let start = if reach > 0.0 {
+        y.iter().sum::<f64>() / reach
+    } else {
+        0.0
+    };
+    let mut x = match &o.start {
+        Some(s0) if s0.len() == n && s0.iter().all(|v| v.is_finite()) => {
+            let floor = 1e-3 * start.max(f64::MIN_POSITIVE);
+            s0.iter().map(|v| v.max(floor)).collect()
+        }
+        _ => vec![start.max(f64::MIN_POSITIVE); n],
+    };
     let discrepancy = |hx: &[f64]| -> f64 {
         o.noise_var.as_ref().map_or(0.0, |v| {
             y.iter()
@@ -177,22 +220,82 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
                 / n as f64
         })
     };
-    let mut hx = blur.forward(&x);
+    // Biggs and Andrews (1997) vector extrapolation: each update starts from the point
+    // p = x + alpha (x - x_prev) along the last step, alpha from the last two updates'
+    // correlation (0 when they disagree; below 1). Each iteration still costs one forward and
+    // one adjoint; the discrepancy is that of the point the update starts from.
+    let mut x_prev = x.clone();
+    let mut g_prev: Option<Vec<f64>> = None;
+    let mut alpha = 0.0;
+    let mut prev: Option<(Vec<f64>, Vec<f64>, f64)> = None;
     for it in 0..o.max_iterations {
-        let d = discrepancy(&hx);
+        let p: Vec<f64> = if alpha > 0.0 {
+            x.iter()
+                .zip(&x_prev)
+                .map(|(a, b)| (a + alpha * (a - b)).max(0.0))
+                .collect()
+        } else {
+            x.clone()
+        };
+        let hp = blur.forward(&p);
+        let d = discrepancy(&hp);
         if o.noise_var.is_some() && d <= 1.0 {
+            // The residual met the noise between the last two points: take the share beta of
+            // the step between them at which it equals the noise exactly (H is linear, so the
+            // discrepancy along the step is a quadratic in beta; a convex combination of two
+            // non-negative points stays non-negative).
+            let (mut est, mut hest, mut last_step) = (p, hp, 1.0);
+            if let (Some((q, hq, dq)), Some(v)) = (&prev, &o.noise_var) {
+                if *dq > 1.0 {
+                    let (mut a, mut b) = (0.0, 0.0);
+                    for (((yy, h0), h1), s) in y.iter().zip(hq).zip(&hest).zip(v) {
+                        let dlt = h1 - h0;
+                        a += dlt * dlt / s;
+                        b += (yy - h0) * dlt / s;
+                    }
+                    let (a, b) = (a / n as f64, b / n as f64);
+                    let disc = b * b - a * (dq - 1.0);
+                    if a > 0.0 && disc >= 0.0 {
+                        let beta = ((b - disc.sqrt()) / a).clamp(0.0, 1.0);
+                        for (e, q) in est.iter_mut().zip(q) {
+                            *e = q + beta * (*e - q);
+                        }
+                        for (h, q) in hest.iter_mut().zip(hq) {
+                            *h = q + beta * (*h - q);
+                        }
+                        last_step = beta;
+                    }
+                }
+            }
+            let d = discrepancy(&hest);
             return Ok((
-                x,
+                est,
                 RlReport {
                     iterations: it,
                     by_discrepancy: true,
+                    by_stall: false,
                     discrepancy: d,
+                    last_step,
                 },
             ));
         }
+        if let (true, Some((_, _, dq))) = (o.stall > 0.0, &prev) {
+            if dq - d < o.stall * d {
+                return Ok((
+                    p,
+                    RlReport {
+                        iterations: it,
+                        by_discrepancy: false,
+                        by_stall: true,
+                        discrepancy: d,
+                        last_step: 1.0,
+                    },
+                ));
+            }
+        }
         let ratio: Vec<f64> = y
             .iter()
-            .zip(&hx)
+            .zip(&hp)
             .map(|(&a, &b)| {
                 let d = b.max(0.0) + o.offset;
                 if d > 0.0 {
@@ -203,16 +306,23 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
             })
             .collect();
         let c = blur.adjoint(&ratio);
+        let mut next = p.clone();
         match o.tv {
             None => {
-                for ((v, c), w) in x.iter_mut().zip(&c).zip(&norm) {
+                for ((v, c), w) in next.iter_mut().zip(&c).zip(&norm) {
                     *v = if *w > 0.0 { (*v * c / w).max(0.0) } else { 0.0 };
                 }
             }
             Some(tv) => {
-                let div = tv_divergence(&x, tv.width);
-                for (((v, c), w), d) in x.iter_mut().zip(&c).zip(&norm).zip(&div) {
-                    let den = (w - tv.lambda * d).max(0.1 * w);
+                let div: Vec<f64> = tv_divergence(&p, tv.width)
+                    .into_iter()
+                    .map(|d| tv.lambda * d)
+                    .collect();
+                for (((v, c), w), d) in next.iter_mut().zip(&c).zip(&norm).zip(&div) {
+                    // The penalty relative to the pixel's own data weight H^T 1 (Dey et al.'s
+                    // form for a unit-sum blur, where H^T 1 = 1): a vignetted pixel is not
+                    // regularised harder than a bright one.
+                    let den = w * (1.0 - d).max(0.1);
                     *v = if *w > 0.0 {
                         (*v * c / den).max(0.0)
                     } else {
@@ -221,15 +331,37 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
                 }
             }
         }
-        hx = blur.forward(&x);
+        if o.accelerate {
+            let g: Vec<f64> = next.iter().zip(&p).map(|(a, b)| a - b).collect();
+            alpha = match &g_prev {
+                Some(gp) => {
+                    let num: f64 = g.iter().zip(gp).map(|(a, b)| a * b).sum();
+                    let den: f64 = gp.iter().map(|a| a * a).sum();
+                    if den > 0.0 {
+                        (num / den).clamp(0.0, 0.95)
+                    } else {
+                        0.0
+                    }
+                }
+                None => 0.0,
+            };
+            g_prev = Some(g);
+        }
+        if o.noise_var.is_some() {
+            prev = Some((p, hp, d));
+        }
+        x_prev = std::mem::replace(&mut x, next);
     }
+    let hx = blur.forward(&x);
     let d = discrepancy(&hx);
     Ok((
         x,
         RlReport {
             iterations: o.max_iterations,
             by_discrepancy: false,
+            by_stall: false,
             discrepancy: d,
+            last_step: 1.0,
         },
     ))
 }
