@@ -64,7 +64,11 @@ impl HeightCurve {
 
     /// r(theta) (um) and dr/dtheta (um/rad), theta in rad within [0, theta_max].
     pub fn eval(&self, t: f64) -> (f64, f64) {
-        let i = self.segment(t);
+        self.eval_in(self.segment(t), t)
+    }
+
+    /// [`HeightCurve::eval`] on segment `i` (the cubic of knots i and i + 1).
+    fn eval_in(&self, i: usize, t: f64) -> (f64, f64) {
         let h = self.theta[i + 1] - self.theta[i];
         let s = (t - self.theta[i]) / h;
         let (p0, p1, m0, m1) = (
@@ -96,16 +100,39 @@ impl HeightCurve {
             .partition_point(|&x| x <= r_um)
             .saturating_sub(1)
             .min(self.r.len() - 2);
+        // Newton on the segment's cubic, kept inside a bracket that every step narrows
+        // (bisection where Newton would leave it): the same root as 60 halvings, in a few
+        // evaluations.
         let (mut lo, mut hi) = (self.theta[i], self.theta[i + 1]);
-        for _ in 0..60 {
-            let mid = 0.5 * (lo + hi);
-            if self.eval(mid).0 < r_um {
-                lo = mid;
-            } else {
-                hi = mid;
+        let (r0, r1) = (self.r[i], self.r[i + 1]);
+        let mut t = if r1 > r0 {
+            lo + (hi - lo) * (r_um - r0) / (r1 - r0)
+        } else {
+            0.5 * (lo + hi)
+        };
+        for _ in 0..100 {
+            let (r, dr) = self.eval_in(i, t);
+            let f = r - r_um;
+            if f == 0.0 {
+                return Some(t);
             }
+            if f < 0.0 {
+                lo = t;
+            } else {
+                hi = t;
+            }
+            let next = if dr > 0.0 { t - f / dr } else { f64::NAN };
+            let next = if next > lo && next < hi {
+                next
+            } else {
+                0.5 * (lo + hi)
+            };
+            if (next - t).abs() <= 1e-15 * t.abs().max(1e-3) || hi - lo <= 1e-15 * hi.abs() {
+                return Some(next);
+            }
+            t = next;
         }
-        Some(0.5 * (lo + hi))
+        Some(t)
     }
 
     /// Solid angle per unit image area at theta (sr/um^2): sin(theta) / (r dr/dtheta), and

@@ -198,18 +198,27 @@ pub fn restore(
     restore_from(bank, model, spectra, noise, y, o, None)
 }
 
-/// [`restore`], with the Richardson-Lucys' start given: the multi-Wiener restoration of the
-/// same capture with the same options (`None`: computed here). A caller that ran
-/// `multi-wiener` already passes its ideal image, which is the same start.
-pub fn restore_from(
+/// What every method shares for one capture: the stray light estimated and subtracted per
+/// channel, the noise, the kernels' spectral zeros (computed once; [`restore_prepared`] then
+/// runs any method on it).
+pub struct Prepared {
+    pub subtract_stray: bool,
+    /// Per channel: the capture less its stray light (DN).
+    pub yc: Vec<Vec<f64>>,
+    pub reports: Vec<ChannelReport>,
+    pub warnings: Vec<String>,
+    pub seconds: f64,
+}
+
+/// Check the capture `y` against `model` and prepare it ([`Prepared`]).
+pub fn prepare(
     bank: &Bank,
     model: &Model,
     spectra: &Spectra,
     noise: &NoiseModel,
     y: &[Vec<f64>; 3],
-    o: &RestoreOptions,
-    start: Option<&[Vec<f64>; 3]>,
-) -> Result<Restoration> {
+    subtract_stray: bool,
+) -> Result<Prepared> {
     let t0 = Instant::now();
     let n = model.pixels;
     for (c, ch) in y.iter().enumerate() {
@@ -222,10 +231,10 @@ pub fn restore_from(
         }
     }
     // Per channel: the stray light subtracted, the noise, the kernels' spectral zeros.
-    type Prepared = (Vec<f64>, ChannelReport, Vec<String>);
-    let prepare = |c: usize| -> Prepared {
+    type Channel = (Vec<f64>, ChannelReport, Vec<String>);
+    let one = |c: usize| -> Channel {
         let mut warnings = Vec::new();
-        let stray = if o.subtract_stray {
+        let stray = if subtract_stray {
             super::stray::estimate(bank, model, spectra, c, &y[c])
         } else {
             vec![0.0; n * n]
@@ -268,20 +277,68 @@ pub fn restore_from(
         }
         (yc, rep, warnings)
     };
-    let prepared: Vec<Prepared> = (0..3).into_par_iter().map(prepare).collect();
-    let mut yc: Vec<Vec<f64>> = Vec::with_capacity(3);
-    let mut reports = Vec::with_capacity(3);
-    let mut warnings = Vec::new();
-    for (a, r, w) in prepared {
-        yc.push(a);
-        reports.push(r);
-        warnings.extend(w);
+    let done: Vec<Channel> = (0..3).into_par_iter().map(one).collect();
+    let mut p = Prepared {
+        subtract_stray,
+        yc: Vec::with_capacity(3),
+        reports: Vec::with_capacity(3),
+        warnings: Vec::new(),
+        seconds: 0.0,
+    };
+    for (a, r, w) in done {
+        p.yc.push(a);
+        p.reports.push(r);
+        p.warnings.extend(w);
     }
+    p.seconds = t0.elapsed().as_secs_f64();
+    Ok(p)
+}
+
+/// [`restore`], with the Richardson-Lucys' start given: the multi-Wiener restoration of the
+/// same capture with the same options (`None`: computed here). A caller that ran
+/// `multi-wiener` already passes its ideal image, which is the same start.
+pub fn restore_from(
+    bank: &Bank,
+    model: &Model,
+    spectra: &Spectra,
+    noise: &NoiseModel,
+    y: &[Vec<f64>; 3],
+    o: &RestoreOptions,
+    start: Option<&[Vec<f64>; 3]>,
+) -> Result<Restoration> {
+    let p = prepare(bank, model, spectra, noise, y, o.subtract_stray)?;
+    restore_prepared(model, noise, y, &p, o, start)
+}
+
+/// Run `o.method` on a prepared capture (`o.subtract_stray` is `p`'s). The seconds reported
+/// include the preparation's.
+pub fn restore_prepared(
+    model: &Model,
+    noise: &NoiseModel,
+    y: &[Vec<f64>; 3],
+    p: &Prepared,
+    o: &RestoreOptions,
+    start: Option<&[Vec<f64>; 3]>,
+) -> Result<Restoration> {
+    let t0 = Instant::now();
+    let n = model.pixels;
+    let yc = &p.yc;
+    let mut reports = p.reports.clone();
+    let mut warnings = p.warnings.clone();
     let ideal: [Vec<f64>; 3] = match o.method {
         Method::Wiener | Method::MultiWiener => {
             // The three channels jointly (`joint`): the primaries under each wavelength's own
             // kernel, regularised by their fitted spectra and correlation.
-            let (x, prior) = joint_wiener(model, noise, y, &yc, o)?;
+            let (x, prior) = joint_wiener(model, noise, y, yc, o)?;
+            if o.method == Method::Wiener {
+                if let Some((nm, px)) = lateral_colour_px(model) {
+                    if px > 1.0 {
+                        warnings.push(format!(
+                            "wiener: lateral colour displaces {nm:.0} nm by up to {px:.1} px over this image, which one shift-invariant kernel cannot follow (multi-wiener, rl and tv-rl model it)"
+                        ));
+                    }
+                }
+            }
             for (c, rep) in reports.iter_mut().enumerate() {
                 rep.prior_amplitude = Some(prior.laws[c].amplitude);
                 rep.prior_samples = Some(prior.laws[c].samples);
@@ -305,7 +362,7 @@ pub fn restore_from(
                         method: Method::MultiWiener,
                         ..o.clone()
                     };
-                    let (x, _) = joint_wiener(model, noise, y, &yc, &o2)?;
+                    let (x, _) = joint_wiener(model, noise, y, yc, &o2)?;
                     model.ideal_of_primaries(&x).to_vec()
                 }
             };
@@ -339,7 +396,7 @@ pub fn restore_from(
             }
             if r.by_stall {
                 warnings.push(format!(
-                    "{} stopped after {} iterations with the residual {:.2} x the noise, falling by less than {:.1} % an iteration: the rest is the model's mismatch with the capture (demosaicking, interpolation), not noise",
+                    "{} stopped after {} iterations with the residual {:.2} x the noise, falling by less than {:.1} % an iteration: the rest is the mismatch between the model and the capture (the model's stated approximations, render::model), not noise",
                     o.method.name(),
                     r.iterations,
                     r.discrepancy,
@@ -359,7 +416,7 @@ pub fn restore_from(
     Ok(Restoration {
         ideal,
         channels: reports,
-        seconds: t0.elapsed().as_secs_f64(),
+        seconds: p.seconds + t0.elapsed().as_secs_f64(),
         warnings,
     })
 }
@@ -412,6 +469,26 @@ fn to_ideal_signed(model: &Model, c: usize, z: &[f64]) -> Vec<f64> {
         .zip(&model.flat[c])
         .map(|(v, f)| if *f > 1e-3 * fmax { v / f } else { 0.0 })
         .collect()
+}
+
+/// The largest lateral colour over the image: the kept wavelength whose sources land
+/// farthest (pixels) from the reference wavelength's, and that distance.
+fn lateral_colour_px(model: &Model) -> Option<(f64, f64)> {
+    let n = model.pixels;
+    model
+        .spectral
+        .iter()
+        .map(|sp| {
+            let d = sp
+                .warp
+                .iter()
+                .enumerate()
+                .filter(|(_, w)| w.0.is_finite() && w.1.is_finite())
+                .map(|(p, w)| ((p % n) as f64 - w.0).hypot((p / n) as f64 - w.1))
+                .fold(0.0, f64::max);
+            (sp.nm, d)
+        })
+        .max_by(|a, b| a.1.total_cmp(&b.1))
 }
 
 /// The flat-fielded capture t = (y - stray?) / F: what a camera without restoration shows,

@@ -3,7 +3,9 @@
 //! ([`super::quality`]); `quality.json` and a side-by-side PNG per scene (ideal, capture,
 //! each restoration) show what image quality the masks will give before fabrication.
 
-use super::methods::{flat_fielded, restore_from, ChannelReport, Method, RestoreOptions};
+use super::methods::{
+    flat_fielded, prepare, restore_prepared, ChannelReport, Method, RestoreOptions,
+};
 use super::noise::NoiseModel;
 use super::quality::{Layout, Quality};
 use crate::error::{Error, Result};
@@ -272,13 +274,20 @@ pub fn run(
         let mut methods = Vec::new();
         let mut restored = Vec::new();
         let mut multi: Option<[Vec<f64>; 3]> = None;
+        let prep = prepare(
+            bank,
+            &m,
+            &o.render.spectra,
+            &noise,
+            &y,
+            o.restore.subtract_stray,
+        )?;
         for &method in &o.methods {
-            let r = restore_from(
-                bank,
+            let r = restore_prepared(
                 &m,
-                &o.render.spectra,
                 &noise,
                 &y,
+                &prep,
                 &RestoreOptions {
                     method,
                     ..o.restore.clone()
