@@ -24,7 +24,8 @@
 //!
 //! `global` restores the whole image with the on-axis node; `blended` every used node's box
 //! (padded by the kernel's reach, 5-smooth grid) with that node's H, the restorations blended
-//! by the renderer's hat weights, as [`super::spatial`] does per channel.
+//! by the renderer's hat weights (Nagy and O'Leary 1998, section 4, restore piecewise this way; a
+//! partition of unity, so the result is seamless).
 
 use super::prior::{self, PowerLaw};
 use super::rl::{Blur, Convolution};

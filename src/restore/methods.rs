@@ -24,7 +24,6 @@
 use super::lowrank::JointBlur;
 use super::noise::NoiseModel;
 use super::rl::{richardson_lucy, RlOptions, Tv};
-use super::spatial;
 use super::wiener::{frequency, Wiener};
 use crate::error::{Error, Result};
 use crate::fft2::good_size;
@@ -242,7 +241,7 @@ pub fn prepare(
         let total: f64 = y[c].iter().sum();
         let removed: f64 = stray.iter().sum();
         let yc: Vec<f64> = y[c].iter().zip(&stray).map(|(a, b)| a - b).collect();
-        let nv = spatial::mean_noise_var(model, &y[c], &|v| noise.variance_dn(v));
+        let nv = mean_noise_var(model, &y[c], &|v| noise.variance_dn(v));
         let side = model.side();
         let zeros: Vec<f64> = model
             .kernels
@@ -469,6 +468,22 @@ fn to_ideal_signed(model: &Model, c: usize, z: &[f64]) -> Vec<f64> {
         .zip(&model.flat[c])
         .map(|(v, f)| if *f > 1e-3 * fmax { v / f } else { 0.0 })
         .collect()
+}
+
+/// The mean noise variance (DN^2) over the image circle, from `var(dn)`.
+fn mean_noise_var(model: &Model, y: &[f64], var: &dyn Fn(f64) -> f64) -> f64 {
+    let (mut s, mut k) = (0.0, 0usize);
+    for (v, f) in y.iter().zip(&model.flat[1]) {
+        if *f > 0.0 {
+            s += var(*v);
+            k += 1;
+        }
+    }
+    if k > 0 {
+        s / k as f64
+    } else {
+        var(0.0)
+    }
 }
 
 /// The largest lateral colour over the image: the kept wavelength whose sources land
