@@ -50,6 +50,22 @@ impl Fft2 {
         }
     }
 
+    /// The spectrum of a centred `side x side` kernel (odd side, row-major) wrapped onto the
+    /// grid so its centre sits at the origin (the transposed layout of [`Fft2::forward`]).
+    pub fn kernel_spectrum(&self, kernel: &[f64], side: usize) -> Vec<Complex64> {
+        let (s, half) = (self.s, side / 2);
+        let mut kp = vec![Complex64::new(0.0, 0.0); s * s];
+        for ky in 0..side {
+            let yy = (ky + s - half) % s;
+            for kx in 0..side {
+                kp[yy * s + (kx + s - half) % s] = Complex64::new(kernel[ky * side + kx], 0.0);
+            }
+        }
+        let mut tmp = Vec::new();
+        self.forward(&mut kp, &mut tmp);
+        kp
+    }
+
     /// Forward, in place; leaves the spectrum transposed.
     pub fn forward(&self, a: &mut [Complex64], tmp: &mut Vec<Complex64>) {
         self.fwd.process(a);

@@ -200,21 +200,14 @@ fn restore_box(
     for p in planes.iter_mut() {
         fft.forward(p, &mut tmp);
     }
-    let half = m.half;
-    let side = m.side();
     let kernels: Vec<(Vec<Complex64>, [f64; 3], [f64; 3])> = m.by_wavelength[a]
         .iter()
         .map(|(l, k, share)| {
-            let mut kp = vec![Complex64::new(0.0, 0.0); s * s];
-            for ky in 0..side {
-                let yy = (ky + s - half) % s;
-                for kx in 0..side {
-                    kp[yy * s + (kx + s - half) % s] = Complex64::new(k[ky * side + kx], 0.0);
-                }
-            }
-            let mut t = Vec::new();
-            fft.forward(&mut kp, &mut t);
-            (kp, *share, m.spectral[*l].primaries)
+            (
+                fft.kernel_spectrum(k, m.side()),
+                *share,
+                m.spectral[*l].primaries,
+            )
         })
         .collect();
     let amp: Vec<f64> = prior.laws.iter().map(|p| p.amplitude).collect();

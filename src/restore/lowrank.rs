@@ -99,16 +99,7 @@ impl LowRank {
                         *o += v * x;
                     }
                 }
-                let mut kp = vec![Complex64::new(0.0, 0.0); s * s];
-                for ky in 0..side {
-                    let yy = (ky + s - half) % s;
-                    for kx in 0..side {
-                        kp[yy * s + (kx + s - half) % s] = Complex64::new(e[ky * side + kx], 0.0);
-                    }
-                }
-                let mut tmp = Vec::new();
-                fft.forward(&mut kp, &mut tmp);
-                kp
+                fft.kernel_spectrum(&e, side)
             })
             .collect();
         let node_coef: Vec<Vec<f64>> = (0..j)

@@ -354,18 +354,17 @@ pub fn restore_prepared(
             // and the joint blur cannot see the R primary's detail (635 nm is defocused) that
             // the grey-world kernel recovers from R's share of 532 nm; where the data show a
             // colour, the iterations correct it.
-            let t = match start {
-                Some(t) if t.iter().all(|c| c.len() == n * n) => t.to_vec(),
+            let start = Some(match start {
+                Some(t) if t.iter().all(|c| c.len() == n * n) => blur.from_ideal(t),
                 _ => {
                     let o2 = RestoreOptions {
                         method: Method::MultiWiener,
                         ..o.clone()
                     };
                     let (x, _) = joint_wiener(model, noise, y, yc, &o2)?;
-                    model.ideal_of_primaries(&x).to_vec()
+                    blur.from_ideal(&model.ideal_of_primaries(&x))
                 }
-            };
-            let start = Some(blur.from_ideal(&[t[0].clone(), t[1].clone(), t[2].clone()]));
+            });
             let pos: Vec<f64> = yc.iter().flatten().map(|v| v.max(0.0)).collect();
             let nvar: Vec<f64> = y.iter().flatten().map(|&v| noise.variance_dn(v)).collect();
             let (u, r) = richardson_lucy(
