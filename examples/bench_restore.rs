@@ -315,6 +315,7 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
         accelerate: false,
         stall: 0.0,
         start: None,
+        damping: None,
         tv: None,
     };
     let (x, t, ts, cpu) = timed(repeats, || {
@@ -330,6 +331,7 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
         accelerate: true,
         stall: 0.0,
         start: None,
+        damping: None,
         tv: None,
     };
     let ((x, rep), t, ts, cpu) = timed(repeats, || {

@@ -233,6 +233,7 @@ fn richardson_lucy_keeps_the_flux_and_never_lowers_the_likelihood() {
                 accelerate: false,
                 stall: 0.0,
                 start: None,
+                damping: None,
             },
         )
         .unwrap();
@@ -273,6 +274,7 @@ fn richardson_lucy_stops_at_the_noise_level_without_the_ground_truth() {
             accelerate: true,
             stall: 0.0,
             start: None,
+            damping: None,
         },
     )
     .unwrap();
@@ -331,4 +333,57 @@ fn the_noise_model_matches_the_sensors_draws() {
             assert!((var / want - 1.0).abs() < 0.035, "{var} vs {want}");
         }
     }
+}
+
+#[test]
+fn whites_damping_is_plain_rl_at_a_vanishing_threshold_and_freezes_at_a_huge_one() {
+    use metafab::restore::rl::{richardson_lucy, Convolution, RlOptions};
+    let k = gaussian(9, 1.5);
+    let blur = Convolution::new(&k, 9, S).unwrap();
+    let s2 = 4e-4;
+    let (_, y) = noisy_bars(&k, 9, s2, 11);
+    let run = |damping: Option<f64>| {
+        richardson_lucy(
+            &y,
+            &blur,
+            &RlOptions {
+                max_iterations: 8,
+                noise_var: Some(vec![s2; S * S]),
+                tv: None,
+                offset: 0.0,
+                accelerate: false,
+                stall: 0.0,
+                start: None,
+                damping,
+            },
+        )
+        .unwrap()
+    };
+    let (plain, rp) = run(None);
+    // T -> 0: every residual is beyond T sigma, the factor is 1, the ratio a / b.
+    let (tiny, rt) = run(Some(1e-9));
+    assert_eq!(rp.iterations, rt.iterations);
+    let worst = plain
+        .iter()
+        .zip(&tiny)
+        .map(|(a, b)| (a - b).abs() / a.abs().max(1e-12))
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-12, "damped at T -> 0 vs plain: {worst}");
+    // T huge: every residual is within it, U ~ 0, the ratio 1: the flat start stays.
+    let (frozen, _) = run(Some(1e9));
+    let flat = y.iter().sum::<f64>() / (S * S) as f64;
+    let off = frozen
+        .iter()
+        .map(|v| (v - flat).abs() / flat)
+        .fold(0.0, f64::max);
+    assert!(off < 1e-6, "damped at T = 1e9 moved by {off}");
+    // In between it damps the flat bars' noise: the damped estimate is smoother.
+    let (mid, _) = run(Some(2.0));
+    let tv = |x: &[f64]| (1..x.len()).map(|i| (x[i] - x[i - 1]).abs()).sum::<f64>();
+    assert!(
+        tv(&mid) < tv(&plain),
+        "T = 2: {} vs plain {}",
+        tv(&mid),
+        tv(&plain)
+    );
 }

@@ -297,6 +297,7 @@ fn tv_rl_with_lambda_zero_is_plain_rl_and_tv_vanishes_on_ramps() {
                 accelerate: true,
                 stall: 0.0,
                 start: None,
+                damping: None,
                 noise_var: None,
             },
         )
@@ -357,6 +358,7 @@ fn the_shifted_poisson_offset_keeps_rl_bounded_where_the_model_is_dark() {
                 accelerate: true,
                 stall: 0.0,
                 start: None,
+                damping: None,
                 noise_var: None,
             },
         )
@@ -553,4 +555,76 @@ fn a_wrong_capture_is_a_one_line_error() {
         e.contains("another recipe") && e.lines().count() == 1,
         "{e}"
     );
+}
+
+#[test]
+fn registration_undoes_lateral_colour_on_a_smooth_field() {
+    use metafab::restore::register::register;
+    let b = bank();
+    let s = scene("bars");
+    let o = opts(false);
+    let n = 128;
+    let m = model::build(
+        &b,
+        n,
+        o.pixel_um,
+        s.theta_max(),
+        1.0,
+        &ModelOptions {
+            keep_share: 0.01,
+            ..ModelOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(m.spectral.len(), 2);
+    // Each wavelength's image of a smooth field (different per wavelength), carried by its
+    // warp W_l, mixed by the channels' responses: y_c = sum_l R_cl W_l g_l.
+    let g = |l: usize| -> Vec<f64> {
+        (0..n * n)
+            .map(|p| {
+                let (x, y) = ((p % n) as f64, (p / n) as f64);
+                1.0 + 0.5
+                    * (std::f64::consts::TAU * x / (40.0 + 10.0 * l as f64)).sin()
+                    * (std::f64::consts::TAU * y / 30.0).cos()
+            })
+            .collect()
+    };
+    let mut y = vec![vec![0.0; n * n]; 3];
+    let mut want = vec![vec![0.0; n * n]; 3];
+    for (l, sp) in m.spectral.iter().enumerate() {
+        let gl = g(l);
+        let wl = sp.warp(&gl, n);
+        for c in 0..3 {
+            for p in 0..n * n {
+                y[c][p] += sp.resp[c] * wl[p];
+                want[c][p] += sp.resp[c] * gl[p];
+            }
+        }
+    }
+    let r = register(&m, &y);
+    assert!(r.exact, "two wavelengths, three channels: {r:?}");
+    // Inside the image circle, away from its rim (where the warp has no source).
+    let inside: Vec<usize> = (0..n * n)
+        .filter(|&p| {
+            let (x, yy) = ((p % n) as f64 - 63.5, (p / n) as f64 - 63.5);
+            x.hypot(yy) < 50.0 && m.theta[p].is_finite()
+        })
+        .collect();
+    let err = |a: &[f64], c: usize| {
+        let num: f64 = inside.iter().map(|&p| (a[p] - want[c][p]).powi(2)).sum();
+        let den: f64 = inside.iter().map(|&p| want[c][p].powi(2)).sum();
+        (num / den).sqrt()
+    };
+    for c in 0..3 {
+        if want[c].iter().all(|v| *v == 0.0) {
+            continue;
+        }
+        let (before, after) = (err(&y[c], c), err(&r.y[c], c));
+        eprintln!("channel {c}: unregistered {before:.4}, registered {after:.5}");
+        // Left: bilinear resampling, twice, of a field with a 30 px period.
+        assert!(after < 5e-3, "channel {c}: registered {after}");
+        if before > 0.01 {
+            assert!(after < 0.1 * before, "channel {c}: {after} vs {before}");
+        }
+    }
 }

@@ -67,8 +67,9 @@ impl Default for ModelOptions {
 }
 
 /// One kept wavelength's kernel at a node: its index into `Model::spectral`, the kernel
-/// (displaced by its lateral colour, unit sum), its share of each channel's white signal.
-pub type WavelengthKernel = (usize, Vec<f64>, [f64; 3]);
+/// (displaced by its lateral colour, unit sum), its share of each channel's white signal,
+/// and the displacement (pixels, x and y) of its centre by lateral colour.
+pub type WavelengthKernel = (usize, Vec<f64>, [f64; 3], [f64; 2]);
 
 /// The model of one capture.
 #[derive(Debug, Clone)]
@@ -545,7 +546,12 @@ pub fn build(
                     unit[side * side / 2] = 1.0;
                 }
                 // `weight * sum` is the wavelength's part of each channel's kernel sum.
-                per_l.push((index_of[l], unit, weight.map(|w| w * sum)));
+                per_l.push((
+                    index_of[l],
+                    unit,
+                    weight.map(|w| w * sum),
+                    [dx / pixel_um, dy / pixel_um],
+                ));
             }
             for c in 0..3 {
                 let tot: f64 = per_l.iter().map(|p| p.2[c]).sum();

@@ -44,6 +44,9 @@ pub struct JointInput<'a> {
     pub yhat: &'a [Vec<f64>; 3],
     pub noise_var: [f64; 3],
     pub nsr_scale: f64,
+    /// Whether `yhat` was registered for lateral colour (`restore::register`): the kernels
+    /// are then taken without their displacement.
+    pub registered: bool,
 }
 
 /// The fitted prior: per primary a power law, and their correlation.
@@ -202,12 +205,19 @@ fn restore_box(
     }
     let kernels: Vec<(Vec<Complex64>, [f64; 3], [f64; 3])> = m.by_wavelength[a]
         .iter()
-        .map(|(l, k, share)| {
-            (
-                fft.kernel_spectrum(k, m.side()),
-                *share,
-                m.spectral[*l].primaries,
-            )
+        .map(|(l, k, share, d)| {
+            let mut kf = fft.kernel_spectrum(k, m.side());
+            if inp.registered {
+                // The capture was registered (`restore::register`): the displacement by
+                // lateral colour is no longer in it, so it comes out of the kernel too,
+                // K(f) e^{+i 2 pi f . d} (the forward FFT's shift theorem undone).
+                for (i, v) in kf.iter_mut().enumerate() {
+                    let (fx, fy) = (frequency(i / s, s), frequency(i % s, s));
+                    *v *=
+                        Complex64::from_polar(1.0, std::f64::consts::TAU * (fx * d[0] + fy * d[1]));
+                }
+            }
+            (kf, *share, m.spectral[*l].primaries)
         })
         .collect();
     let amp: Vec<f64> = prior.laws.iter().map(|p| p.amplitude).collect();

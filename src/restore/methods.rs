@@ -99,6 +99,16 @@ pub struct RestoreOptions {
     /// Richardson-Lucy also stops when its residual falls by less than this share in an
     /// iteration while above the noise ([`super::rl::RlOptions::stall`]).
     pub stall: f64,
+    /// Register the capture for lateral colour before the Wiener filters
+    /// (`restore::register`; off: the kernels carry each node's displacement instead, for
+    /// the ablation).
+    pub register: bool,
+    /// White's damping threshold (noise standard deviations) for plain Richardson-Lucy
+    /// ([`super::rl::RlOptions::damping`]; `None`: undamped; `tv-rl` is left undamped, its
+    /// TV term being its remedy for the same noise). 2 sigma: at 1 the slanted edge over the
+    /// whole field still lost SSIM to its noise (0.804 against the capture's 0.824), at 2 it
+    /// keeps 0.859.
+    pub damping: Option<f64>,
 }
 
 impl Default for RestoreOptions {
@@ -114,6 +124,8 @@ impl Default for RestoreOptions {
             discrepancy_stop: true,
             accelerate: true,
             stall: 0.005,
+            register: true,
+            damping: Some(2.0),
         }
     }
 }
@@ -328,16 +340,30 @@ pub fn restore_prepared(
         Method::Wiener | Method::MultiWiener => {
             // The three channels jointly (`joint`): the primaries under each wavelength's own
             // kernel, regularised by their fitted spectra and correlation.
-            let (x, prior) = joint_wiener(model, noise, y, yc, o)?;
-            if o.method == Method::Wiener {
+            // The global filter follows lateral colour by registering the capture first
+            // (`register`): one shift-invariant kernel per wavelength then fits every field.
+            let registered;
+            let yw: &[Vec<f64>] = if o.register {
+                registered = super::register::register(model, yc);
                 if let Some((nm, px)) = lateral_colour_px(model) {
-                    if px > 1.0 {
+                    if px > 1.0 && !registered.exact {
                         warnings.push(format!(
-                            "wiener: lateral colour displaces {nm:.0} nm by up to {px:.1} px over this image, which one shift-invariant kernel cannot follow (multi-wiener, rl and tv-rl model it)"
+                            "wiener: lateral colour displaces {nm:.0} nm by up to {px:.1} px over this image, and the {} kept wavelengths cannot be told apart from three channels, so registration is approximate (multi-wiener, rl and tv-rl model it)",
+                            model.spectral.len()
                         ));
                     }
                 }
-            }
+                if registered.condition > 10.0 {
+                    warnings.push(format!(
+                        "wiener: taking the wavelengths apart for registration amplifies noise by up to {:.1}x (the channels' responses' condition number)",
+                        registered.condition
+                    ));
+                }
+                &registered.y
+            } else {
+                yc
+            };
+            let (x, prior) = joint_wiener(model, noise, y, yw, o)?;
             for (c, rep) in reports.iter_mut().enumerate() {
                 rep.prior_amplitude = Some(prior.laws[c].amplitude);
                 rep.prior_samples = Some(prior.laws[c].samples);
@@ -381,6 +407,11 @@ pub fn restore_prepared(
                     accelerate: o.accelerate,
                     stall: if o.discrepancy_stop { o.stall } else { 0.0 },
                     start,
+                    damping: if o.method == Method::Rl {
+                        o.damping
+                    } else {
+                        None
+                    },
                 },
             )?;
             for rep in reports.iter_mut() {
@@ -450,6 +481,7 @@ fn joint_wiener(
         yhat: &yhat,
         noise_var,
         nsr_scale: o.nsr_scale,
+        registered: o.register,
     };
     let prior = super::joint::fit_prior(&inp)?;
     let x = if o.method == Method::Wiener {

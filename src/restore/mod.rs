@@ -20,6 +20,7 @@ pub mod noise;
 pub mod predict;
 pub mod prior;
 pub mod quality;
+pub mod register;
 pub mod rl;
 pub mod stray;
 pub mod wiener;

@@ -37,6 +37,14 @@ pub trait Blur {
     }
     fn forward(&self, x: &[f64]) -> Vec<f64>;
     fn adjoint(&self, y: &[f64]) -> Vec<f64>;
+    /// [`Blur::forward`] into a buffer the caller keeps between calls.
+    fn forward_into(&self, x: &[f64], out: &mut Vec<f64>) {
+        *out = self.forward(x);
+    }
+    /// [`Blur::adjoint`] into a buffer the caller keeps between calls.
+    fn adjoint_into(&self, y: &[f64], out: &mut Vec<f64>) {
+        *out = self.adjoint(y);
+    }
 }
 
 /// Periodic convolution with one kernel on an `s x s` grid (the Wiener plan's spectrum and
@@ -63,6 +71,12 @@ impl Blur for Convolution {
     }
     fn adjoint(&self, y: &[f64]) -> Vec<f64> {
         self.w.filtered(y, |_, _, h| h.conj())
+    }
+    fn forward_into(&self, x: &[f64], out: &mut Vec<f64>) {
+        self.w.filtered_into(x, |_, _, h| h, out)
+    }
+    fn adjoint_into(&self, y: &[f64], out: &mut Vec<f64>) {
+        self.w.filtered_into(y, |_, _, h| h.conj(), out)
     }
 }
 
@@ -133,7 +147,15 @@ pub struct RlOptions {
     /// The first iterate (`None`: flat, at the flux-conserving level). Richardson-Lucy never
     /// changes what the blur cannot see, so the start supplies it.
     pub start: Option<Vec<f64>>,
+    /// White's (1994) damping threshold T, in noise standard deviations (`None`: none; needs
+    /// `noise_var`): a pixel whose residual is well within T sigma is left nearly alone, so
+    /// the flat parts of a scene do not fit their noise while the edges go on sharpening.
+    pub damping: Option<f64>,
 }
+
+/// The exponent N of White's damping (his choice, 10: the update is off below about T sigma
+/// and full above it).
+const DAMPING_N: f64 = 10.0;
 
 impl Default for RlOptions {
     fn default() -> Self {
@@ -145,6 +167,7 @@ impl Default for RlOptions {
             accelerate: true,
             stall: 0.0,
             start: None,
+            damping: None,
         }
     }
 }
@@ -224,20 +247,30 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
     // p = x + alpha (x - x_prev) along the last step, alpha from the last two updates'
     // correlation (0 when they disagree; below 1). Each iteration still costs one forward and
     // one adjoint; the discrepancy is that of the point the update starts from.
+    // The loop's buffers, kept and swapped, never reallocated: the point p and its blur hp,
+    // the last point q and its blur hq (for the exact discrepancy stop), the ratio y / Hp and
+    // its adjoint c, the update, and the last two steps.
     let mut x_prev = x.clone();
-    let mut g_prev: Option<Vec<f64>> = None;
+    let (mut p, mut hp) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut q, mut hq) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut ratio, mut c) = (vec![0.0; n], Vec::with_capacity(n));
+    let mut next = Vec::with_capacity(n);
+    let (mut g, mut g_prev) = (vec![0.0; n], vec![0.0; n]);
+    let mut have_g_prev = false;
     let mut alpha = 0.0;
-    let mut prev: Option<(Vec<f64>, Vec<f64>, f64)> = None;
+    let mut prev_d: Option<f64> = None;
     for it in 0..o.max_iterations {
-        let p: Vec<f64> = if alpha > 0.0 {
-            x.iter()
-                .zip(&x_prev)
-                .map(|(a, b)| (a + alpha * (a - b)).max(0.0))
-                .collect()
+        p.clear();
+        if alpha > 0.0 {
+            p.extend(
+                x.iter()
+                    .zip(&x_prev)
+                    .map(|(a, b)| (a + alpha * (a - b)).max(0.0)),
+            );
         } else {
-            x.clone()
-        };
-        let hp = blur.forward(&p);
+            p.extend_from_slice(&x);
+        }
+        blur.forward_into(&p, &mut hp);
         let d = discrepancy(&hp);
         if o.noise_var.is_some() && d <= 1.0 {
             // The residual met the noise between the last two points: take the share beta of
@@ -245,10 +278,10 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
             // discrepancy along the step is a quadratic in beta; a convex combination of two
             // non-negative points stays non-negative).
             let (mut est, mut hest, mut last_step) = (p, hp, 1.0);
-            if let (Some((q, hq, dq)), Some(v)) = (&prev, &o.noise_var) {
-                if *dq > 1.0 {
+            if let (Some(dq), Some(v)) = (prev_d, &o.noise_var) {
+                if dq > 1.0 {
                     let (mut a, mut b) = (0.0, 0.0);
-                    for (((yy, h0), h1), s) in y.iter().zip(hq).zip(&hest).zip(v) {
+                    for (((yy, h0), h1), s) in y.iter().zip(&hq).zip(&hest).zip(v) {
                         let dlt = h1 - h0;
                         a += dlt * dlt / s;
                         b += (yy - h0) * dlt / s;
@@ -257,10 +290,10 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
                     let disc = b * b - a * (dq - 1.0);
                     if a > 0.0 && disc >= 0.0 {
                         let beta = ((b - disc.sqrt()) / a).clamp(0.0, 1.0);
-                        for (e, q) in est.iter_mut().zip(q) {
+                        for (e, q) in est.iter_mut().zip(&q) {
                             *e = q + beta * (*e - q);
                         }
-                        for (h, q) in hest.iter_mut().zip(hq) {
+                        for (h, q) in hest.iter_mut().zip(&hq) {
                             *h = q + beta * (*h - q);
                         }
                         last_step = beta;
@@ -279,7 +312,7 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
                 },
             ));
         }
-        if let (true, Some((_, _, dq))) = (o.stall > 0.0, &prev) {
+        if let (true, Some(dq)) = (o.stall > 0.0, prev_d) {
             if dq - d < o.stall * d {
                 return Ok((
                     p,
@@ -293,35 +326,49 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
                 ));
             }
         }
-        let ratio: Vec<f64> = y
-            .iter()
-            .zip(&hp)
-            .map(|(&a, &b)| {
-                let d = b.max(0.0) + o.offset;
-                if d > 0.0 {
-                    (a + o.offset) / d
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        let c = blur.adjoint(&ratio);
-        let mut next = p.clone();
-        match o.tv {
-            None => {
-                for ((v, c), w) in next.iter_mut().zip(&c).zip(&norm) {
-                    *v = if *w > 0.0 { (*v * c / w).max(0.0) } else { 0.0 };
+        match (o.damping, &o.noise_var) {
+            (Some(t), Some(v)) => {
+                // White (1994), eq. 10 with the Gaussian deviance (a - b)^2 / var for his
+                // Poisson one: ratio = 1 + U^(N-1) (N - (N-1) U) (a - b) / b, U the deviance
+                // over T^2 clamped at 1 (where it is 1 the plain ratio a / b).
+                for (((r, &a), &b), &s) in ratio.iter_mut().zip(y).zip(&hp).zip(v) {
+                    let d = b.max(0.0) + o.offset;
+                    *r = if d > 0.0 {
+                        let u = ((a - b) * (a - b) / (t * t * s)).min(1.0);
+                        let f = u.powf(DAMPING_N - 1.0) * (DAMPING_N - (DAMPING_N - 1.0) * u);
+                        1.0 + f * ((a + o.offset) / d - 1.0)
+                    } else {
+                        0.0
+                    };
                 }
             }
+            _ => {
+                for ((r, &a), &b) in ratio.iter_mut().zip(y).zip(&hp) {
+                    let d = b.max(0.0) + o.offset;
+                    *r = if d > 0.0 { (a + o.offset) / d } else { 0.0 };
+                }
+            }
+        }
+        blur.adjoint_into(&ratio, &mut c);
+        next.clear();
+        match o.tv {
+            None => {
+                next.extend(p.iter().zip(&c).zip(&norm).map(|((v, c), w)| {
+                    if *w > 0.0 {
+                        (*v * c / w).max(0.0)
+                    } else {
+                        0.0
+                    }
+                }));
+            }
             Some(tv) => {
-                let div: Vec<f64> = tv_divergence(&p, tv.width)
-                    .into_iter()
-                    .map(|d| tv.lambda * d)
-                    .collect();
+                let div = tv_divergence(&p, tv.width);
+                next.extend_from_slice(&p);
                 for (((v, c), w), d) in next.iter_mut().zip(&c).zip(&norm).zip(&div) {
                     // The penalty relative to the pixel's own data weight H^T 1 (Dey et al.'s
                     // form for a unit-sum blur, where H^T 1 = 1): a vignetted pixel is not
                     // regularised harder than a bright one.
+                    let d = tv.lambda * d;
                     let den = w * (1.0 - d).max(0.1);
                     *v = if *w > 0.0 {
                         (*v * c / den).max(0.0)
@@ -332,25 +379,31 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
             }
         }
         if o.accelerate {
-            let g: Vec<f64> = next.iter().zip(&p).map(|(a, b)| a - b).collect();
-            alpha = match &g_prev {
-                Some(gp) => {
-                    let num: f64 = g.iter().zip(gp).map(|(a, b)| a * b).sum();
-                    let den: f64 = gp.iter().map(|a| a * a).sum();
-                    if den > 0.0 {
-                        (num / den).clamp(0.0, 0.95)
-                    } else {
-                        0.0
-                    }
+            for ((g, a), b) in g.iter_mut().zip(&next).zip(&p) {
+                *g = a - b;
+            }
+            alpha = if have_g_prev {
+                let num: f64 = g.iter().zip(&g_prev).map(|(a, b)| a * b).sum();
+                let den: f64 = g_prev.iter().map(|a| a * a).sum();
+                if den > 0.0 {
+                    (num / den).clamp(0.0, 0.95)
+                } else {
+                    0.0
                 }
-                None => 0.0,
+            } else {
+                0.0
             };
-            g_prev = Some(g);
+            std::mem::swap(&mut g, &mut g_prev);
+            have_g_prev = true;
         }
         if o.noise_var.is_some() {
-            prev = Some((p, hp, d));
+            std::mem::swap(&mut p, &mut q);
+            std::mem::swap(&mut hp, &mut hq);
+            prev_d = Some(d);
         }
-        x_prev = std::mem::replace(&mut x, next);
+        // x_prev <- x, x <- next (the old x_prev's buffer becomes the next update's).
+        std::mem::swap(&mut x_prev, &mut x);
+        std::mem::swap(&mut x, &mut next);
     }
     let hx = blur.forward(&x);
     let d = discrepancy(&hx);

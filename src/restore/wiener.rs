@@ -14,49 +14,81 @@
 //! [`crate::fft2`]'s transposed layout: index `kx * S + ky`.
 //!
 //! The filters run on real-to-complex transforms: a real image's spectrum is Hermitian, so
-//! two real rows share one complex row FFT and only the half plane kx <= S / 2 is transformed
-//! along columns and multiplied (half the work of a complex transform; the columns a tile at
-//! a time, the buffers kept between calls). A gain is therefore taken as Hermitian,
-//! G(-f) = conj G(f): true of the blur, its adjoint and every filter here when the kernel is
+//! each row goes through `realfft`'s real-to-complex transform and only the half plane
+//! kx <= S / 2 is transformed along columns and multiplied (half the work of a complex
+//! transform; the columns a tile at a time, the buffers and plans kept between calls). A gain
+//! is therefore taken as Hermitian, G(-f) = conj G(f): true of the blur, its adjoint and every
+//! filter here when the kernel is
 //! real and the scene's spectral density even, P(-f) = P(f), as a real field's is.
 
 use crate::error::{Error, Result};
 use num_complex::Complex64;
+use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::{Fft, FftPlanner};
 use std::sync::{Arc, Mutex, OnceLock};
 
 /// Real S x S transforms to and from the half spectrum: `m = S / 2 + 1` columns of
 /// frequencies kx = 0 .. m (the first `m * S` values of the transposed layout, `kx * S +
-/// ky`). The row stage keeps each row's half spectrum (`y * m + kx`, in `Scratch::work`); the
-/// column stage takes [`TILE`] columns at a time into a buffer the cache holds, transforms
-/// them there and, for a filter, multiplies and transforms them back before they leave it.
+/// ky`). The rows go through `realfft`'s real-to-complex transforms into `Scratch::rows`
+/// (`y * m + kx`); a blocked transpose (`transpose` crate) turns them into contiguous columns
+/// (`Scratch::cols`, `kx * S + y`), whose complex FFTs along y, product and inverse run
+/// [`TILE`] columns to a task; a transpose back and the complex-to-real row transforms give
+/// the image. Rows and column tiles are shared out over rayon's threads from S >= [`PAR_MIN`].
 struct RealFft2 {
     s: usize,
     m: usize,
+    r2c: Arc<dyn RealToComplex<f64>>,
+    c2r: Arc<dyn ComplexToReal<f64>>,
     fwd: Arc<dyn Fft<f64>>,
     inv: Arc<dyn Fft<f64>>,
 }
 
-/// Columns a tile of the column stage holds.
-const TILE: usize = 16;
+/// Columns a tile of the column stage holds (8 complex columns' lines, S apart, share one
+/// set of an 8- or 12-way L1 cache; 16 thrashed it: a third slower at S = 256).
+const TILE: usize = 8;
 
-/// The buffers of one transform: the rows' half spectra (`m * S`), a tile of columns, a row
-/// and the FFTs' scratch.
+/// The buffers of one transform: the rows' half spectra (`m * S`), a tile of columns, a row,
+/// and the transforms' scratch.
 struct Scratch {
-    work: Vec<Complex64>,
+    rows: Vec<Complex64>,
     tile: Vec<Complex64>,
-    row: Vec<Complex64>,
+    row: Vec<f64>,
     fft: Vec<Complex64>,
+    real: Vec<Complex64>,
+}
+
+/// One process-wide planner per transform kind: plans are cached by length, so a filter
+/// planned again for the same grid reuses the twiddles.
+type Planners = (Mutex<FftPlanner<f64>>, Mutex<RealFftPlanner<f64>>);
+
+fn planners() -> &'static Planners {
+    static P: OnceLock<Planners> = OnceLock::new();
+    P.get_or_init(|| {
+        (
+            Mutex::new(FftPlanner::new()),
+            Mutex::new(RealFftPlanner::new()),
+        )
+    })
 }
 
 impl RealFft2 {
     fn new(s: usize) -> Self {
-        let mut p = FftPlanner::new();
+        let (c, r) = planners();
+        let (fwd, inv) = {
+            let mut p = c.lock().unwrap_or_else(|e| e.into_inner());
+            (p.plan_fft_forward(s), p.plan_fft_inverse(s))
+        };
+        let (r2c, c2r) = {
+            let mut p = r.lock().unwrap_or_else(|e| e.into_inner());
+            (p.plan_fft_forward(s), p.plan_fft_inverse(s))
+        };
         RealFft2 {
             s,
             m: s / 2 + 1,
-            fwd: p.plan_fft_forward(s),
-            inv: p.plan_fft_inverse(s),
+            r2c,
+            c2r,
+            fwd,
+            inv,
         }
     }
 
@@ -66,100 +98,34 @@ impl RealFft2 {
             .fwd
             .get_inplace_scratch_len()
             .max(self.inv.get_inplace_scratch_len());
+        let r = self.r2c.get_scratch_len().max(self.c2r.get_scratch_len());
         Scratch {
-            work: vec![z; self.m * self.s],
+            rows: vec![z; self.m * self.s],
             tile: vec![z; TILE * self.s],
-            row: vec![z; self.s],
+            row: vec![0.0; self.s],
             fft: vec![z; f],
+            real: vec![z; r],
         }
     }
 
-    /// The half spectra of the rows of the real image `x` into `b.work`. Rows 2j and 2j + 1
-    /// are the real and imaginary parts of one complex row, whose FFT Z is taken apart:
-    /// R0(k) = (Z(k) + conj Z(-k)) / 2, R1(k) = (Z(k) - conj Z(-k)) / 2i. Rows of zeros (a
-    /// kernel's) have a zero spectrum.
-    fn rows_forward(&self, x: &[f64], b: &mut Scratch) {
-        let (s, m) = (self.s, self.m);
-        let half_i = Complex64::new(0.0, -0.5);
-        for j in 0..s.div_ceil(2) {
-            let r0 = &x[2 * j * s..(2 * j + 1) * s];
-            let r1 = x.get((2 * j + 1) * s..(2 * j + 2) * s);
-            let (w0, w1) = b.work[2 * j * m..].split_at_mut(m);
-            if r0.iter().chain(r1.unwrap_or(&[])).all(|&v| v == 0.0) {
-                w0.fill(Complex64::new(0.0, 0.0));
-                if r1.is_some() {
-                    w1[..m].fill(Complex64::new(0.0, 0.0));
+    /// The half spectra of the rows `row(y)` (each `S` reals; `None` for a row of zeros)
+    /// into `b.rows` (`y * m + kx`).
+    fn rows_forward<'a>(&self, row: impl Fn(usize) -> Option<&'a [f64]>, b: &mut Scratch) {
+        let m = self.m;
+        for (y, out) in b.rows.chunks_exact_mut(m).enumerate() {
+            match row(y) {
+                Some(r) => {
+                    b.row.copy_from_slice(r);
+                    self.r2c
+                        .process_with_scratch(&mut b.row, out, &mut b.real)
+                        .expect("lengths planned together");
                 }
-                continue;
-            }
-            let z = &mut b.row;
-            match r1 {
-                Some(r1) => {
-                    for ((z, &a), &c) in z.iter_mut().zip(r0).zip(r1) {
-                        *z = Complex64::new(a, c);
-                    }
-                }
-                None => {
-                    for (z, &a) in z.iter_mut().zip(r0) {
-                        *z = Complex64::new(a, 0.0);
-                    }
-                }
-            }
-            self.fwd.process_with_scratch(z, &mut b.fft);
-            if r1.is_some() {
-                let (a, c) = (z[0], z[0].conj());
-                w0[0] = (a + c) * 0.5;
-                w1[0] = (a - c) * half_i;
-                for k in 1..m {
-                    let (a, c) = (z[k], z[s - k].conj());
-                    w0[k] = (a + c) * 0.5;
-                    w1[k] = (a - c) * half_i;
-                }
-            } else {
-                w0.copy_from_slice(&z[..m]);
+                None => out.fill(Complex64::new(0.0, 0.0)),
             }
         }
     }
 
-    /// The real image (normalised by 1 / S^2) of the rows' half spectra in `b.work`, row by
-    /// row onto the end of `out`; the self-conjugate columns (kx = 0, and S / 2 for even S) keep their real part,
-    /// so the image is that of the Hermitian spectrum the half stands for.
-    fn rows_inverse(&self, b: &mut Scratch, out: &mut Vec<f64>) {
-        let (s, m) = (self.s, self.m);
-        let norm = 1.0 / (s * s) as f64;
-        let re = |v: Complex64| Complex64::new(v.re, 0.0);
-        let zeros = vec![Complex64::new(0.0, 0.0); m];
-        // Rows 2j and 2j + 1 from one complex row: Z = R0 + i R1 on the whole row (k < m the
-        // stored halves, k >= m their mirror images), inverted.
-        for j in 0..s.div_ceil(2) {
-            let a = &b.work[2 * j * m..(2 * j + 1) * m];
-            let two = 2 * j + 1 < s;
-            let c = if two {
-                &b.work[(2 * j + 1) * m..(2 * j + 2) * m]
-            } else {
-                &zeros[..]
-            };
-            let z = &mut b.row;
-            let pair = |p: Complex64, q: Complex64| Complex64::new(p.re - q.im, p.im + q.re);
-            for (k, v) in z[..m].iter_mut().enumerate() {
-                *v = pair(a[k], c[k]);
-            }
-            for k in m..s {
-                z[k] = pair(a[s - k].conj(), c[s - k].conj());
-            }
-            z[0] = pair(re(a[0]), re(c[0]));
-            if s % 2 == 0 {
-                z[s / 2] = pair(re(a[s / 2]), re(c[s / 2]));
-            }
-            self.inv.process_with_scratch(z, &mut b.fft);
-            out.extend(z.iter().map(|v| v.re * norm));
-            if two {
-                out.extend(z.iter().map(|v| v.im * norm));
-            }
-        }
-    }
-
-    /// The column stage over the rows' half spectra in `b.work`: for each tile of columns
+    /// The column stage over the rows' half spectra in `b.rows`: for each tile of columns
     /// kx0 .. kx0 + n, their FFTs along y (tile row t is column kx0 + t, index ky), handed to
     /// `each(kx0, n, tile)`; with `back`, the tile (as `each` left it) is transformed back and
     /// written over the columns.
@@ -174,7 +140,7 @@ impl RealFft2 {
             let n = TILE.min(m - kx0);
             let tile = &mut b.tile[..n * s];
             for y in 0..s {
-                for (t, v) in b.work[y * m + kx0..y * m + kx0 + n].iter().enumerate() {
+                for (t, v) in b.rows[y * m + kx0..y * m + kx0 + n].iter().enumerate() {
                     tile[t * s + y] = *v;
                 }
             }
@@ -183,10 +149,31 @@ impl RealFft2 {
             if back {
                 self.inv.process_with_scratch(tile, &mut b.fft);
                 for y in 0..s {
-                    for (t, v) in b.work[y * m + kx0..y * m + kx0 + n].iter_mut().enumerate() {
+                    for (t, v) in b.rows[y * m + kx0..y * m + kx0 + n].iter_mut().enumerate() {
                         *v = tile[t * s + y];
                     }
                 }
+            }
+        }
+    }
+
+    /// The real image (normalised by 1 / S^2) of the rows' half spectra in `b.rows`; the
+    /// self-conjugate values of each row (kx = 0, and S / 2 for even S) keep their real part,
+    /// so the image is that of the Hermitian spectrum the half stands for.
+    fn rows_inverse(&self, b: &mut Scratch, out: &mut Vec<f64>) {
+        let (s, m) = (self.s, self.m);
+        let norm = 1.0 / (s * s) as f64;
+        out.resize(s * s, 0.0);
+        for (o, r) in out.chunks_exact_mut(s).zip(b.rows.chunks_exact_mut(m)) {
+            r[0].im = 0.0;
+            if s % 2 == 0 {
+                r[m - 1].im = 0.0;
+            }
+            self.c2r
+                .process_with_scratch(r, o, &mut b.real)
+                .expect("lengths planned together");
+            for v in o.iter_mut() {
+                *v *= norm;
             }
         }
     }
@@ -235,15 +222,22 @@ impl Wiener {
         }
         let rfft = RealFft2::new(s);
         let h = side / 2;
-        let mut a = vec![0.0; s * s];
+        // The kernel's rows wrapped onto the grid (centre at the origin); the other rows are
+        // zero.
+        let mut wrapped = vec![0.0; side * s];
         for ky in 0..side {
             for kx in 0..side {
-                let (y, x) = ((ky + s - h) % s, (kx + s - h) % s);
-                a[y * s + x] += kernel[ky * side + kx];
+                wrapped[ky * s + (kx + s - h) % s] += kernel[ky * side + kx];
             }
         }
         let mut b = rfft.scratch();
-        rfft.rows_forward(&a, &mut b);
+        rfft.rows_forward(
+            |y| {
+                let ky = (y + h) % s;
+                (ky < side).then(|| &wrapped[ky * s..(ky + 1) * s])
+            },
+            &mut b,
+        );
         let mut spec = vec![Complex64::new(0.0, 0.0); rfft.m * s];
         rfft.columns(&mut b, false, |kx0, n, tile| {
             spec[kx0 * s..(kx0 + n) * s].copy_from_slice(tile);
@@ -298,8 +292,20 @@ impl Wiener {
     pub(crate) fn filtered(
         &self,
         y: &[f64],
-        gain: impl Fn(usize, usize, Complex64) -> Complex64,
+        gain: impl Fn(usize, usize, Complex64) -> Complex64 + Sync,
     ) -> Vec<f64> {
+        let mut out = Vec::new();
+        self.filtered_into(y, gain, &mut out);
+        out
+    }
+
+    /// [`Wiener::filtered`] into `out` (resized to S^2), a buffer the caller keeps.
+    pub(crate) fn filtered_into(
+        &self,
+        y: &[f64],
+        gain: impl Fn(usize, usize, Complex64) -> Complex64 + Sync,
+        out: &mut Vec<f64>,
+    ) {
         let mut kept = self.scratch.try_lock().ok();
         let mut own;
         let b = match kept.as_deref_mut() {
@@ -310,7 +316,7 @@ impl Wiener {
             }
         };
         let s = self.s;
-        self.rfft.rows_forward(y, b);
+        self.rfft.rows_forward(|r| Some(&y[r * s..(r + 1) * s]), b);
         self.rfft.columns(b, true, |kx0, n, tile| {
             let h = &self.h[kx0 * s..(kx0 + n) * s];
             for (t, (col, h)) in tile.chunks_exact_mut(s).zip(h.chunks_exact(s)).enumerate() {
@@ -319,9 +325,7 @@ impl Wiener {
                 }
             }
         });
-        let mut out = Vec::with_capacity(y.len());
-        self.rfft.rows_inverse(b, &mut out);
-        out
+        self.rfft.rows_inverse(b, out);
     }
 
     /// Wiener estimate of the scene from `y` (`s x s`) with white noise of variance
@@ -332,7 +336,7 @@ impl Wiener {
         &self,
         y: &[f64],
         noise_var: f64,
-        psd: &dyn Fn(f64, f64) -> f64,
+        psd: &(dyn Fn(f64, f64) -> f64 + Sync),
     ) -> Result<Vec<f64>> {
         self.check(y)?;
         if !(noise_var.is_finite() && noise_var >= 0.0) {
