@@ -114,6 +114,8 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
             "energy_tol": ro.energy_tol,
             "max_iterations": ro.max_iterations,
             "tv_lambda": ro.tv_lambda,
+            "register_lateral_colour": ro.register,
+            "rl_damping_sigma": ro.damping,
             "snyder_offset_dn": noise.snyder_offset_dn(),
             "noise_model": {"dn_per_electron": noise.k, "read_noise_e": noise.read_e, "max_dn": noise.max_dn, "noisy": noise.noisy},
         },
@@ -121,6 +123,8 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
             "wiener": "noise variance: the sensor's noise model at the capture's mean level over the image circle; scene spectrum: a power law A / (f^2 + f0^2) fitted to the capture where the kernel passes half and the signal stands twice above the noise",
             "rl": "stopped by the discrepancy principle (residual / noise variance per pixel <= 1) or max_iterations; the shifted-Poisson offset is the read-out variance in counts (Snyder et al. 1993)",
             "tv_lambda": "Dey et al. 2006",
+            "register_lateral_colour": "the Wieners restore the capture registered for lateral colour (restore::register: the kept wavelengths taken apart per pixel by the channels' responses, each carried back by its inverse warp)",
+            "rl_damping_sigma": "White 1994: rl leaves a pixel whose residual is within this many noise sigmas nearly alone (tv-rl undamped); at 1 the full-field slanted edge still lost SSIM to noise, at 2 it did not",
         },
         "model": {
             "reference_nm": m.reference_nm,

@@ -7,7 +7,8 @@
 //! wavelength under its own blur, so a coloured source is not given white's kernel), and
 //! returns the ideal image t_c (`render::model`), so every restoration and the flat-fielded
 //! capture are compared on one scale (1 = white). The Wieners are the multichannel Wiener
-//! filter ([`super::joint`]); the Richardson-Lucys iterate on [`super::lowrank::JointBlur`]
+//! filter ([`super::joint`]) on the capture registered for lateral colour
+//! ([`super::register`]); the Richardson-Lucys (`rl` damped after White 1994) iterate on [`super::lowrank::JointBlur`]
 //! from the multi-Wiener restoration (Richardson-Lucy never changes what the blur cannot see,
 //! and the Wiener's correlated prior supplies it). Negative values (a linear filter's ringing)
 //! are clipped to 0, as a camera's output is.
