@@ -6,8 +6,8 @@
 //! white is 1. Prints a table, writes `reports/bench/restore_skimage.json`.
 //!
 //! Rows (ours against skimage):
-//! * wiener: our filter with the noise variance of the noise model and a 1/f^2 scene spectrum
-//!   whose amplitude is fitted to the capture's spectrum where the MTF is above 0.5, against
+//! * wiener: our filter with the noise variance of the noise model and the restorers' own
+//!   scene spectrum fitted to the capture (`restore::prior::fit`: A / (f^2 + f0^2)), against
 //!   skimage at the balance that puts its Laplacian regulariser equal to ours at our filter's
 //!   crossover frequency (on the fx axis, where |H|^2 = sigma^2 / P: both filters then have
 //!   half the inverse's gain there).
@@ -252,29 +252,14 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
     let mean_dn = dn.iter().sum::<f64>() / dn.len() as f64;
     let sigma2 = model.variance_dn(mean_dn) / (dn_white * dn_white);
 
-    // The 1/f^2 spectrum's amplitude: E |Y|^2 / S^2 = |H|^2 A / f^2 + sigma^2, summed over the
-    // band where the MTF is above 0.5 (DC left out).
+    // The scene's spectrum: the restorers' own fit (`restore::prior::fit`, A / (f^2 + f0^2)
+    // with A the median over the band the kernel passes and the signal stands above the noise).
     let w = Wiener::new(kernel, KSIDE, s)?;
     let h = w.spectrum();
-    let yf = spectrum(&capture, s);
-    let (mut num, mut den) = (0.0, 0.0);
     let n2 = (s * s) as f64;
-    for i in 1..s * s {
-        let (fx, fy) = (frequency(i / s, s), frequency(i % s, s));
-        if h[i].norm() > 0.5 * h[0].norm() {
-            num += yf[i].norm_sqr() / n2 - sigma2;
-            den += h[i].norm_sqr() / (fx * fx + fy * fy);
-        }
-    }
-    let amp = num / den;
-    let power_law = move |fx: f64, fy: f64| {
-        let f2 = fx * fx + fy * fy;
-        if f2 > 0.0 {
-            amp / f2
-        } else {
-            f64::INFINITY
-        }
-    };
+    let law = metafab::restore::prior::fit(&w, &capture, sigma2);
+    let amp = law.amplitude;
+    let power_law = move |fx: f64, fy: f64| law.at(fx, fy);
     // Crossover on the fx axis: the first frequency where our regulariser reaches |H|^2.
     let kc = (1..=s / 2)
         .find(|&kx| h[kx * s].norm_sqr() <= sigma2 / power_law(frequency(kx, s), 0.0))
@@ -298,7 +283,7 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
             .and_then(|w| w.apply(&capture, sigma2, &power_law))
             .expect("wiener")
     });
-    ours.push(json!({"method": "wiener", "ours": "noise model + fitted 1/f^2 spectrum", "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
+    ours.push(json!({"method": "wiener", "ours": "noise model + restore::prior::fit spectrum A / (f^2 + f0^2)", "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
     outputs.push(("wiener".to_string(), x));
     let (x, t, ts, cpu) = timed(repeats, || {
         Wiener::new(kernel, KSIDE, s)
@@ -540,7 +525,7 @@ fn main() -> metafab::Result<()> {
                 "seed": format!("StdRng::seed_from_u64({SEED} + size)"),
                 "interior_border_px": BORDER,
             },
-            "rows_note": "wiener: ours with the noise model's variance at the mean level and a 1/f^2 spectrum fitted to the capture where the MTF > 0.5; skimage at the balance equal to our regulariser at our crossover frequency on the fx axis (Laplacian |L| = 2 - 2 cos 2 pi f there). wiener oracle: ours with the true scene's periodogram; skimage at the best balance of a 25-point sweep by squared error against the truth. rl: same iteration count both sides; skimage starts at 0.5 and convolves with zero padding (mode='same') where ours is periodic like the blur. rl discrepancy: ours stopped by the discrepancy principle on the noise model's per-pixel variance; skimage run for the same count",
+            "rows_note": "wiener: ours with the noise model's variance at the mean level and the restorers' own spectrum fit (restore::prior::fit: A / (f^2 + f0^2), A the median over the band the kernel passes at half and the signal stands twice above the noise); skimage at the balance equal to our regulariser at our crossover frequency on the fx axis (Laplacian |L| = 2 - 2 cos 2 pi f there). wiener oracle: ours with the true scene's periodogram; skimage at the best balance of a 25-point sweep by squared error against the truth. rl: same iteration count both sides; skimage starts at 0.5 and convolves with zero padding (mode='same') where ours is periodic like the blur. rl discrepancy: ours stopped by the discrepancy principle on the noise model's per-pixel variance; skimage run for the same count",
             "threads": "single-threaded on both sides (rustfft; numpy/scipy.fft without workers)",
             "machine": "2 cores (shared with other sessions), release build",
             "load_average_1_5_15_min": {"start": load_start, "end": load()},
