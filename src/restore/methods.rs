@@ -354,7 +354,7 @@ pub fn restore_prepared(
                         ));
                     }
                 }
-                if registered.condition > 10.0 {
+                if registered.condition.is_finite() && registered.condition > 10.0 {
                     warnings.push(format!(
                         "wiener: taking the wavelengths apart for registration amplifies noise by up to {:.1}x (the channels' responses' condition number)",
                         registered.condition

@@ -23,7 +23,8 @@ pub struct Registered {
     /// The registered channels (DN, the capture's layout).
     pub y: [Vec<f64>; 3],
     /// The condition number of the channels' responses to the kept wavelengths (the noise
-    /// gain of taking the wavelengths apart); infinite where fewer than all can be told apart.
+    /// gain of taking the wavelengths apart); infinite where fewer than all can be told apart
+    /// (then `exact` is false, and that is what a caller reports, not this number).
     pub condition: f64,
     /// Whether R^+ R = I: every kept wavelength recovered exactly (at most three, full rank).
     pub exact: bool,
