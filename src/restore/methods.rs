@@ -8,7 +8,8 @@
 //! returns the ideal image t_c (`render::model`), so every restoration and the flat-fielded
 //! capture are compared on one scale (1 = white). The Wieners are the multichannel Wiener
 //! filter ([`super::joint`]) on the capture registered for lateral colour
-//! ([`super::register`]); the Richardson-Lucys (`rl` damped after White 1994) iterate on [`super::lowrank::JointBlur`]
+//! ([`super::register`]); the Richardson-Lucys (`rl` damped after White 1994) iterate on
+//! [`super::lowrank::JointBlur`]
 //! from the multi-Wiener restoration (Richardson-Lucy never changes what the blur cannot see,
 //! and the Wiener's correlated prior supplies it). Negative values (a linear filter's ringing)
 //! are clipped to 0, as a camera's output is.
@@ -341,22 +342,24 @@ pub fn restore_prepared(
         Method::Wiener | Method::MultiWiener => {
             // The three channels jointly (`joint`): the primaries under each wavelength's own
             // kernel, regularised by their fitted spectra and correlation.
-            // The global filter follows lateral colour by registering the capture first
-            // (`register`): one shift-invariant kernel per wavelength then fits every field.
+            // Both follow lateral colour by registering the capture first (`register`): one
+            // kernel per wavelength without its displacement then fits every field.
             let registered;
             let yw: &[Vec<f64>] = if o.register {
                 registered = super::register::register(model, yc);
                 if let Some((nm, px)) = lateral_colour_px(model) {
                     if px > 1.0 && !registered.exact {
                         warnings.push(format!(
-                            "wiener: lateral colour displaces {nm:.0} nm by up to {px:.1} px over this image, and the {} kept wavelengths cannot be told apart from three channels, so registration is approximate (multi-wiener, rl and tv-rl model it)",
+                            "{}: lateral colour displaces {nm:.0} nm by up to {px:.1} px over this image, and the {} kept wavelengths cannot be told apart from three channels, so registration is approximate (rl and tv-rl model it by each wavelength's warp)",
+                            o.method.name(),
                             model.spectral.len()
                         ));
                     }
                 }
                 if registered.condition.is_finite() && registered.condition > 10.0 {
                     warnings.push(format!(
-                        "wiener: taking the wavelengths apart for registration amplifies noise by up to {:.1}x (the channels' responses' condition number)",
+                        "{}: taking the wavelengths apart for registration amplifies noise by up to {:.1}x (the channels' responses' condition number)",
+                        o.method.name(),
                         registered.condition
                     ));
                 }
