@@ -207,7 +207,7 @@ fn restore_box(
         .iter()
         .map(|(l, k, share, d)| {
             let mut kf = fft.kernel_spectrum(k, m.side());
-            if inp.registered {
+            if inp.registered && (d[0] != 0.0 || d[1] != 0.0) {
                 // The capture was registered (`restore::register`): the displacement by
                 // lateral colour is no longer in it, so it comes out of the kernel too,
                 // K(f) e^{+i 2 pi f . d} (the forward FFT's shift theorem undone).

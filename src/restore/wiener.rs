@@ -18,8 +18,8 @@
 //! kx <= S / 2 is transformed along columns and multiplied (half the work of a complex
 //! transform; the columns a tile at a time, the buffers and plans kept between calls). A gain
 //! is therefore taken as Hermitian, G(-f) = conj G(f): true of the blur, its adjoint and every
-//! filter here when the kernel is
-//! real and the scene's spectral density even, P(-f) = P(f), as a real field's is.
+//! filter here when the kernel is real and the scene's spectral density even, P(-f) = P(f),
+//! as a real field's is.
 
 use crate::error::{Error, Result};
 use num_complex::Complex64;
