@@ -24,7 +24,11 @@
 //! `apply`, `Convolution::new` + `richardson_lucy`; skimage: the one call), median of the same
 //! repeats on both sides, wall time (the ratio column) and process CPU time (steadier on a
 //! shared machine; the CPU ratio column); estimating the spectrum and the balance is not
-//! timed. Both sides are single-threaded (rustfft; numpy / scipy.fft without workers).
+//! timed. Both sides are single-threaded (rustfft; numpy / scipy.fft without workers) and keep
+//! freed memory for reuse (ours by `metafab::alloc::keep_freed_memory`, as the binary does;
+//! the peer by the same `GLIBC_TUNABLES`). Ours
+//! runs twice, its transforms in f64 and in f32 (`restore::wiener::Precision`), each row
+//! against the same skimage call.
 //!
 //! `METAFAB_PYTHON=/tmp/skv/bin/python cargo run --release --example bench_restore`
 //! (interpreter from `METAFAB_PYTHON`, else `SKIMAGE_PYTHON`, else `python3`; without
@@ -36,7 +40,7 @@ use metafab::restore::metrics::psnr::psnr;
 use metafab::restore::metrics::Plane;
 use metafab::restore::noise::NoiseModel;
 use metafab::restore::rl::{richardson_lucy, Convolution, RlOptions};
-use metafab::restore::wiener::{frequency, Wiener};
+use metafab::restore::wiener::{frequency, Precision, Wiener};
 use num_complex::Complex64;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal, Poisson};
@@ -278,53 +282,66 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
 
     let mut ours = Vec::new();
     let mut outputs = Vec::new();
-    let (x, t, ts, cpu) = timed(repeats, || {
-        Wiener::new(kernel, KSIDE, s)
-            .and_then(|w| w.apply(&capture, sigma2, &power_law))
-            .expect("wiener")
-    });
-    ours.push(json!({"method": "wiener", "ours": "noise model + restore::prior::fit spectrum A / (f^2 + f0^2)", "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
-    outputs.push(("wiener".to_string(), x));
-    let (x, t, ts, cpu) = timed(repeats, || {
-        Wiener::new(kernel, KSIDE, s)
-            .and_then(|w| w.apply(&capture, sigma2, &oracle))
-            .expect("wiener")
-    });
-    ours.push(json!({"method": "wiener oracle", "ours": "noise model + the true scene's periodogram", "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
-    outputs.push(("wiener oracle".to_string(), x));
-    let fixed = RlOptions {
-        max_iterations: RL_ITERATIONS,
-        noise_var: None,
-        // Plain Richardson-Lucy, as skimage's.
-        offset: 0.0,
-        accelerate: false,
-        stall: 0.0,
-        start: None,
-        damping: None,
-        tv: None,
-    };
-    let (x, t, ts, cpu) = timed(repeats, || {
-        let c = Convolution::new(kernel, KSIDE, s).expect("kernel");
-        richardson_lucy(&capture, &c, &fixed).expect("rl").0
-    });
-    ours.push(json!({"method": format!("rl {RL_ITERATIONS}"), "ours": format!("{RL_ITERATIONS} iterations"), "iterations": RL_ITERATIONS, "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
-    outputs.push((format!("rl {RL_ITERATIONS}"), x));
-    let stopped = RlOptions {
-        max_iterations: 500,
-        noise_var: Some(var_px),
-        offset: 0.0,
-        accelerate: true,
-        stall: 0.0,
-        start: None,
-        damping: None,
-        tv: None,
-    };
-    let ((x, rep), t, ts, cpu) = timed(repeats, || {
-        let c = Convolution::new(kernel, KSIDE, s).expect("kernel");
-        richardson_lucy(&capture, &c, &stopped).expect("rl")
-    });
-    ours.push(json!({"method": "rl discrepancy", "ours": format!("discrepancy stop at {} iterations (residual {:.4} of the noise)", rep.iterations, rep.discrepancy), "iterations": rep.iterations, "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
-    outputs.push(("rl discrepancy".to_string(), x));
+    let mut rep = None;
+    let mut iters = vec![RL_ITERATIONS];
+    for precision in [Precision::F64, Precision::F32] {
+        let pn = match precision {
+            Precision::F64 => "f64",
+            Precision::F32 => "f32",
+        };
+        let (x, t, ts, cpu) = timed(repeats, || {
+            Wiener::with_precision(kernel, KSIDE, s, precision)
+                .and_then(|w| w.apply(&capture, sigma2, &power_law))
+                .expect("wiener")
+        });
+        ours.push(json!({"method": "wiener", "precision": pn, "ours": "noise model + restore::prior::fit spectrum A / (f^2 + f0^2)", "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
+        outputs.push(("wiener".to_string(), x));
+        let (x, t, ts, cpu) = timed(repeats, || {
+            Wiener::with_precision(kernel, KSIDE, s, precision)
+                .and_then(|w| w.apply(&capture, sigma2, &oracle))
+                .expect("wiener")
+        });
+        ours.push(json!({"method": "wiener oracle", "precision": pn, "ours": "noise model + the true scene's periodogram", "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
+        outputs.push(("wiener oracle".to_string(), x));
+        let fixed = RlOptions {
+            max_iterations: RL_ITERATIONS,
+            noise_var: None,
+            // Plain Richardson-Lucy, as skimage's.
+            offset: 0.0,
+            accelerate: false,
+            stall: 0.0,
+            start: None,
+            damping: None,
+            tv: None,
+        };
+        let (x, t, ts, cpu) = timed(repeats, || {
+            let c = Convolution::with_precision(kernel, KSIDE, s, precision).expect("kernel");
+            richardson_lucy(&capture, &c, &fixed).expect("rl").0
+        });
+        ours.push(json!({"method": format!("rl {RL_ITERATIONS}"), "precision": pn, "ours": format!("{RL_ITERATIONS} iterations"), "iterations": RL_ITERATIONS, "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
+        outputs.push((format!("rl {RL_ITERATIONS}"), x));
+        let stopped = RlOptions {
+            max_iterations: 500,
+            noise_var: Some(var_px.clone()),
+            offset: 0.0,
+            accelerate: true,
+            stall: 0.0,
+            start: None,
+            damping: None,
+            tv: None,
+        };
+        let ((x, r), t, ts, cpu) = timed(repeats, || {
+            let c = Convolution::with_precision(kernel, KSIDE, s, precision).expect("kernel");
+            richardson_lucy(&capture, &c, &stopped).expect("rl")
+        });
+        ours.push(json!({"method": "rl discrepancy", "precision": pn, "ours": format!("discrepancy stop at {} iterations (residual {:.4} of the noise)", r.iterations, r.discrepancy), "iterations": r.iterations, "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
+        outputs.push(("rl discrepancy".to_string(), x));
+        if !iters.contains(&r.iterations) {
+            iters.push(r.iterations);
+        }
+        rep.get_or_insert(r);
+    }
+    let rep = rep.expect("two precisions ran");
 
     let file = |n: &str| dir.join(format!("{n}_{s}.npy"));
     write_npy(file("capture"), &[s, s], &capture)?;
@@ -332,10 +349,6 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
     write_npy(file("truth"), &[s, s], &truth)?;
     let out_dir = dir.join(format!("sk_{s}"));
     std::fs::create_dir_all(&out_dir).map_err(|e| metafab::Error::io(&out_dir, e))?;
-    let mut iters = vec![RL_ITERATIONS];
-    if rep.iterations != RL_ITERATIONS {
-        iters.push(rep.iterations);
-    }
     let peer_case = json!({
         "size": s, "repeats": repeats,
         "capture": file("capture"), "kernel": file("kernel"), "truth": file("truth"),
@@ -363,6 +376,7 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
 /// The peer's JSON, or `None` (said why) when it does not start or fails.
 fn run_peer(py: &str, script: &Path, params: &Path) -> Option<Value> {
     match std::process::Command::new(py)
+        .env("GLIBC_TUNABLES", metafab::alloc::GLIBC_TUNABLES)
         .arg(script)
         .arg(params)
         .output()
@@ -394,6 +408,7 @@ fn python() -> String {
 }
 
 fn main() -> metafab::Result<()> {
+    let kept = metafab::alloc::keep_freed_memory();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let tmp = tempfile::tempdir().map_err(|e| metafab::Error::io("temp dir", e))?;
     let kernel = gaussian(KSIDE, SIGMA_PX);
@@ -439,8 +454,16 @@ fn main() -> metafab::Result<()> {
     let mut rows = Vec::new();
     let mut sizes = Vec::new();
     println!(
-        "{:<15} {:>5} {:>9} {:>10} {:>7} {:>10} {:>13} {:>10}",
-        "method", "size", "ours s", "skimage s", "ratio", "PSNR ours", "PSNR skimage", "CPU ratio"
+        "{:<15} {:>4} {:>5} {:>9} {:>10} {:>7} {:>10} {:>13} {:>10}",
+        "method",
+        "prec",
+        "size",
+        "ours s",
+        "skimage s",
+        "ratio",
+        "PSNR ours",
+        "PSNR skimage",
+        "CPU ratio"
     );
     for (ci, c) in cases.iter().enumerate() {
         let s = c.s;
@@ -470,8 +493,9 @@ fn main() -> metafab::Result<()> {
             let p_ours = psnr_full(x, &c.truth, s);
             let p_sk = sk_x.as_ref().map(|y| psnr_full(y, &c.truth, s));
             println!(
-                "{:<15} {:>5} {:>9.4} {:>10} {:>7} {:>10.2} {:>13} {:>10}",
+                "{:<15} {:>4} {:>5} {:>9.4} {:>10} {:>7} {:>10.2} {:>13} {:>10}",
                 name,
+                row["precision"].as_str().unwrap_or(""),
                 s,
                 ours_s,
                 sk_s.map_or("n/a".into(), |t| format!("{t:.4}")),
@@ -481,7 +505,7 @@ fn main() -> metafab::Result<()> {
                 cpu_ratio.map_or("n/a".into(), |r| format!("{r:.2}x")),
             );
             rows.push(json!({
-                "method": name, "size": s, "repeats": c.repeats,
+                "method": name, "precision": row["precision"], "size": s, "repeats": c.repeats,
                 "ours": row["ours"], "ours_median_s": ours_s, "ours_times_s": row["times_s"],
                 "skimage": sk.as_ref().map(|v| {
                     let mut v = v.clone();
@@ -526,6 +550,7 @@ fn main() -> metafab::Result<()> {
                 "interior_border_px": BORDER,
             },
             "rows_note": "wiener: ours with the noise model's variance at the mean level and the restorers' own spectrum fit (restore::prior::fit: A / (f^2 + f0^2), A the median over the band the kernel passes at half and the signal stands twice above the noise); skimage at the balance equal to our regulariser at our crossover frequency on the fx axis (Laplacian |L| = 2 - 2 cos 2 pi f there). wiener oracle: ours with the true scene's periodogram; skimage at the best balance of a 25-point sweep by squared error against the truth. rl: same iteration count both sides; skimage starts at 0.5 and convolves with zero padding (mode='same') where ours is periodic like the blur. rl discrepancy: ours stopped by the discrepancy principle on the noise model's per-pixel variance; skimage run for the same count",
+            "heap": if kept { format!("both sides keep freed memory (glibc malloc: ours by mallopt, metafab::alloc::keep_freed_memory, as the metafab binary does; the peer by GLIBC_TUNABLES={})", metafab::alloc::GLIBC_TUNABLES) } else { "the C library's default (mallopt refused)".to_string() },
             "threads": "single-threaded on both sides (rustfft; numpy/scipy.fft without workers)",
             "machine": "2 cores (shared with other sessions), release build",
             "load_average_1_5_15_min": {"start": load_start, "end": load()},

@@ -33,6 +33,7 @@
 //! the invariants. Library functions return [`Result`]; only `main.rs` decides exit codes and only
 //! the CLI (`cli`) talks to the terminal.
 
+pub mod alloc;
 pub mod backsim;
 pub mod design;
 pub mod error;

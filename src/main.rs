@@ -4,6 +4,7 @@
 mod cli;
 
 fn main() {
+    metafab::alloc::keep_freed_memory();
     let code = match cli::run() {
         Ok(()) => 0,
         Err(e) => {

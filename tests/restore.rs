@@ -186,6 +186,84 @@ fn convolution_and_its_adjoint_are_the_direct_sums_on_even_and_odd_grids() {
     }
 }
 
+/// The single-precision transforms against the same direct sums: their rounding is that of
+/// f32 (eps 6e-8) grown by about log2 S per transform, so 1e-5 of the values' scale holds
+/// with room; the f64 plan on the same case stays at 1e-12 (the test above).
+#[test]
+fn single_precision_convolution_is_the_direct_sum_to_f32_rounding() {
+    use metafab::restore::rl::{Blur, Convolution};
+    use metafab::restore::wiener::Precision;
+    let side = 5;
+    let k: Vec<f64> = (0..side * side)
+        .map(|i| 1.0 + (i as f64 * 0.61).sin() + 0.3 * (i % side) as f64)
+        .collect();
+    for s in [7usize, 16, 64] {
+        let x: Vec<f64> = (0..s * s).map(|i| (i as f64 * 0.37).cos() + 0.5).collect();
+        let c = Convolution::with_precision(&k, side, s, Precision::F32).unwrap();
+        let (fwd, adj) = (c.forward(&x), c.adjoint(&x));
+        let h = (side / 2) as isize;
+        let at = |v: isize| v.rem_euclid(s as isize) as usize;
+        let (mut worst, mut scale) = (0.0f64, 0.0f64);
+        for j in 0..s as isize {
+            for i in 0..s as isize {
+                let (mut a, mut b) = (0.0, 0.0);
+                for ky in 0..side as isize {
+                    for kx in 0..side as isize {
+                        let w = k[ky as usize * side + kx as usize];
+                        a += w * x[at(j - (ky - h)) * s + at(i - (kx - h))];
+                        b += w * x[at(j + (ky - h)) * s + at(i + (kx - h))];
+                    }
+                }
+                let n = j as usize * s + i as usize;
+                worst = worst.max((fwd[n] - a).abs()).max((adj[n] - b).abs());
+                scale = scale.max(a.abs()).max(b.abs());
+            }
+        }
+        assert!(
+            worst < 1e-5 * scale,
+            "{s} x {s}: worst {worst:e} of {scale:e}"
+        );
+        // It is f32: not the f64 answer to the last digits.
+        assert!(worst > 1e-12 * scale, "{s} x {s}: {worst:e} looks like f64");
+    }
+}
+
+/// The Wiener filter in f32 and f64 agree to f32 rounding on a noisy capture, and say which
+/// precision they run in.
+#[test]
+fn wiener_in_single_precision_matches_double_to_its_rounding() {
+    use metafab::restore::wiener::Precision;
+    let s = 128;
+    let k = gaussian(9, 1.5);
+    let y: Vec<f64> = (0..s * s)
+        .map(|i| 0.5 + 0.3 * ((i % s) as f64 * 0.21).sin() * ((i / s) as f64 * 0.13).cos())
+        .collect();
+    let psd = |fx: f64, fy: f64| 1e-3 / (fx * fx + fy * fy + 1e-4);
+    let w64 = Wiener::new(&k, 9, s).unwrap();
+    let w32 = Wiener::with_precision(&k, 9, s, Precision::F32).unwrap();
+    assert_eq!(
+        (w64.precision(), w32.precision()),
+        (Precision::F64, Precision::F32)
+    );
+    let (a, b) = (
+        w64.apply(&y, 1e-4, &psd).unwrap(),
+        w32.apply(&y, 1e-4, &psd).unwrap(),
+    );
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(p, q)| (p - q).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-5, "f32 vs f64 Wiener: {worst:e}");
+    let hs = w64
+        .spectrum()
+        .iter()
+        .zip(w32.spectrum())
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, f64::max);
+    assert!(hs < 1e-6, "kernel spectra differ by {hs:e}");
+}
+
 #[test]
 fn bad_sizes_are_one_line_errors() {
     assert!(Wiener::new(&[1.0; 4], 2, 8).is_err());

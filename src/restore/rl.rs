@@ -26,7 +26,7 @@
 //! the model explains the capture to its noise and no further (further iterations fit the
 //! noise). `max_iterations` bounds the work either way.
 
-use super::wiener::Wiener;
+use super::wiener::{Precision, Wiener};
 use crate::error::{Error, Result};
 
 /// A linear blur and its adjoint on images of `len()` values.
@@ -45,19 +45,36 @@ pub trait Blur {
     fn adjoint_into(&self, y: &[f64], out: &mut Vec<f64>) {
         *out = self.adjoint(y);
     }
+    /// H^T 1, the data weight of each pixel (a blur that knows it in closed form says so).
+    fn adjoint_of_ones(&self) -> Vec<f64> {
+        self.adjoint(&vec![1.0; self.len()])
+    }
 }
 
 /// Periodic convolution with one kernel on an `s x s` grid (the Wiener plan's spectrum and
 /// FFT, applied as it stands and conjugated).
 pub struct Convolution {
     w: Wiener,
+    /// The kernel's sum: H^T 1 at every pixel of the periodic grid.
+    sum: f64,
 }
 
 impl Convolution {
-    /// `kernel`: `side x side`, odd, centred, row-major.
+    /// `kernel`: `side x side`, odd, centred, row-major; transforms in double precision.
     pub fn new(kernel: &[f64], side: usize, s: usize) -> Result<Self> {
+        Self::with_precision(kernel, side, s, Precision::F64)
+    }
+
+    /// [`Convolution::new`] with the transforms in `precision`.
+    pub fn with_precision(
+        kernel: &[f64],
+        side: usize,
+        s: usize,
+        precision: Precision,
+    ) -> Result<Self> {
         Ok(Convolution {
-            w: Wiener::new(kernel, side, s)?,
+            w: Wiener::with_precision(kernel, side, s, precision)?,
+            sum: kernel.iter().sum(),
         })
     }
 }
@@ -77,6 +94,9 @@ impl Blur for Convolution {
     }
     fn adjoint_into(&self, y: &[f64], out: &mut Vec<f64>) {
         self.w.filtered_into(y, |_, _, h| h.conj(), out)
+    }
+    fn adjoint_of_ones(&self) -> Vec<f64> {
+        vec![self.sum; self.len()]
     }
 }
 
@@ -126,6 +146,64 @@ fn tv_plane_eps(x: &[f64], w: usize, eps: f64) -> Vec<f64> {
         }
     }
     d
+}
+
+/// Lanes of the sums below: that many independent partial sums, added in a fixed order, so
+/// the loop vectorises and every run gives the same bits.
+const LANES: usize = 8;
+
+/// sum (a - b)^2 w.
+fn weighted_square_sum(a: &[f64], b: &[f64], w: &[f64]) -> f64 {
+    let mut acc = [0.0; LANES];
+    let (ca, cb, cw) = (
+        a.chunks_exact(LANES),
+        b.chunks_exact(LANES),
+        w.chunks_exact(LANES),
+    );
+    let rest: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .zip(cw.remainder())
+        .map(|((a, b), w)| (a - b) * (a - b) * w)
+        .sum();
+    for ((a, b), w) in ca.zip(cb).zip(cw) {
+        for l in 0..LANES {
+            let d = a[l] - b[l];
+            acc[l] += d * d * w[l];
+        }
+    }
+    acc.iter().sum::<f64>() + rest
+}
+
+/// The step g = next - p (into `g`) and its correlation with the last step: (sum g g_prev,
+/// sum g_prev^2).
+fn step_correlation(next: &[f64], p: &[f64], g_prev: &[f64], g: &mut [f64]) -> (f64, f64) {
+    let (mut num, mut den) = ([0.0; LANES], [0.0; LANES]);
+    let mut cg = g.chunks_exact_mut(LANES);
+    let (cn, cp, cq) = (
+        next.chunks_exact(LANES),
+        p.chunks_exact(LANES),
+        g_prev.chunks_exact(LANES),
+    );
+    let (rn, rp, rq) = (cn.remainder(), cp.remainder(), cq.remainder());
+    for (((g, n), p), q) in (&mut cg).zip(cn).zip(cp).zip(cq) {
+        for l in 0..LANES {
+            g[l] = n[l] - p[l];
+            num[l] += g[l] * q[l];
+            den[l] += q[l] * q[l];
+        }
+    }
+    let (mut rnum, mut rden) = (0.0, 0.0);
+    for (((g, n), p), q) in cg.into_remainder().iter_mut().zip(rn).zip(rp).zip(rq) {
+        *g = n - p;
+        rnum += *g * q;
+        rden += q * q;
+    }
+    (
+        num.iter().sum::<f64>() + rnum,
+        den.iter().sum::<f64>() + rden,
+    )
 }
 
 /// Options of a Richardson-Lucy run.
@@ -218,7 +296,12 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
             ));
         }
     }
-    let norm = blur.adjoint(&vec![1.0; n]);
+    let norm = blur.adjoint_of_ones();
+    // 1 / H^T 1 (0 where the blur sees nothing), so the update multiplies.
+    let inv_norm: Vec<f64> = norm
+        .iter()
+        .map(|&w| if w > 0.0 { 1.0 / w } else { 0.0 })
+        .collect();
     // A flat start at the scale that conserves flux: sum H x = sum y (sum H 1 = sum H^T 1).
     let reach: f64 = norm.iter().sum();
     let start = if reach > 0.0 {
@@ -233,15 +316,14 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
         }
         _ => vec![start.max(f64::MIN_POSITIVE); n],
     };
+    let inv_var: Option<Vec<f64>> = o
+        .noise_var
+        .as_ref()
+        .map(|v| v.iter().map(|s| 1.0 / s).collect());
     let discrepancy = |hx: &[f64]| -> f64 {
-        o.noise_var.as_ref().map_or(0.0, |v| {
-            y.iter()
-                .zip(hx)
-                .zip(v)
-                .map(|((a, b), s)| (a - b) * (a - b) / s)
-                .sum::<f64>()
-                / n as f64
-        })
+        inv_var
+            .as_ref()
+            .map_or(0.0, |w| weighted_square_sum(y, hx, w) / n as f64)
     };
     // Biggs and Andrews (1997) vector extrapolation: each update starts from the point
     // p = x + alpha (x - x_prev) along the last step, alpha from the last two updates'
@@ -343,9 +425,11 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
                 }
             }
             _ => {
+                // Branch-free, so it vectorises: a zero model gives a zero ratio.
                 for ((r, &a), &b) in ratio.iter_mut().zip(y).zip(&hp) {
                     let d = b.max(0.0) + o.offset;
-                    *r = if d > 0.0 { (a + o.offset) / d } else { 0.0 };
+                    let q = (a + o.offset) / d;
+                    *r = if d > 0.0 { q } else { 0.0 };
                 }
             }
         }
@@ -353,13 +437,12 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
         next.clear();
         match o.tv {
             None => {
-                next.extend(p.iter().zip(&c).zip(&norm).map(|((v, c), w)| {
-                    if *w > 0.0 {
-                        (*v * c / w).max(0.0)
-                    } else {
-                        0.0
-                    }
-                }));
+                next.extend(
+                    p.iter()
+                        .zip(&c)
+                        .zip(&inv_norm)
+                        .map(|((v, c), w)| (v * c * w).max(0.0)),
+                );
             }
             Some(tv) => {
                 let div = tv_divergence(&p, tv.width);
@@ -379,12 +462,8 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
             }
         }
         if o.accelerate {
-            for ((g, a), b) in g.iter_mut().zip(&next).zip(&p) {
-                *g = a - b;
-            }
+            let (num, den) = step_correlation(&next, &p, &g_prev, &mut g);
             alpha = if have_g_prev {
-                let num: f64 = g.iter().zip(&g_prev).map(|(a, b)| a * b).sum();
-                let den: f64 = g_prev.iter().map(|a| a * a).sum();
                 if den > 0.0 {
                     (num / den).clamp(0.0, 0.95)
                 } else {
@@ -405,8 +484,12 @@ pub fn richardson_lucy(y: &[f64], blur: &dyn Blur, o: &RlOptions) -> Result<(Vec
         std::mem::swap(&mut x_prev, &mut x);
         std::mem::swap(&mut x, &mut next);
     }
-    let hx = blur.forward(&x);
-    let d = discrepancy(&hx);
+    // The residual of the last iterate (only with a noise model; without one it is 0).
+    let d = if o.noise_var.is_some() {
+        discrepancy(&blur.forward(&x))
+    } else {
+        0.0
+    };
     Ok((
         x,
         RlReport {

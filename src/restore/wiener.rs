@@ -20,27 +20,77 @@
 //! is therefore taken as Hermitian, G(-f) = conj G(f): true of the blur, its adjoint and every
 //! filter here when the kernel is real and the scene's spectral density even, P(-f) = P(f),
 //! as a real field's is.
+//!
+//! Precision ([`Precision`]): the transforms run in `f64` ([`Wiener::new`]) or in `f32`
+//! ([`Wiener::with_precision`]); images, kernels, gains and the kernel's spectrum are `f64`
+//! either way, converted at the transform's edges. `f32` halves the memory the transforms
+//! stream and doubles their SIMD width (`examples/bench_restore` charts both against
+//! scikit-image); its rounding, about 1e-7 of the image's level times log2 S, is four orders
+//! below a 12-bit capture's quantisation step (2.4e-4 of white), so a restoration of a sensor
+//! capture cannot tell the two apart, while a test against an exact answer at 1e-12 needs
+//! `f64`.
 
 use crate::error::{Error, Result};
-use num_complex::Complex64;
+use num_complex::{Complex, Complex64};
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
-use rustfft::{Fft, FftPlanner};
+use rustfft::{Fft, FftNum, FftPlanner};
 use std::sync::{Arc, Mutex, OnceLock};
+
+/// The arithmetic the transforms run in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// Double precision: rounding about 1e-16 of the image's level (the exact-answer tests).
+    #[default]
+    F64,
+    /// Single precision: rounding about 1e-7 of the image's level, at about twice the speed.
+    F32,
+}
+
+/// A transform sample type: `f32` or `f64`, converted to and from the `f64` of the API.
+pub(crate) trait Sample: FftNum {
+    fn of(v: f64) -> Self;
+    fn get(self) -> f64;
+}
+
+impl Sample for f32 {
+    #[inline(always)]
+    fn of(v: f64) -> Self {
+        v as f32
+    }
+    #[inline(always)]
+    fn get(self) -> f64 {
+        self as f64
+    }
+}
+
+impl Sample for f64 {
+    #[inline(always)]
+    fn of(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn get(self) -> f64 {
+        self
+    }
+}
 
 /// Real S x S transforms to and from the half spectrum: `m = S / 2 + 1` columns of
 /// frequencies kx = 0 .. m (the first `m * S` values of the transposed layout, `kx * S +
 /// ky`). The rows go through `realfft`'s real-to-complex transforms into `Scratch::rows`
-/// (`y * m + kx`); a blocked transpose (`transpose` crate) turns them into contiguous columns
-/// (`Scratch::cols`, `kx * S + y`), whose complex FFTs along y, product and inverse run
-/// [`TILE`] columns to a task; a transpose back and the complex-to-real row transforms give
-/// the image. Rows and column tiles are shared out over rayon's threads from S >= [`PAR_MIN`].
-struct RealFft2 {
+/// (`y * m + kx`); the column stage gathers [`TILE`] columns at a time into contiguous lines
+/// (`Scratch::tile`, `t * S + y`), runs their complex FFTs along y, the product and the
+/// inverse, and scatters them back; the complex-to-real row transforms give the image. One
+/// thread: rayon over row blocks and column tiles ran 1.5 x slower on this project's 2-core
+/// machines at S = 512 and 1024 (measured twice, with `transpose`-crate transposes and with a
+/// column-major buffer), so the threads go to the channels and images instead.
+struct RealFft2<T: Sample> {
     s: usize,
     m: usize,
-    r2c: Arc<dyn RealToComplex<f64>>,
-    c2r: Arc<dyn ComplexToReal<f64>>,
-    fwd: Arc<dyn Fft<f64>>,
-    inv: Arc<dyn Fft<f64>>,
+    r2c: Arc<dyn RealToComplex<T>>,
+    c2r: Arc<dyn ComplexToReal<T>>,
+    fwd: Arc<dyn Fft<T>>,
+    inv: Arc<dyn Fft<T>>,
 }
 
 /// Columns a tile of the column stage holds (8 complex columns' lines, S apart, share one
@@ -49,20 +99,20 @@ const TILE: usize = 8;
 
 /// The buffers of one transform: the rows' half spectra (`m * S`), a tile of columns, a row,
 /// and the transforms' scratch.
-struct Scratch {
-    rows: Vec<Complex64>,
-    tile: Vec<Complex64>,
-    row: Vec<f64>,
-    fft: Vec<Complex64>,
-    real: Vec<Complex64>,
+struct Scratch<T: Sample> {
+    rows: Vec<Complex<T>>,
+    tile: Vec<Complex<T>>,
+    row: Vec<T>,
+    fft: Vec<Complex<T>>,
+    real: Vec<Complex<T>>,
 }
 
-/// One process-wide planner per transform kind: plans are cached by length, so a filter
-/// planned again for the same grid reuses the twiddles.
-type Planners = (Mutex<FftPlanner<f64>>, Mutex<RealFftPlanner<f64>>);
+/// One process-wide planner per transform kind and precision: plans are cached by length, so
+/// a filter planned again for the same grid reuses the twiddles.
+type Planners<T> = (Mutex<FftPlanner<T>>, Mutex<RealFftPlanner<T>>);
 
-fn planners() -> &'static Planners {
-    static P: OnceLock<Planners> = OnceLock::new();
+fn planners_f64() -> &'static Planners<f64> {
+    static P: OnceLock<Planners<f64>> = OnceLock::new();
     P.get_or_init(|| {
         (
             Mutex::new(FftPlanner::new()),
@@ -71,9 +121,18 @@ fn planners() -> &'static Planners {
     })
 }
 
-impl RealFft2 {
-    fn new(s: usize) -> Self {
-        let (c, r) = planners();
+fn planners_f32() -> &'static Planners<f32> {
+    static P: OnceLock<Planners<f32>> = OnceLock::new();
+    P.get_or_init(|| {
+        (
+            Mutex::new(FftPlanner::new()),
+            Mutex::new(RealFftPlanner::new()),
+        )
+    })
+}
+
+impl<T: Sample> RealFft2<T> {
+    fn new(s: usize, (c, r): &Planners<T>) -> Self {
         let (fwd, inv) = {
             let mut p = c.lock().unwrap_or_else(|e| e.into_inner());
             (p.plan_fft_forward(s), p.plan_fft_inverse(s))
@@ -92,8 +151,8 @@ impl RealFft2 {
         }
     }
 
-    fn scratch(&self) -> Scratch {
-        let z = Complex64::new(0.0, 0.0);
+    fn scratch(&self) -> Scratch<T> {
+        let z = Complex::new(T::zero(), T::zero());
         let f = self
             .fwd
             .get_inplace_scratch_len()
@@ -102,7 +161,7 @@ impl RealFft2 {
         Scratch {
             rows: vec![z; self.m * self.s],
             tile: vec![z; TILE * self.s],
-            row: vec![0.0; self.s],
+            row: vec![T::zero(); self.s],
             fft: vec![z; f],
             real: vec![z; r],
         }
@@ -110,17 +169,19 @@ impl RealFft2 {
 
     /// The half spectra of the rows `row(y)` (each `S` reals; `None` for a row of zeros)
     /// into `b.rows` (`y * m + kx`).
-    fn rows_forward<'a>(&self, row: impl Fn(usize) -> Option<&'a [f64]>, b: &mut Scratch) {
+    fn rows_forward<'a>(&self, row: impl Fn(usize) -> Option<&'a [f64]>, b: &mut Scratch<T>) {
         let m = self.m;
         for (y, out) in b.rows.chunks_exact_mut(m).enumerate() {
             match row(y) {
                 Some(r) => {
-                    b.row.copy_from_slice(r);
+                    for (d, &v) in b.row.iter_mut().zip(r) {
+                        *d = T::of(v);
+                    }
                     self.r2c
                         .process_with_scratch(&mut b.row, out, &mut b.real)
                         .expect("lengths planned together");
                 }
-                None => out.fill(Complex64::new(0.0, 0.0)),
+                None => out.fill(Complex::new(T::zero(), T::zero())),
             }
         }
     }
@@ -131,9 +192,9 @@ impl RealFft2 {
     /// written over the columns.
     fn columns(
         &self,
-        b: &mut Scratch,
+        b: &mut Scratch<T>,
         back: bool,
-        mut each: impl FnMut(usize, usize, &mut [Complex64]),
+        mut each: impl FnMut(usize, usize, &mut [Complex<T>]),
     ) {
         let (s, m) = (self.s, self.m);
         for kx0 in (0..m).step_by(TILE) {
@@ -157,25 +218,101 @@ impl RealFft2 {
         }
     }
 
-    /// The real image (normalised by 1 / S^2) of the rows' half spectra in `b.rows`; the
-    /// self-conjugate values of each row (kx = 0, and S / 2 for even S) keep their real part,
-    /// so the image is that of the Hermitian spectrum the half stands for.
-    fn rows_inverse(&self, b: &mut Scratch, out: &mut Vec<f64>) {
+    /// The real image of the rows' half spectra in `b.rows` (unnormalised: the caller's gain
+    /// carries the 1 / S^2); the self-conjugate values of each row (kx = 0, and S / 2 for even
+    /// S) keep their real part, so the image is that of the Hermitian spectrum the half
+    /// stands for.
+    fn rows_inverse(&self, b: &mut Scratch<T>, out: &mut Vec<f64>) {
         let (s, m) = (self.s, self.m);
-        let norm = 1.0 / (s * s) as f64;
         out.resize(s * s, 0.0);
         for (o, r) in out.chunks_exact_mut(s).zip(b.rows.chunks_exact_mut(m)) {
-            r[0].im = 0.0;
+            r[0].im = T::zero();
             if s % 2 == 0 {
-                r[m - 1].im = 0.0;
+                r[m - 1].im = T::zero();
             }
             self.c2r
-                .process_with_scratch(r, o, &mut b.real)
+                .process_with_scratch(r, &mut b.row, &mut b.real)
                 .expect("lengths planned together");
-            for v in o.iter_mut() {
-                *v *= norm;
+            for (d, &v) in o.iter_mut().zip(&b.row) {
+                *d = v.get();
             }
         }
+    }
+
+    /// The kernel's half spectrum (`kx * S + ky`, kx <= S / 2), `f64`.
+    fn kernel_spectrum(&self, kernel: &[f64], side: usize, b: &mut Scratch<T>) -> Vec<Complex64> {
+        let s = self.s;
+        let h = side / 2;
+        // The kernel's rows wrapped onto the grid (centre at the origin); the other rows are
+        // zero.
+        let mut wrapped = vec![0.0; side * s];
+        for ky in 0..side {
+            for kx in 0..side {
+                wrapped[ky * s + (kx + s - h) % s] += kernel[ky * side + kx];
+            }
+        }
+        self.rows_forward(
+            |y| {
+                let ky = (y + h) % s;
+                (ky < side).then(|| &wrapped[ky * s..(ky + 1) * s])
+            },
+            b,
+        );
+        let mut spec = vec![Complex64::new(0.0, 0.0); self.m * s];
+        self.columns(b, false, |kx0, n, tile| {
+            for (d, v) in spec[kx0 * s..(kx0 + n) * s].iter_mut().zip(tile.iter()) {
+                *d = Complex64::new(v.re.get(), v.im.get());
+            }
+        });
+        spec
+    }
+
+    /// `y` through `gain(kx, ky, h)` (the kernel's half spectrum `h`), normalised by 1 / S^2,
+    /// into `out`, with the buffers `b`.
+    fn filter(
+        &self,
+        h: &[Complex64],
+        y: &[f64],
+        gain: &(impl Fn(usize, usize, Complex64) -> Complex64 + Sync),
+        b: &mut Scratch<T>,
+        out: &mut Vec<f64>,
+    ) {
+        let s = self.s;
+        let norm = 1.0 / (s * s) as f64;
+        self.rows_forward(|r| Some(&y[r * s..(r + 1) * s]), b);
+        self.columns(b, true, |kx0, n, tile| {
+            let h = &h[kx0 * s..(kx0 + n) * s];
+            for (t, (col, h)) in tile.chunks_exact_mut(s).zip(h.chunks_exact(s)).enumerate() {
+                for (ky, (v, &h)) in col.iter_mut().zip(h).enumerate() {
+                    let g = gain(kx0 + t, ky, h) * norm;
+                    let (a, c) = (v.re.get(), v.im.get());
+                    *v = Complex::new(T::of(a * g.re - c * g.im), T::of(a * g.im + c * g.re));
+                }
+            }
+        });
+        self.rows_inverse(b, out);
+    }
+}
+
+/// The transforms of one precision and their kept buffers.
+enum Engine {
+    F64(RealFft2<f64>, Mutex<Scratch<f64>>),
+    F32(RealFft2<f32>, Mutex<Scratch<f32>>),
+}
+
+/// `y` through the filter on `f`, with the kept buffers when they are free (a call that finds
+/// them taken makes its own).
+fn run<T: Sample>(
+    f: &RealFft2<T>,
+    kept: &Mutex<Scratch<T>>,
+    h: &[Complex64],
+    y: &[f64],
+    gain: &(impl Fn(usize, usize, Complex64) -> Complex64 + Sync),
+    out: &mut Vec<f64>,
+) {
+    match kept.try_lock() {
+        Ok(mut b) => f.filter(h, y, gain, &mut b, out),
+        Err(_) => f.filter(h, y, gain, &mut f.scratch(), out),
     }
 }
 
@@ -191,12 +328,10 @@ fn neg(k: usize, s: usize) -> usize {
 /// A planned Wiener filter: the kernel's spectrum on the S x S grid.
 pub struct Wiener {
     pub s: usize,
-    rfft: RealFft2,
+    engine: Engine,
     /// The kernel's spectrum on the half plane kx <= S / 2 (`kx * S + ky`).
     h: Vec<Complex64>,
     full: OnceLock<Vec<Complex64>>,
-    /// Buffers kept between calls (a call that finds them taken makes its own).
-    scratch: Mutex<Scratch>,
 }
 
 /// Signed frequency (cycles per sample) of FFT index `k` on `s` samples.
@@ -211,8 +346,19 @@ pub fn frequency(k: usize, s: usize) -> f64 {
 }
 
 impl Wiener {
-    /// Plan for `kernel` (`side x side`, odd, centred; row-major) on an `s x s` grid.
+    /// Plan for `kernel` (`side x side`, odd, centred; row-major) on an `s x s` grid, in
+    /// double precision.
     pub fn new(kernel: &[f64], side: usize, s: usize) -> Result<Self> {
+        Self::with_precision(kernel, side, s, Precision::F64)
+    }
+
+    /// [`Wiener::new`] with the transforms in `precision`.
+    pub fn with_precision(
+        kernel: &[f64],
+        side: usize,
+        s: usize,
+        precision: Precision,
+    ) -> Result<Self> {
         if side % 2 == 0 || kernel.len() != side * side || side > s {
             return Err(Error::input(
                 "wiener kernel",
@@ -220,42 +366,41 @@ impl Wiener {
                 "allowed: an odd square kernel no larger than the grid",
             ));
         }
-        let rfft = RealFft2::new(s);
-        let h = side / 2;
-        // The kernel's rows wrapped onto the grid (centre at the origin); the other rows are
-        // zero.
-        let mut wrapped = vec![0.0; side * s];
-        for ky in 0..side {
-            for kx in 0..side {
-                wrapped[ky * s + (kx + s - h) % s] += kernel[ky * side + kx];
+        let (engine, h) = match precision {
+            Precision::F64 => {
+                let f = RealFft2::new(s, planners_f64());
+                let mut b = f.scratch();
+                let h = f.kernel_spectrum(kernel, side, &mut b);
+                (Engine::F64(f, Mutex::new(b)), h)
             }
-        }
-        let mut b = rfft.scratch();
-        rfft.rows_forward(
-            |y| {
-                let ky = (y + h) % s;
-                (ky < side).then(|| &wrapped[ky * s..(ky + 1) * s])
-            },
-            &mut b,
-        );
-        let mut spec = vec![Complex64::new(0.0, 0.0); rfft.m * s];
-        rfft.columns(&mut b, false, |kx0, n, tile| {
-            spec[kx0 * s..(kx0 + n) * s].copy_from_slice(tile);
-        });
+            Precision::F32 => {
+                let f = RealFft2::new(s, planners_f32());
+                let mut b = f.scratch();
+                let h = f.kernel_spectrum(kernel, side, &mut b);
+                (Engine::F32(f, Mutex::new(b)), h)
+            }
+        };
         Ok(Wiener {
             s,
-            rfft,
-            h: spec,
+            engine,
+            h,
             full: OnceLock::new(),
-            scratch: Mutex::new(b),
         })
+    }
+
+    /// The arithmetic the transforms run in.
+    pub fn precision(&self) -> Precision {
+        match self.engine {
+            Engine::F64(..) => Precision::F64,
+            Engine::F32(..) => Precision::F32,
+        }
     }
 
     /// The kernel's spectrum (transposed layout, the whole plane: the half kx > S / 2 is
     /// filled in by the Hermitian symmetry of a real kernel's spectrum on the first call).
     pub fn spectrum(&self) -> &[Complex64] {
         self.full.get_or_init(|| {
-            let (s, m) = (self.s, self.rfft.m);
+            let (s, m) = (self.s, self.s / 2 + 1);
             let mut spec = vec![Complex64::new(0.0, 0.0); s * s];
             spec[..m * s].copy_from_slice(&self.h);
             for kx in m..s {
@@ -306,26 +451,10 @@ impl Wiener {
         gain: impl Fn(usize, usize, Complex64) -> Complex64 + Sync,
         out: &mut Vec<f64>,
     ) {
-        let mut kept = self.scratch.try_lock().ok();
-        let mut own;
-        let b = match kept.as_deref_mut() {
-            Some(b) => b,
-            None => {
-                own = self.rfft.scratch();
-                &mut own
-            }
-        };
-        let s = self.s;
-        self.rfft.rows_forward(|r| Some(&y[r * s..(r + 1) * s]), b);
-        self.rfft.columns(b, true, |kx0, n, tile| {
-            let h = &self.h[kx0 * s..(kx0 + n) * s];
-            for (t, (col, h)) in tile.chunks_exact_mut(s).zip(h.chunks_exact(s)).enumerate() {
-                for (ky, (v, &h)) in col.iter_mut().zip(h).enumerate() {
-                    *v *= gain(kx0 + t, ky, h);
-                }
-            }
-        });
-        self.rfft.rows_inverse(b, out);
+        match &self.engine {
+            Engine::F64(f, kept) => run(f, kept, &self.h, y, &gain, out),
+            Engine::F32(f, kept) => run(f, kept, &self.h, y, &gain, out),
+        }
     }
 
     /// Wiener estimate of the scene from `y` (`s x s`) with white noise of variance
