@@ -42,6 +42,7 @@ pub mod gds;
 pub mod input;
 pub mod io;
 pub mod layout;
+pub mod learned;
 pub mod mask;
 pub mod material;
 pub mod npy;

@@ -47,7 +47,11 @@ struct Lens {
 fn lens() -> &'static Lens {
     static L: OnceLock<Lens> = OnceLock::new();
     L.get_or_init(|| {
-        let dir = tempdir().keep();
+        // Not a kept temporary folder (a static is never dropped, so one would leak its 220 MB
+        // every run): one folder in cargo's scratch space for integration tests, laid anew.
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("hostile_lens");
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("scratch folder");
         let recipe = write(&dir, "h220.toml", &recipe_text());
         let r = recipe.to_str().unwrap();
         for cmd in ["design", "layout"] {

@@ -59,7 +59,7 @@ fn gaussian(deg: f64, wl: f64, scale: f64, sigma_um: f64, power: f64) -> BankPsf
     }
 }
 
-fn bank() -> Bank {
+pub(crate) fn bank() -> Bank {
     let fields = [0.0, 10.0, 20.0, 30.0];
     let row = |wl: f64, scale: f64, s0: f64| -> Vec<BankPsf> {
         fields

@@ -59,6 +59,10 @@ mod restore_metrics;
 // The restorers' forward model and the restorers end to end on a synthetic bank.
 mod restore_model;
 
+// The learned restorer's data: Eq. 2 on the renderer, batches against the noiseless render,
+// the frame set's trust.
+mod learned;
+
 // MTF from a slanted edge (ISO 12233 e-SFR) against a Gaussian blur's closed form, and from a
 // Siemens star against sinusoidal and unblurred stars.
 mod restore_mtf;
