@@ -148,7 +148,12 @@ fn a_frame_set_is_reused_only_while_no_file_changed() {
     let o = opts();
     let scenes = vec![leaves(2), leaves(3)];
     let a = frames::build(&bank, &scenes, &o, dir.path(), &Progress::hidden()).unwrap();
-    let stamp = |f: &str| std::fs::metadata(dir.path().join(f)).unwrap().modified().unwrap();
+    let stamp = |f: &str| {
+        std::fs::metadata(dir.path().join(f))
+            .unwrap()
+            .modified()
+            .unwrap()
+    };
     let t0 = stamp("1_power.npy");
     // Reused: nothing rewritten.
     let b = frames::build(&bank, &scenes, &o, dir.path(), &Progress::hidden()).unwrap();
@@ -167,3 +172,95 @@ fn a_frame_set_is_reused_only_while_no_file_changed() {
     assert_eq!(d.frames.len(), 1);
 }
 
+/// A folder of pairs as a lab would write it: a white field, captures (DN) and truths.
+fn write_pairs(dir: &std::path::Path, shift: usize, saturate: bool) {
+    let n = 64usize;
+    let truth = |x: usize, y: usize| -> f64 {
+        let (u, v) = (x as f64 - 30.0, y as f64 - 33.0);
+        if u * u + v * v < 100.0 || (x / 8 + y / 8) % 2 == 0 {
+            0.8
+        } else {
+            0.1
+        }
+    };
+    let save = |name: &str, f: &dyn Fn(usize, usize) -> [u8; 3]| {
+        let mut img = image::RgbImage::new(n as u32, n as u32);
+        for y in 0..n {
+            for x in 0..n {
+                img.put_pixel(x as u32, y as u32, image::Rgb(f(x, y)));
+            }
+        }
+        img.save(dir.join(name)).unwrap();
+    };
+    save("white.png", &|_, _| [200, 210, 190]);
+    for k in 0..2 {
+        save(&format!("p{k}_capture.png"), &|x, y| {
+            if saturate && k == 1 {
+                return [255, 255, 255];
+            }
+            let t = truth(x, y);
+            [(200.0 * t) as u8, (210.0 * t) as u8, (190.0 * t) as u8]
+        });
+        let mut data = Vec::new();
+        for y in 0..n {
+            for x in 0..n {
+                let t = truth((x + n - shift) % n, y);
+                data.extend_from_slice(&[t, t, t]);
+            }
+        }
+        metafab::npy::write_npy(dir.join(format!("p{k}_truth.npy")), &[n, n, 3], &data).unwrap();
+    }
+    let m = serde_json::json!({
+        "simulated": true, "source": "test", "bits": 8, "white": "white.png",
+        "pairs": [{"capture": "p0_capture.png", "truth": "p0_truth.npy"},
+                  {"capture": "p1_capture.png", "truth": "p1_truth.npy"}],
+    });
+    std::fs::write(dir.join("pairs.json"), m.to_string()).unwrap();
+}
+
+#[test]
+fn measured_pairs_are_flat_fielded_registered_and_refused_in_one_line() {
+    use metafab::learned::pairs;
+    let d = tempfile::tempdir().unwrap();
+    write_pairs(d.path(), 0, false);
+    let p = pairs::load(d.path()).unwrap();
+    assert_eq!((p.n, p.pairs.len(), p.simulated), (64, 2, true));
+    // Flat-fielded: the capture over the white field is the truth to 8-bit rounding.
+    let worst = p.pairs[0].input[1]
+        .iter()
+        .zip(&p.pairs[0].truth[1])
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst < 0.01, "flat-fielded capture vs truth: {worst}");
+    assert!(p
+        .shifts
+        .iter()
+        .all(|s| s[0].abs() < 0.2 && s[1].abs() < 0.2));
+    // A truth shifted by 3 px, a saturated capture, a wrong bit depth: one line each.
+    let refused = |shift, sat, bits: Option<u32>| -> String {
+        let d = tempfile::tempdir().unwrap();
+        write_pairs(d.path(), shift, sat);
+        if let Some(b) = bits {
+            let p = d.path().join("pairs.json");
+            let t = std::fs::read_to_string(&p)
+                .unwrap()
+                .replace("\"bits\":8", &format!("\"bits\":{b}"));
+            std::fs::write(&p, t).unwrap();
+        }
+        let e = pairs::load(d.path()).unwrap_err().to_string();
+        assert!(!e.contains('\n'), "{e}");
+        e
+    };
+    let e = refused(3, false, None);
+    assert!(
+        e.contains("p0_truth.npy") && e.contains("shifted by (3.0"),
+        "{e}"
+    );
+    let e = refused(0, true, None);
+    assert!(
+        e.contains("p1_capture.png") && e.contains("saturation"),
+        "{e}"
+    );
+    let e = refused(0, false, Some(16));
+    assert!(e.contains("white.png") && e.contains("bit depth"), "{e}");
+}

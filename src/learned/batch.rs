@@ -125,7 +125,11 @@ pub fn draw(set: &FrameSet, o: &BatchOptions, rng: &mut impl Rng) -> Batch {
         let g = if o.augment { rng.random_range(0..8) } else { 0 };
         let (x0, y0) = (rng.random_range(0..=n - p), rng.random_range(0..=n - p));
         let (lo, hi) = o.exposure;
-        let exposure = if hi > lo { rng.random_range(lo..=hi) } else { lo };
+        let exposure = if hi > lo {
+            rng.random_range(lo..=hi)
+        } else {
+            lo
+        };
         let gain = f.gain * exposure;
         // DN per unit power at this exposure.
         let dpp = gain * max_dn / s.full_well_e;
@@ -144,8 +148,11 @@ pub fn draw(set: &FrameSet, o: &BatchOptions, rng: &mut impl Rng) -> Batch {
                     let e = f.power[c][q] as f64 * gain;
                     let dn = digitise(e, o.noise, s, &read, &mut nrng);
                     let flat = set.flat_per_dpp[c][q] as f64 * dpp;
-                    input[(b * IN_CHANNELS + c) * pp + o_px] =
-                        if inside && flat > 0.0 { (dn / flat) as f32 } else { 0.0 };
+                    input[(b * IN_CHANNELS + c) * pp + o_px] = if inside && flat > 0.0 {
+                        (dn / flat) as f32
+                    } else {
+                        0.0
+                    };
                     target[(b * OUT_CHANNELS + c) * pp + o_px] = f.ideal[c][q];
                 }
                 input[(b * IN_CHANNELS + 3) * pp + o_px] = ((x as f64 + 0.5 - half) / half) as f32;
@@ -199,9 +206,8 @@ mod tests {
         let n = 6;
         let mut seen = Vec::new();
         for g in 0..8 {
-            let img: Vec<(usize, usize)> = (0..n * n)
-                .map(|i| d4_source(g, i % n, i / n, n))
-                .collect();
+            let img: Vec<(usize, usize)> =
+                (0..n * n).map(|i| d4_source(g, i % n, i / n, n)).collect();
             // A permutation of the grid.
             let mut s = img.clone();
             s.sort();

@@ -92,7 +92,12 @@ fn planes_f64(p: &[Vec<f32>; 3]) -> Vec<f64> {
 }
 
 fn planes_f32(v: &[f64], n: usize) -> [Vec<f32>; 3] {
-    [0, 1, 2].map(|c| v[c * n * n..(c + 1) * n * n].iter().map(|&x| x as f32).collect())
+    [0, 1, 2].map(|c| {
+        v[c * n * n..(c + 1) * n * n]
+            .iter()
+            .map(|&x| x as f32)
+            .collect()
+    })
 }
 
 /// Read a `[3, n, n]` plane file and check its sha256 against `want`.
@@ -148,11 +153,7 @@ pub fn build(
     progress: &Progress,
 ) -> Result<FrameSet> {
     if scenes.is_empty() {
-        return Err(Error::input(
-            dir,
-            "scenes",
-            "none (allowed: at least one)",
-        ));
+        return Err(Error::input(dir, "scenes", "none (allowed: at least one)"));
     }
     let names: Vec<String> = scenes.iter().map(|s| s.name.clone()).collect();
     let bank_sha = crate::io::sha256_file(&bank.dir.join("mtf.json")).unwrap_or_default();

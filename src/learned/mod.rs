@@ -13,4 +13,5 @@
 
 pub mod batch;
 pub mod frames;
+pub mod pairs;
 pub mod scenes;

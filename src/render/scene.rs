@@ -41,7 +41,8 @@ pub const BUILTINS: [&str; 6] = [
     "usaf",
 ];
 
-fn srgb_to_linear(v: f32) -> f32 {
+/// sRGB decoding to linear (IEC 61966-2-1).
+pub fn srgb_to_linear(v: f32) -> f32 {
     if v <= 0.04045 {
         v / 12.92
     } else {
