@@ -139,8 +139,8 @@ mod tests {
         let e = Extent::Angular {
             full_width_deg: 10.0,
         };
-        let a = o.scene(3, e.clone());
-        let b = o.scene(3, e.clone());
+        let a = o.scene(3, e);
+        let b = o.scene(3, e);
         let c = o.scene(4, e);
         assert_eq!(a.rgb, b.rgb);
         assert_ne!(a.rgb, c.rgb);
