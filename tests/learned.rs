@@ -174,6 +174,11 @@ fn a_frame_set_is_reused_only_while_no_file_changed() {
 
 /// A folder of pairs as a lab would write it: a white field, captures (DN) and truths.
 fn write_pairs(dir: &std::path::Path, shift: usize, saturate: bool) {
+    write_pairs_blurred(dir, shift, saturate, 0)
+}
+
+/// [`write_pairs`] with each capture a `2 r + 1` box blur of its truth.
+fn write_pairs_blurred(dir: &std::path::Path, shift: usize, saturate: bool, r: usize) {
     let n = 64usize;
     let truth = |x: usize, y: usize| -> f64 {
         let (u, v) = (x as f64 - 30.0, y as f64 - 33.0);
@@ -198,7 +203,16 @@ fn write_pairs(dir: &std::path::Path, shift: usize, saturate: bool) {
             if saturate && k == 1 {
                 return [255, 255, 255];
             }
-            let t = truth(x, y);
+            let ri = r as isize;
+            let mut t = 0.0;
+            for dy in -ri..=ri {
+                for dx in -ri..=ri {
+                    let xx = (x as isize + dx).clamp(0, n as isize - 1) as usize;
+                    let yy = (y as isize + dy).clamp(0, n as isize - 1) as usize;
+                    t += truth(xx, yy);
+                }
+            }
+            let t = t / ((2 * r + 1) * (2 * r + 1)) as f64;
             [(200.0 * t) as u8, (210.0 * t) as u8, (190.0 * t) as u8]
         });
         let mut data = Vec::new();
@@ -263,4 +277,145 @@ fn measured_pairs_are_flat_fielded_registered_and_refused_in_one_line() {
     );
     let e = refused(0, false, Some(16));
     assert!(e.contains("white.png") && e.contains("bit depth"), "{e}");
+}
+
+/// The network and its training (feature `learned`).
+#[cfg(feature = "learned")]
+mod net {
+    use super::write_pairs_blurred;
+    use metafab::learned::net::{Net, NetConfig};
+    use metafab::learned::train::{device, load_net, train, Data, TrainOptions};
+    use metafab::learned::{infer, pairs};
+    use metafab::progress::Progress;
+
+    fn tiny(steps: usize, seed: u64) -> TrainOptions {
+        TrainOptions {
+            net: NetConfig {
+                width: 4,
+                attention: true,
+            },
+            steps,
+            batch: 1,
+            patch: 64,
+            lr: 5e-3,
+            seed,
+            checkpoint_every: 2,
+            augment: false,
+            exposure: (1.0, 1.0),
+        }
+    }
+
+    fn blurred_pair() -> (tempfile::TempDir, pairs::Pairs) {
+        let d = tempfile::tempdir().unwrap();
+        write_pairs_blurred(d.path(), 0, false, 2);
+        let p = pairs::load(d.path()).unwrap();
+        (d, p)
+    }
+
+    #[test]
+    fn a_tiny_network_overfits_one_pair() {
+        let (_d, p) = blurred_pair();
+        let run = tempfile::tempdir().unwrap();
+        let o = TrainOptions {
+            checkpoint_every: 1000,
+            ..tiny(300, 1)
+        };
+        let r = train(
+            &Data::Pairs(&p),
+            "one pair",
+            &o,
+            run.path(),
+            None,
+            &Progress::hidden(),
+        )
+        .unwrap();
+        let l = &r.state.losses;
+        let (first, last) = (l[0].1, l.last().unwrap().1);
+        assert!(last < 0.1 * first, "loss {first} -> {last} in 300 steps");
+    }
+
+    #[test]
+    fn training_is_deterministic_resumable_and_weights_reload_bit_for_bit() {
+        let (_d, p) = blurred_pair();
+        let (a, b, c) = (
+            tempfile::tempdir().unwrap(),
+            tempfile::tempdir().unwrap(),
+            tempfile::tempdir().unwrap(),
+        );
+        let data = Data::Pairs(&p);
+        let h = Progress::hidden();
+        train(&data, "pair", &tiny(6, 3), a.path(), None, &h).unwrap();
+        train(&data, "pair", &tiny(6, 3), b.path(), None, &h).unwrap();
+        // Compared by what the weights do (the files also carry burn's parameter ids, new
+        // each run): the restored image, bit for bit.
+        let dev = device();
+        let cfg = tiny(1, 3).net;
+        let x = &p.pairs[0].input;
+        let out = |d: &tempfile::TempDir| -> Vec<u32> {
+            let net = load_net(&d.path().join("weights.bpk"), &cfg, &dev).unwrap();
+            infer::restore_image(&net, x, p.n, &dev)
+                .iter()
+                .flatten()
+                .map(|v| v.to_bits())
+                .collect()
+        };
+        let y1 = out(&a);
+        assert_eq!(y1, out(&a), "weights reloaded twice restore differently");
+        assert_eq!(y1, out(&b), "two runs of one seed differ");
+        // Killed after 2 steps (the checkpoint), started again: the same weights at 6.
+        train(&data, "pair", &tiny(2, 3), c.path(), None, &h).unwrap();
+        let r = train(&data, "pair", &tiny(6, 3), c.path(), None, &h).unwrap();
+        assert_eq!(r.resumed_from, Some(2));
+        assert_eq!(
+            y1,
+            out(&c),
+            "a resumed run differs from an uninterrupted one"
+        );
+        // Another seed: other weights.
+        let e = tempfile::tempdir().unwrap();
+        train(&data, "pair", &tiny(6, 4), e.path(), None, &h).unwrap();
+        assert_ne!(y1, out(&e));
+        let fresh: Vec<u32> = infer::restore_image(&Net::new(&cfg, &dev), x, p.n, &dev)
+            .iter()
+            .flatten()
+            .map(|v| v.to_bits())
+            .collect();
+        assert_ne!(y1, fresh);
+    }
+
+    #[test]
+    fn weights_of_another_shape_are_a_one_line_error() {
+        let (_d, p) = blurred_pair();
+        let a = tempfile::tempdir().unwrap();
+        train(
+            &Data::Pairs(&p),
+            "pair",
+            &tiny(1, 1),
+            a.path(),
+            None,
+            &Progress::hidden(),
+        )
+        .unwrap();
+        let w = a.path().join("weights.bpk");
+        for cfg in [
+            NetConfig {
+                width: 8,
+                attention: true,
+            },
+            NetConfig {
+                width: 4,
+                attention: false,
+            },
+        ] {
+            let e = load_net(&w, &cfg, &device())
+                .expect_err("loaded weights of another shape")
+                .to_string();
+            assert!(!e.contains('\n') && e.contains("weights.bpk"), "{e}");
+        }
+        let e = load_net(&a.path().join("none.bpk"), &NetConfig::default(), &device())
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("not found"), "{e}");
+    }
 }

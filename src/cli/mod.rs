@@ -24,6 +24,7 @@ mod predict;
 mod render;
 mod restore;
 mod run;
+mod train;
 mod verify;
 
 use clap::{Parser, Subcommand};
@@ -123,6 +124,8 @@ enum Command {
     Restore(restore::Args),
     /// Compare a quality.json against a baseline; exit 3 when a figure regresses.
     CompareQuality(compare_quality::Args),
+    /// Train the learned restorer (stage prior: rendered frames; stage data: measured pairs).
+    Train(train::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -149,6 +152,7 @@ pub fn run() -> Result<()> {
         Command::Predict(a) => predict::run(&cli.global, a),
         Command::Restore(a) => restore::run(&cli.global, a),
         Command::CompareQuality(a) => compare_quality::run(&cli.global, a),
+        Command::Train(a) => train::run(&cli.global, a),
     }
 }
 

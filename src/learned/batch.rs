@@ -169,6 +169,69 @@ pub fn draw(set: &FrameSet, o: &BatchOptions, rng: &mut impl Rng) -> Batch {
     }
 }
 
+/// Draw a batch from measured (or twin) pairs: patches of the flat-fielded captures and their
+/// truths, turned by D4 as [`draw`] turns frames; the noise is the capture's own. The mask is
+/// 1 where the white field lit the pixel (every channel's input nonzero there or the truth
+/// nonzero).
+pub fn draw_pairs(pairs: &super::pairs::Pairs, o: &BatchOptions, rng: &mut impl Rng) -> Batch {
+    let (n, p) = (pairs.n, o.patch.min(pairs.n));
+    let pp = p * p;
+    let mut input = vec![0f32; o.batch * IN_CHANNELS * pp];
+    let mut target = vec![0f32; o.batch * OUT_CHANNELS * pp];
+    let mut mask = vec![0f32; o.batch * pp];
+    let half = 0.5 * n as f64;
+    for b in 0..o.batch {
+        let f = &pairs.pairs[rng.random_range(0..pairs.pairs.len())];
+        let g = if o.augment { rng.random_range(0..8) } else { 0 };
+        let (x0, y0) = (rng.random_range(0..=n - p), rng.random_range(0..=n - p));
+        for j in 0..p {
+            for i in 0..p {
+                let (x, y) = (x0 + i, y0 + j);
+                let (sx, sy) = d4_source(g, x, y, n);
+                let q = sy * n + sx;
+                let o_px = j * p + i;
+                let lit = (0..3).any(|c| f.input[c][q] > 0.0);
+                mask[b * pp + o_px] = lit as u8 as f32;
+                for c in 0..3 {
+                    input[(b * IN_CHANNELS + c) * pp + o_px] = f.input[c][q];
+                    target[(b * OUT_CHANNELS + c) * pp + o_px] = f.truth[c][q];
+                }
+                input[(b * IN_CHANNELS + 3) * pp + o_px] = ((x as f64 + 0.5 - half) / half) as f32;
+                input[(b * IN_CHANNELS + 4) * pp + o_px] = ((y as f64 + 0.5 - half) / half) as f32;
+            }
+        }
+    }
+    Batch {
+        batch: o.batch,
+        patch: p,
+        input,
+        target,
+        mask,
+    }
+}
+
+/// The network's input for a whole flat-fielded image (`n x n` per channel), padded with
+/// zeros to `m x m` (`m >= n`; the coordinates are those of the real pixels, the pad's
+/// continuing them): `[1, IN_CHANNELS, m, m]`.
+pub fn whole(planes: &[Vec<f32>; 3], n: usize, m: usize) -> Vec<f32> {
+    let mm = m * m;
+    let mut v = vec![0f32; IN_CHANNELS * mm];
+    let half = 0.5 * n as f64;
+    for y in 0..m {
+        for x in 0..m {
+            let o = y * m + x;
+            if x < n && y < n {
+                for c in 0..3 {
+                    v[c * mm + o] = planes[c][y * n + x];
+                }
+            }
+            v[3 * mm + o] = ((x as f64 + 0.5 - half) / half) as f32;
+            v[4 * mm + o] = ((y as f64 + 0.5 - half) / half) as f32;
+        }
+    }
+    v
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

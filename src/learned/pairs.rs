@@ -23,9 +23,10 @@
 //!
 //! Checks, each a one-line error naming the file and what is allowed: sizes equal, bit depths
 //! as declared, finite truths, the white capture lit (its median channel above 5 % of full
-//! scale) and at most 1 % of a capture's pixels saturated, and the registration: the peak of
-//! the cross-correlation of the flat-fielded capture's and the truth's gradients must lie
-//! within 1 pixel of zero shift (a pair shifted by more teaches the network to shift images).
+//! scale) and at most 1 % of a capture's pixels saturated, and the registration: the centre
+//! of the cross-correlation's top between the flat-fielded capture's and the truth's
+//! gradients must lie within 1 pixel of zero shift (a pair shifted by more teaches the
+//! network to shift images).
 
 use crate::error::{Error, Result};
 use serde::Deserialize;
@@ -210,8 +211,11 @@ fn edges(p: &[Vec<f32>; 3], n: usize) -> Vec<f64> {
     g
 }
 
-/// The shift (x, y) of `b` against `a` at the cross-correlation's peak, searched over +-`r`
-/// pixels, refined to a tenth of a pixel by a parabola through the peak and its neighbours.
+/// The shift (x, y) of `b` against `a`: the centroid of the cross-correlation's top, over
+/// +-`r` pixels. A capture is blurred where its truth is sharp, so the correlation of their
+/// edges has a plateau, not a peak, as wide as the blur: its maximum falls anywhere on it,
+/// but a symmetric blur's plateau is centred on the true shift, and so is its centroid (the
+/// correlation above 90 % of its range, weighted by the excess).
 pub fn registration(a: &[f64], b: &[f64], n: usize, r: usize) -> [f64; 2] {
     let ri = r as isize;
     let w = 2 * r + 1;
@@ -230,27 +234,26 @@ pub fn registration(a: &[f64], b: &[f64], n: usize, r: usize) -> [f64; 2] {
             c[((dy + ri) as usize) * w + (dx + ri) as usize] = s;
         }
     }
-    let k = (0..w * w).fold(0, |k, i| if c[i] > c[k] { i } else { k });
-    let (ky, kx) = (k / w, k % w);
-    let refine = |m: f64, z: f64, p: f64| {
-        let d = m - 2.0 * z + p;
-        if d < 0.0 {
-            (0.5 * (m - p) / d).clamp(-0.5, 0.5)
-        } else {
-            0.0
+    let (mn, mx) = c
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+            (l.min(v), h.max(v))
+        });
+    let t = mx - 0.1 * (mx - mn);
+    let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for (i, &v) in c.iter().enumerate() {
+        let e = v - t;
+        if e > 0.0 {
+            sw += e;
+            sx += e * ((i % w) as f64 - ri as f64);
+            sy += e * ((i / w) as f64 - ri as f64);
         }
-    };
-    let fx = if kx > 0 && kx + 1 < w {
-        refine(c[ky * w + kx - 1], c[k], c[ky * w + kx + 1])
+    }
+    if sw > 0.0 {
+        [sx / sw, sy / sw]
     } else {
-        0.0
-    };
-    let fy = if ky > 0 && ky + 1 < w {
-        refine(c[(ky - 1) * w + kx], c[k], c[(ky + 1) * w + kx])
-    } else {
-        0.0
-    };
-    [kx as f64 - ri as f64 + fx, ky as f64 - ri as f64 + fy]
+        [0.0, 0.0]
+    }
 }
 
 /// Read and check the folder `dir`.
@@ -363,7 +366,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn registration_finds_a_known_shift_to_a_tenth_of_a_pixel() {
+    fn registration_finds_a_known_shift_to_a_fifth_of_a_pixel() {
         let n = 64;
         let f = |x: f64, y: f64| (-((x - 30.0).powi(2) + (y - 28.0).powi(2)) / 18.0).exp();
         let a: Vec<f64> = (0..n * n)
@@ -375,7 +378,7 @@ mod tests {
                 .collect();
             let s = registration(&a, &b, n, 4);
             assert!(
-                (s[0] - dx).abs() < 0.15 && (s[1] - dy).abs() < 0.15,
+                (s[0] - dx).abs() < 0.2 && (s[1] - dy).abs() < 0.2,
                 "({dx}, {dy}) found as {s:?}"
             );
         }
