@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # The test command (README, and what .ci/run calls): make what the tests need, then
-# `cargo test --release`. Needs Rust (cargo) and python3 with venv; installs, inside this
+# `cargo test --release --features learned`. Needs Rust (cargo) and python3 with venv; installs, inside this
 # clone only:
 #   target/test-venv/   a Python venv with the `klayout` package (the tests cross-check our GDS
 #                       with KLayout); METAFAB_TEST_VENV names another folder
 #   a TrueType font     DejaVu Sans for plot labels: the system's if present, else apt-get
 #                       fonts-dejavu-core when allowed, else matplotlib's copy in the venv
-# Arguments are passed to `cargo test` (for example a test-name filter).
+# Runs with the `learned` feature (the learned restorer on burn: a heavy first build, about
+# 8 to 13 minutes on 2 cores; later builds reuse it). Arguments are passed to `cargo test`
+# (for example a test-name filter).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -31,4 +33,4 @@ if [ -z "${METAFAB_FONT:-}" ] && [ ! -f "$DEJAVU" ]; then
   fi
 fi
 
-exec cargo test --release "$@"
+exec cargo test --release --features learned "$@"

@@ -25,9 +25,14 @@ pub struct Args {
     /// render.json.
     #[arg(long)]
     capture: PathBuf,
-    /// wiener, multi-wiener, rl or tv-rl.
+    /// wiener, multi-wiener, rl, tv-rl, or learned (the network `metafab train` made; needs
+    /// the `learned` feature).
     #[arg(long, default_value = "multi-wiener")]
     method: String,
+    /// The learned restorer's weights (default: `DIR/learned/data/weights.bpk`, else
+    /// `DIR/learned/prior/weights.bpk`); its shape is read from the `state.json` beside it.
+    #[arg(long)]
+    weights: Option<PathBuf>,
     /// Where the restoration goes (default: `restore_<method>/` beside the capture).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -45,7 +50,12 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
         .dir
         .clone()
         .unwrap_or_else(|| super::default_out_dir(&loaded));
-    let method = Method::parse(&a.method)?;
+    let learned = a.method == "learned";
+    let method = if learned {
+        Method::MultiWiener
+    } else {
+        Method::parse(&a.method)?
+    };
     let cap = metafab::restore::capture::load(&a.capture)?;
     let bank_dir = dir.join(&cap.record.bank);
     if cap.record.bank.contains(['/', '\\']) || cap.record.bank.starts_with('.') {
@@ -72,6 +82,10 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
         cap.dn_per_power,
         &mo,
     )?;
+    if learned {
+        p.finish();
+        return learned_restore(global, &a, &cap, &m, &dir);
+    }
     let s = &cap.record.sensor;
     let noise = NoiseModel::new(s.full_well_e, s.read_noise_e, s.bits, s.noise);
     let ro = RestoreOptions {
@@ -166,6 +180,99 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
         let _ = write!(text, "  {:.1} s", r.seconds);
         text.push('\n');
     }
+    out!("{text}");
+    Ok(())
+}
+
+#[cfg(not(feature = "learned"))]
+fn learned_restore(
+    _global: &Global,
+    _a: &Args,
+    _cap: &metafab::restore::capture::LoadedCapture,
+    _m: &model::Model,
+    _dir: &std::path::Path,
+) -> Result<()> {
+    Err(Error::input(
+        "--method",
+        "learned",
+        "this metafab was built without the learned restorer (allowed: wiener, multi-wiener, rl, tv-rl; or a build with `cargo build --release --features learned`)",
+    ))
+}
+
+/// `--method learned`: the capture flat-fielded as every restorer takes it, through the
+/// network; the same files as the classical methods.
+#[cfg(feature = "learned")]
+fn learned_restore(
+    global: &Global,
+    a: &Args,
+    cap: &metafab::restore::capture::LoadedCapture,
+    m: &model::Model,
+    dir: &std::path::Path,
+) -> Result<()> {
+    use metafab::learned::{infer, net::NetConfig, train};
+    let t0 = std::time::Instant::now();
+    let weights = a.weights.clone().unwrap_or_else(|| {
+        let d = dir.join("learned/data/weights.bpk");
+        if d.is_file() {
+            d
+        } else {
+            dir.join("learned/prior/weights.bpk")
+        }
+    });
+    let cfg: NetConfig = std::fs::read_to_string(weights.with_file_name("state.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<train::State>(&t).ok())
+        .map_or_else(NetConfig::default, |s| s.options.net);
+    let dev = train::device();
+    let net = train::load_net(&weights, &cfg, &dev)?;
+    let n = cap.record.pixels;
+    let flat = metafab::restore::methods::flat_fielded(m, &cap.dn);
+    let planes = flat.map(|c| c.into_iter().map(|v| v as f32).collect::<Vec<f32>>());
+    let y = infer::restore_image(&net, &planes, n, &dev);
+    let seconds = t0.elapsed().as_secs_f64();
+    let out = a.out.clone().unwrap_or_else(|| {
+        a.capture
+            .parent()
+            .map(|d| d.join("restore_learned"))
+            .unwrap_or_else(|| PathBuf::from("restore_learned"))
+    });
+    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+    let buf: Vec<u8> = (0..n * n)
+        .flat_map(|i| [0, 1, 2].map(|c| srgb8(y[c][i] as f64)))
+        .collect();
+    let mut png = Vec::new();
+    image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(n as u32, n as u32, buf)
+        .expect("sized")
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|e| Error::numerical("restore", format!("PNG encoding: {e}")))?;
+    metafab::io::write_atomic(out.join("restored.png"), &png)?;
+    let data: Vec<f64> = (0..n * n)
+        .flat_map(|i| [y[0][i] as f64, y[1][i] as f64, y[2][i] as f64])
+        .collect();
+    metafab::npy::write_npy(out.join("restored.npy"), &[n, n, 3], &data)?;
+    let report = serde_json::json!({
+        "capture": a.capture,
+        "capture_sha256": cap.sha256,
+        "scene": cap.record.scene,
+        "method": "learned",
+        "parameters": {"weights": weights, "weights_sha256": metafab::io::sha256_file(&weights), "net": cfg},
+        "why": {"learned": "the network metafab train made from this bank's rendered frames (stage prior) or measured pairs (stage data); input the capture flat-fielded by the model's white field"},
+        "seconds": seconds,
+        "definitions": {
+            "restored.npy": "the ideal image estimate per channel [rows, columns, 3] (R, G, B): the channel's signal relative to white, 1 = white (render::model)",
+            "restored.png": "restored.npy sRGB-encoded for display, clipped to [0, 1]",
+        },
+    });
+    metafab::io::write_json(out.join("restore.json"), &report)?;
+    let text = if global.json {
+        format!("{}\n", serde_json::to_string_pretty(&report).expect("json"))
+    } else {
+        format!(
+            "{}\n  learned ({}), {seconds:.1} s\n",
+            out.join("restore.json").display(),
+            weights.display()
+        )
+    };
     out!("{text}");
     Ok(())
 }
