@@ -102,20 +102,7 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
             .map(|d| d.join(format!("restore_{}", method.name())))
             .unwrap_or_else(|| PathBuf::from(format!("restore_{}", method.name())))
     });
-    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
-    let buf: Vec<u8> = (0..n * n)
-        .flat_map(|i| [0, 1, 2].map(|c| srgb8(r.ideal[c][i])))
-        .collect();
-    let mut png = Vec::new();
-    image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(n as u32, n as u32, buf)
-        .expect("sized")
-        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .map_err(|e| Error::numerical("restore", format!("PNG encoding: {e}")))?;
-    metafab::io::write_atomic(out.join("restored.png"), &png)?;
-    let data: Vec<f64> = (0..n * n)
-        .flat_map(|i| [r.ideal[0][i], r.ideal[1][i], r.ideal[2][i]])
-        .collect();
-    metafab::npy::write_npy(out.join("restored.npy"), &[n, n, 3], &data)?;
+    write_restored(&out, n, &r.ideal)?;
     let report = serde_json::json!({
         "capture": a.capture,
         "capture_sha256": cap.sha256,
@@ -184,6 +171,25 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
     Ok(())
 }
 
+/// `restored.png` (sRGB for display) and `restored.npy` (linear, `[n, n, 3]`) of an
+/// estimate, into `out` (created).
+fn write_restored(out: &std::path::Path, n: usize, x: &[Vec<f64>; 3]) -> Result<()> {
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let buf: Vec<u8> = (0..n * n)
+        .flat_map(|i| [0, 1, 2].map(|c| srgb8(x[c][i])))
+        .collect();
+    let mut png = Vec::new();
+    image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(n as u32, n as u32, buf)
+        .expect("sized")
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|e| Error::numerical("restore", format!("PNG encoding: {e}")))?;
+    metafab::io::write_atomic(out.join("restored.png"), &png)?;
+    let data: Vec<f64> = (0..n * n)
+        .flat_map(|i| [x[0][i], x[1][i], x[2][i]])
+        .collect();
+    metafab::npy::write_npy(out.join("restored.npy"), &[n, n, 3], &data)
+}
+
 #[cfg(not(feature = "learned"))]
 fn learned_restore(
     _global: &Global,
@@ -236,20 +242,8 @@ fn learned_restore(
             .map(|d| d.join("restore_learned"))
             .unwrap_or_else(|| PathBuf::from("restore_learned"))
     });
-    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
-    let buf: Vec<u8> = (0..n * n)
-        .flat_map(|i| [0, 1, 2].map(|c| srgb8(y[c][i] as f64)))
-        .collect();
-    let mut png = Vec::new();
-    image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(n as u32, n as u32, buf)
-        .expect("sized")
-        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .map_err(|e| Error::numerical("restore", format!("PNG encoding: {e}")))?;
-    metafab::io::write_atomic(out.join("restored.png"), &png)?;
-    let data: Vec<f64> = (0..n * n)
-        .flat_map(|i| [y[0][i] as f64, y[1][i] as f64, y[2][i] as f64])
-        .collect();
-    metafab::npy::write_npy(out.join("restored.npy"), &[n, n, 3], &data)?;
+    let y = y.map(|c| c.into_iter().map(f64::from).collect::<Vec<f64>>());
+    write_restored(&out, n, &y)?;
     let report = serde_json::json!({
         "capture": a.capture,
         "capture_sha256": cap.sha256,
