@@ -112,7 +112,12 @@ fn read_planes(path: &Path, n: usize, want: &str) -> Option<[Vec<f32>; 3]> {
 
 /// Load the set in `dir` if it was made from this bank, settings and scenes and no file has
 /// changed since; `None` otherwise.
-fn load(dir: &Path, bank_sha: &str, want: &serde_json::Value) -> Option<(Manifest, FrameSet)> {
+fn load(
+    dir: &Path,
+    bank_sha: &str,
+    want: &serde_json::Value,
+    sensor: &render::sensor::SensorOptions,
+) -> Option<FrameSet> {
     let text = std::fs::read_to_string(dir.join("frames.json")).ok()?;
     let m: Manifest = serde_json::from_str(&text).ok()?;
     if m.bank_mtf_sha256 != bank_sha || &m.settings != want || m.n == 0 {
@@ -129,17 +134,13 @@ fn load(dir: &Path, bank_sha: &str, want: &serde_json::Value) -> Option<(Manifes
             ideal: read_planes(&dir.join(format!("{k}_ideal.npy")), n, &f.ideal_sha256)?,
         });
     }
-    let sensor = render::sensor::SensorOptions::default();
-    Some((
-        m.clone(),
-        FrameSet {
-            n,
-            pixel_um: m.pixel_um,
-            flat_per_dpp: flat,
-            frames,
-            sensor,
-        },
-    ))
+    Some(FrameSet {
+        n,
+        pixel_um: m.pixel_um,
+        flat_per_dpp: flat,
+        frames,
+        sensor: sensor.clone(),
+    })
 }
 
 /// The frames of `scenes` through `bank` at `o`, from `dir` when it holds them as made from
@@ -158,8 +159,7 @@ pub fn build(
     let names: Vec<String> = scenes.iter().map(|s| s.name.clone()).collect();
     let bank_sha = crate::io::sha256_file(&bank.dir.join("mtf.json")).unwrap_or_default();
     let want = settings(o, &names);
-    if let Some((_, mut set)) = load(dir, &bank_sha, &want) {
-        set.sensor = o.sensor.clone();
+    if let Some(set) = load(dir, &bank_sha, &want, &o.sensor) {
         return Ok(set);
     }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
