@@ -66,3 +66,6 @@ mod learned;
 // MTF from a slanted edge (ISO 12233 e-SFR) against a Gaussian blur's closed form, and from a
 // Siemens star against sinusoidal and unblurred stars.
 mod restore_mtf;
+
+// The process model and the digital twin: the library as fabricated, the burred aperture.
+mod twin;

@@ -12,7 +12,7 @@ use super::options::{BacksimOptions, CellModel, ExitModel, Polarisations};
 use super::propagate::asm::Cells;
 use super::propagate::{fft_size, power, Grid, Layer};
 use super::psf::{Psf, SensorStep};
-use super::pupil::{aperture_field, SubstrateStep};
+use super::pupil::{aperture_field_shaped, ApertureShape, SubstrateStep};
 use crate::design::EvenPhase;
 use crate::error::{Error, Result};
 use crate::material::Material;
@@ -300,9 +300,17 @@ pub fn simulate(
         b_ms,
         planner,
     )?;
-    let p_ap = aperture_field(
+    let disc;
+    let shape = match &opts.aperture {
+        Some(a) => a,
+        None => {
+            disc = ApertureShape::disc(setup.aperture_radius_um);
+            &disc
+        }
+    };
+    let p_ap = aperture_field_shaped(
         &sub.input,
-        setup.aperture_radius_um,
+        shape,
         sin_t,
         opts.object_distance_um,
         wl,

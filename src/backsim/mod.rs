@@ -57,7 +57,10 @@ pub fn setup(
     library: &Library,
 ) -> Setup {
     Setup {
-        aperture_radius_um: 0.5 * sys.aperture.diameter_um,
+        aperture_radius_um: options
+            .aperture
+            .as_ref()
+            .map_or(0.5 * sys.aperture.diameter_um, |a| a.reach_um()),
         substrate_um: sys.substrate.thickness_um,
         substrate: sys.substrate_material(),
         air_gap_um,
@@ -290,6 +293,21 @@ pub fn stage(
     pdk: Option<&Pdk>,
     progress: &Progress,
 ) -> Result<BacksimReport> {
+    let out = dir.join(options::folder_name(options));
+    stage_to(system, options, origin, dir, pdk, &out, progress)
+}
+
+/// [`stage`] with the results written to `out` instead of the options' folder in `dir` (the
+/// digital twin's bank: the same masks and design, another library or aperture).
+pub fn stage_to(
+    system: &System,
+    options: &BacksimOptions,
+    origin: &Origin,
+    dir: &Path,
+    pdk: Option<&Pdk>,
+    out: &Path,
+    progress: &Progress,
+) -> Result<BacksimReport> {
     let design_path = dir.join(crate::io::names::DESIGN_JSON);
     let (design, _) = DesignFile::load_checked(
         &design_path,
@@ -331,7 +349,6 @@ pub fn stage(
         }
         None => (library, library_file),
     };
-    let out = dir.join(options::folder_name(options));
     let gds = dir.join(crate::io::names::METASURFACE_GDS);
     let from_masks = pdk.is_some() && gds.is_file() && options.ideal_levels.is_none();
     let source: Box<dyn PostSource> = if from_masks {
@@ -359,7 +376,7 @@ pub fn stage(
         pdk: pdk.map(Pdk::record),
         source: source.as_ref(),
     };
-    let mut rep = run(&inputs, &out, progress)?;
+    let mut rep = run(&inputs, out, progress)?;
     if !from_masks {
         rep.warnings.insert(
             0,

@@ -97,6 +97,11 @@ pub struct BacksimOptions {
     /// compare-mtf and the render's default read.
     #[serde(skip)]
     pub object_distance_um: Option<f64>,
+    /// The clear aperture as fabricated (burrs, decentre), or None for the recipe's disc on
+    /// the axis. Set by the digital twin and the tolerance analysis only (not a recipe key);
+    /// the windows then hold its whole reach ([`crate::backsim::pupil::ApertureShape::reach_um`]).
+    #[serde(skip)]
+    pub aperture: Option<crate::backsim::pupil::ApertureShape>,
 }
 
 impl Default for BacksimOptions {
@@ -115,6 +120,7 @@ impl Default for BacksimOptions {
             exit_model: ExitModel::Leaving,
             ideal_levels: None,
             object_distance_um: None,
+            aperture: None,
         }
     }
 }

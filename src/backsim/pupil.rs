@@ -53,8 +53,93 @@ pub fn incident(
     }
 }
 
-/// Fill `out` (n x n on `grid`) with the clipped incident wave ([`incident`]); returns its
-/// power.
+/// One burr of the aperture film's edge: a raised-cosine bump of the clear disc's radius,
+/// `height_um` at `angle_rad` (positive: the clear area grows, film torn away; negative: film
+/// reaches into the disc) falling to 0 at `half_width_rad` either side.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Burr {
+    pub angle_rad: f64,
+    pub height_um: f64,
+    pub half_width_rad: f64,
+}
+
+/// The clear aperture as fabricated: a disc of `radius_um` centred at `centre_um` (the
+/// decentre, on the aperture face, um), its edge moved radially by burrs,
+/// r(theta) = radius + sum of the bumps (see [`Burr`]). The designed stop is
+/// [`ApertureShape::disc`].
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ApertureShape {
+    pub radius_um: f64,
+    pub centre_um: [f64; 2],
+    pub burrs: Vec<Burr>,
+}
+
+impl ApertureShape {
+    /// The clear disc of `radius_um` on the axis.
+    pub fn disc(radius_um: f64) -> Self {
+        ApertureShape {
+            radius_um,
+            centre_um: [0.0, 0.0],
+            burrs: Vec::new(),
+        }
+    }
+
+    /// The edge's radius at azimuth `theta` about the shape's centre (um).
+    pub fn edge_um(&self, theta: f64) -> f64 {
+        let mut r = self.radius_um;
+        for b in &self.burrs {
+            let d =
+                (theta - b.angle_rad + std::f64::consts::PI).rem_euclid(TAU) - std::f64::consts::PI;
+            if d.abs() < b.half_width_rad {
+                r +=
+                    b.height_um * 0.5 * (1.0 + (std::f64::consts::PI * d / b.half_width_rad).cos());
+            }
+        }
+        r
+    }
+
+    /// Bounds on the edge's radius about the centre: (at most, at least).
+    fn edge_bounds_um(&self) -> (f64, f64) {
+        let up: f64 = self.burrs.iter().map(|b| b.height_um.max(0.0)).sum();
+        let down: f64 = self.burrs.iter().map(|b| (-b.height_um).max(0.0)).sum();
+        (self.radius_um + up, (self.radius_um - down).max(0.0))
+    }
+
+    /// The largest distance of the clear area from the axis (um): what the windows must hold.
+    pub fn reach_um(&self) -> f64 {
+        self.centre_um[0].hypot(self.centre_um[1]) + self.edge_bounds_um().0
+    }
+
+    /// Whether `(x, y)` (um, from the axis) is clear.
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        let (dx, dy) = (x - self.centre_um[0], y - self.centre_um[1]);
+        let r2 = dx * dx + dy * dy;
+        if self.burrs.is_empty() {
+            return r2 <= self.radius_um * self.radius_um;
+        }
+        let e = self.edge_um(dy.atan2(dx));
+        r2 <= e * e
+    }
+
+    /// The clear area in closed form to second order in the burrs' heights, for burrs that
+    /// do not overlap: pi a^2 + sum (a h w + 3/8 h^2 w) (each raised cosine integrates to
+    /// h w over its span, its square to 3/4 h^2 w).
+    pub fn area_um2(&self) -> f64 {
+        let a = self.radius_um;
+        std::f64::consts::PI * a * a
+            + self
+                .burrs
+                .iter()
+                .map(|b| {
+                    a * b.height_um * b.half_width_rad
+                        + 0.375 * b.height_um.powi(2) * b.half_width_rad
+                })
+                .sum::<f64>()
+    }
+}
+
+/// Fill `out` (n x n on `grid`) with the incident wave ([`incident`]) clipped by the disc of
+/// `radius_um` on the axis; returns its power.
 pub fn aperture_field(
     grid: &Grid,
     radius_um: f64,
@@ -63,18 +148,40 @@ pub fn aperture_field(
     wavelength_um: f64,
     out: &mut [Complex64],
 ) -> f64 {
+    aperture_field_shaped(
+        grid,
+        &ApertureShape::disc(radius_um),
+        sin_theta,
+        object_distance_um,
+        wavelength_um,
+        out,
+    )
+}
+
+/// Fill `out` (n x n on `grid`) with the incident wave ([`incident`]) clipped by `shape`
+/// (area-weighted: 8 x 8 sub-samples in the pixels the edge may cross); returns its power.
+pub fn aperture_field_shaped(
+    grid: &Grid,
+    shape: &ApertureShape,
+    sin_theta: f64,
+    object_distance_um: Option<f64>,
+    wavelength_um: f64,
+    out: &mut [Complex64],
+) -> f64 {
     let n = grid.n;
     let p = grid.pitch_um;
     const SS: usize = 8;
+    let (outer, inner) = shape.edge_bounds_um();
+    let [cx, cy] = shape.centre_um;
     out.par_chunks_mut(n).enumerate().for_each(|(j, row)| {
         let y = grid.y(j);
         for (i, v) in row.iter_mut().enumerate() {
             let x = grid.x(i);
-            let r = x.hypot(y);
-            // Area coverage of the pixel by the disc (supersampled near the edge).
-            let cover = if r + p < radius_um {
+            let r = (x - cx).hypot(y - cy);
+            // Area coverage of the pixel by the clear area (supersampled near the edge).
+            let cover = if r + p < inner {
                 1.0
-            } else if r - p > radius_um {
+            } else if r - p > outer {
                 0.0
             } else {
                 let mut c = 0usize;
@@ -82,7 +189,7 @@ pub fn aperture_field(
                     for b in 0..SS {
                         let xx = x + p * ((a as f64 + 0.5) / SS as f64 - 0.5);
                         let yy = y + p * ((b as f64 + 0.5) / SS as f64 - 0.5);
-                        if xx * xx + yy * yy <= radius_um * radius_um {
+                        if shape.contains(xx, yy) {
                             c += 1;
                         }
                     }

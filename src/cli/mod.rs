@@ -25,6 +25,7 @@ mod render;
 mod restore;
 mod run;
 mod train;
+mod twin;
 mod verify;
 
 use clap::{Parser, Subcommand};
@@ -126,6 +127,8 @@ enum Command {
     CompareQuality(compare_quality::Args),
     /// Train the learned restorer (stage prior: rendered frames; stage data: measured pairs).
     Train(train::Args),
+    /// The digital twin of the fabricated camera: process errors through RCWA and backsim, stage 2's pairs (simulated).
+    Twin(twin::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -153,6 +156,7 @@ pub fn run() -> Result<()> {
         Command::Restore(a) => restore::run(&cli.global, a),
         Command::CompareQuality(a) => compare_quality::run(&cli.global, a),
         Command::Train(a) => train::run(&cli.global, a),
+        Command::Twin(a) => twin::run(&cli.global, a),
     }
 }
 

@@ -153,12 +153,33 @@ pub fn build(
     dir: &Path,
     progress: &Progress,
 ) -> Result<FrameSet> {
+    build_with_truth(bank, scenes, o, &o.spectra, dir, progress)
+}
+
+/// [`build`] with the ideal images taken through `truth` spectra instead of the render's:
+/// the digital twin renders through its own sensor's channels but restores to the prior's
+/// definition of the ideal image.
+pub fn build_with_truth(
+    bank: &Bank,
+    scenes: &[Scene],
+    o: &RenderOptions,
+    truth: &crate::render::colour::Spectra,
+    dir: &Path,
+    progress: &Progress,
+) -> Result<FrameSet> {
     if scenes.is_empty() {
         return Err(Error::input(dir, "scenes", "none (allowed: at least one)"));
     }
     let names: Vec<String> = scenes.iter().map(|s| s.name.clone()).collect();
     let bank_sha = crate::io::sha256_file(&bank.dir.join("mtf.json")).unwrap_or_default();
-    let want = settings(o, &names);
+    let mut want = settings(o, &names);
+    // Spectra other than the default are part of what the frames depend on (the default's
+    // absence keeps the settings of sets made before this as they were).
+    let default = crate::render::colour::Spectra::default();
+    if o.spectra != default || *truth != default {
+        want["spectra"] = serde_json::json!(format!("{:?}", o.spectra));
+        want["truth_spectra"] = serde_json::json!(format!("{truth:?}"));
+    }
     if let Some(set) = load(dir, &bank_sha, &want, &o.sensor) {
         return Ok(set);
     }
@@ -201,7 +222,10 @@ pub fn build(
                 o.pixel_um,
                 theta,
                 1.0,
-                &ModelOptions::default(),
+                &ModelOptions {
+                    spectra: o.spectra.clone(),
+                    ..ModelOptions::default()
+                },
             )?);
         }
         let m = model.as_ref().expect("built above");
@@ -210,7 +234,7 @@ pub fn build(
             .clone()
             .map(|c| c.into_iter().map(|v| (v * area) as f32).collect());
         let ideal = m
-            .ideal(bank, scene, &o.spectra)
+            .ideal(bank, scene, truth)
             .map(|c| c.into_iter().map(|v| v as f32).collect());
         let frame = Frame {
             scene: scene.name.clone(),

@@ -11,6 +11,9 @@
 //!   "pairs": [ { "capture": "p000_capture.png", "truth": "p000_truth.png" }, ... ] }
 //! ```
 //!
+//! A pair may also name its `"scene"` when the truth is a built-in target (`"builtin:bars"`),
+//! so an evaluation measures that target's figures (the bar contrast at the centre and edge).
+//!
 //! * `capture`: the camera's digital numbers, RGB PNG of `bits` (8 or 16), as `metafab render`
 //!   writes `capture.png`: linear, not gamma-encoded, every pair the same size.
 //! * `white`: a capture of a uniform white target at the pairs' exposure (the lab's flat
@@ -36,6 +39,10 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone)]
 pub struct Pair {
     pub capture: PathBuf,
+    /// The scene named in `pairs.json` (optional).
+    pub scene: Option<String>,
+    /// The capture's digital numbers per channel, as read (values of the declared depth).
+    pub dn: [Vec<f32>; 3],
     /// The flat-fielded capture per channel (white = 1).
     pub input: [Vec<f32>; 3],
     /// The truth per channel (linear, white = 1).
@@ -52,6 +59,10 @@ pub struct Pairs {
     pub pairs: Vec<Pair>,
     /// The measured registration of each pair (pixels, x and y).
     pub shifts: Vec<[f64; 2]>,
+    /// The white capture's digital numbers per channel.
+    pub white: [Vec<f32>; 3],
+    /// The declared bit depth.
+    pub bits: u32,
 }
 
 #[derive(Debug, Deserialize)]
@@ -70,6 +81,10 @@ struct Manifest {
 struct Entry {
     capture: String,
     truth: String,
+    /// What the truth shows, when it is a built-in target (`builtin:bars`, ...): the
+    /// evaluation then measures its figures (optional).
+    #[serde(default)]
+    scene: Option<String>,
 }
 
 /// The most pairs a folder may list (each is decoded in memory).
@@ -347,6 +362,8 @@ pub fn load(dir: &Path) -> Result<Pairs> {
         shifts.push(s);
         pairs.push(Pair {
             capture: cpath,
+            scene: e.scene.clone(),
+            dn,
             input,
             truth,
         });
@@ -358,6 +375,8 @@ pub fn load(dir: &Path) -> Result<Pairs> {
         n,
         pairs,
         shifts,
+        white,
+        bits: m.bits,
     })
 }
 

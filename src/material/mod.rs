@@ -10,7 +10,7 @@ mod yml;
 
 pub use sellmeier::Sellmeier;
 pub use table::NkTable;
-pub use yml::load_yml;
+pub use yml::{load_yml, parse_yml_named};
 
 use crate::error::{Error, Result};
 use num_complex::Complex64;

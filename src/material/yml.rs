@@ -13,6 +13,11 @@ pub fn load_yml(path: impl AsRef<Path>) -> Result<Material> {
     parse_yml(&text).map_err(|(line, msg)| Error::input(path, format!("line {line}"), msg))
 }
 
+/// Parse a refractiveindex.info YAML text; errors name `label` (a file or the built-in copy).
+pub fn parse_yml_named(text: &str, label: &str) -> Result<Material> {
+    parse_yml(text).map_err(|(line, msg)| Error::input(label, format!("line {line}"), msg))
+}
+
 fn parse_yml(text: &str) -> std::result::Result<Material, (usize, String)> {
     let mut kind: Option<(usize, String)> = None;
     let mut rows = Vec::new();

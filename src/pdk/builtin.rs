@@ -24,3 +24,33 @@ pub const LIBRARIES: &[(&str, &str)] = &[
 pub fn library(name: &str) -> Option<&'static str> {
     LIBRARIES.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
 }
+
+/// The post materials' data files (`pdk/materials/<file>`) that `pdk::build::materials`
+/// names, by file name: what the digital twin's RCWA reads when the PDK is the built-in one.
+pub const MATERIALS: &[(&str, &str)] = &[
+    (
+        "Si_nk_Green-2008.yml",
+        include_str!("../../pdk/materials/Si_nk_Green-2008.yml"),
+    ),
+    (
+        "Si_nk_Aspnes.yml",
+        include_str!("../../pdk/materials/Si_nk_Aspnes.yml"),
+    ),
+    (
+        "Si_nk_Schinke.yml",
+        include_str!("../../pdk/materials/Si_nk_Schinke.yml"),
+    ),
+    (
+        "Si_nk_Franta.yml",
+        include_str!("../../pdk/materials/Si_nk_Franta.yml"),
+    ),
+    (
+        "Si_nk_Karaman-20C.yml",
+        include_str!("../../pdk/materials/Si_nk_Karaman-20C.yml"),
+    ),
+];
+
+/// The built-in copy of `pdk/materials/<file>`.
+pub fn material(file: &str) -> Option<&'static str> {
+    MATERIALS.iter().find(|(n, _)| *n == file).map(|(_, t)| *t)
+}

@@ -97,3 +97,30 @@ pub fn load(key: &str, materials_dir: &Path) -> Result<(MaterialChoice, Material
     };
     Ok((c, m))
 }
+
+/// The post material of `key` for a resolved PDK: from `dir/materials/` when the folder holds
+/// the file, else the built-in copy ([`crate::pdk::builtin::MATERIALS`]).
+pub fn load_for(key: &str, dir: &Path) -> Result<(MaterialChoice, Material)> {
+    let c = choice(key)?;
+    let path = dir.join("materials").join(c.file);
+    let m = if path.is_file() {
+        load_yml(&path)?
+    } else {
+        let text = crate::pdk::builtin::material(c.file).ok_or_else(|| {
+            Error::input(
+                &path,
+                "material",
+                "missing, and not built in (allowed: a PDK folder with materials/)",
+            )
+        })?;
+        crate::material::parse_yml_named(
+            text,
+            &format!("{} {}", crate::pdk::builtin::LABEL, c.file),
+        )?
+    };
+    let m = match c.k_override {
+        Some(k) => m.with_k(k),
+        None => m,
+    };
+    Ok((c, m))
+}

@@ -6,6 +6,7 @@ pub mod accuracy;
 pub mod cell;
 pub mod convergence;
 pub mod cover;
+pub mod fabricated;
 pub mod materials;
 pub mod outputs;
 pub mod plots;
