@@ -117,8 +117,9 @@ fn one_nanometre_of_bias_moves_each_phase_by_the_library_slope() {
     }
 }
 
-/// The clear area of a burred disc, measured as the power of a unit plane wave through it
-/// (area-weighted samples), against pi a^2 + sum (a h w + 3/8 h^2 w), to 1e-4 of the area;
+/// The clear area of a burred disc, measured as the sum of a unit plane wave's amplitude
+/// through it (each sample's amplitude is its area cover; its power, cover squared, is below
+/// the area at the edge), against pi a^2 + sum (a h w + 3/8 h^2 w), to 1e-4 of the area;
 /// and the burrs' extra area is the difference to the disc's, to 2 % of itself.
 #[test]
 fn burred_aperture_passes_the_area_it_adds() {
@@ -152,15 +153,20 @@ fn burred_aperture_passes_the_area_it_adds() {
         burrs,
     };
     let mut buf = vec![Complex64::new(0.0, 0.0); grid.n * grid.n];
-    let p_disc = aperture_field_shaped(&grid, &ApertureShape::disc(a), 0.0, None, 0.532, &mut buf);
+    let pp = grid.pitch_um * grid.pitch_um;
+    let mut area = |shape: &ApertureShape| -> f64 {
+        aperture_field_shaped(&grid, shape, 0.0, None, 0.532, &mut buf);
+        buf.iter().map(|u| u.norm()).sum::<f64>() * pp
+    };
+    let p_disc = area(&ApertureShape::disc(a));
     // The same disc, decentred without burrs: the edge samples away from the burrs are the
     // burred shape's, so the difference is the burrs' area alone.
     let plain = ApertureShape {
         burrs: Vec::new(),
         ..shaped.clone()
     };
-    let p_plain = aperture_field_shaped(&grid, &plain, 0.0, None, 0.532, &mut buf);
-    let p = aperture_field_shaped(&grid, &shaped, 0.0, None, 0.532, &mut buf);
+    let p_plain = area(&plain);
+    let p = area(&shaped);
     let disc = std::f64::consts::PI * a * a;
     assert!(
         (p_disc - disc).abs() < 1e-4 * disc,
