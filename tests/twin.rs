@@ -30,8 +30,9 @@ fn fab(l: &Library, e: ProcessError) -> Library {
 /// One etalon period of the cover later, at the design wavelength and normal incidence, the
 /// film reflects as it did (round trip 2 pi) and transmits every post with the same extra
 /// phase, so every post's power transmission and phase relative to post 0 are as nominal;
-/// and with no bias the post layer's tables are the nominal ones bit for bit (same solves at
-/// the same harmonic counts).
+/// and with no bias the post layer's tables are the nominal ones (same solves at the same
+/// harmonic counts): the reflections bit for bit, the transmissions, rotated by the
+/// re-solved phase reference, to 1e-12.
 #[test]
 fn no_bias_reproduces_the_layer_and_one_cover_period_the_transmission() {
     let l = nominal();
@@ -56,9 +57,11 @@ fn no_bias_reproduces_the_layer_and_one_cover_period_the_transmission() {
     let (ln, lf) = (l.layer.as_ref().unwrap(), f.layer.as_ref().unwrap());
     for p in 0..l.posts.len() {
         for a in 0..l.table.angles_deg.len() {
-            assert_eq!(
-                ln.t_te[p][iw][a], lf.t_te[p][0][a],
-                "t_te post {p} angle {a}"
+            // t is rotated by the phase reference, re-solved here: equal to rounding.
+            let (x, y) = (ln.t_te[p][iw][a], lf.t_te[p][0][a]);
+            assert!(
+                (x[0] - y[0]).abs() < 1e-12 && (x[1] - y[1]).abs() < 1e-12,
+                "t_te post {p} angle {a}: {x:?} against {y:?}"
             );
             assert_eq!(
                 ln.r_tm[p][iw][a], lf.r_tm[p][0][a],
