@@ -566,23 +566,19 @@ pub fn render(
     })
 }
 
-/// Write `capture.png`, `capture.npy` and `render.json` into `dir` (each atomically).
-pub fn write(
-    capture: &Capture,
-    bits: u32,
-    dir: &std::path::Path,
-) -> Result<Vec<std::path::PathBuf>> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let m = capture.pixels as u32;
+/// A capture's digital numbers (`n x n` per channel) as an RGB PNG: 16 bits as they are, or
+/// 8 bits (values above 255 clipped).
+pub fn capture_png(dn: &[Vec<u16>; 3], n: usize, bits: u32) -> Result<Vec<u8>> {
+    let m = n as u32;
     let mut png = Vec::new();
-    let px = |i: usize| [capture.dn[0][i], capture.dn[1][i], capture.dn[2][i]];
+    let px = |i: usize| [dn[0][i], dn[1][i], dn[2][i]];
     let encoded = if bits == 16 {
-        let buf: Vec<u16> = (0..capture.pixels * capture.pixels).flat_map(px).collect();
+        let buf: Vec<u16> = (0..n * n).flat_map(px).collect();
         image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(m, m, buf)
             .expect("sized")
             .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
     } else {
-        let buf: Vec<u8> = (0..capture.pixels * capture.pixels)
+        let buf: Vec<u8> = (0..n * n)
             .flat_map(|i| px(i).map(|v| v.min(255) as u8))
             .collect();
         image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(m, m, buf)
@@ -590,6 +586,17 @@ pub fn write(
             .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
     };
     encoded.map_err(|e| Error::numerical("render", format!("PNG encoding: {e}")))?;
+    Ok(png)
+}
+
+/// Write `capture.png`, `capture.npy` and `render.json` into `dir` (each atomically).
+pub fn write(
+    capture: &Capture,
+    bits: u32,
+    dir: &std::path::Path,
+) -> Result<Vec<std::path::PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let png = capture_png(&capture.dn, capture.pixels, bits)?;
     let png_path = dir.join("capture.png");
     crate::io::write_atomic(&png_path, &png)?;
     let n = capture.pixels;

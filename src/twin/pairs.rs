@@ -18,6 +18,7 @@ use crate::learned::frames::{self, FrameSet};
 use crate::learned::scenes::DeadLeaves;
 use crate::progress::Progress;
 use crate::render::bank::Bank;
+use crate::render::capture_png;
 use crate::render::scene::Scene;
 use crate::render::RenderOptions;
 use crate::restore::predict::{load_scene, SceneSpec};
@@ -75,28 +76,6 @@ pub fn scenes(o: &TwinOptions, half_fov_deg: f64) -> Result<(Vec<Scene>, Vec<Sce
     Ok((train, held))
 }
 
-fn png(dn: &[Vec<u16>; 3], n: usize, bits: u32) -> Result<Vec<u8>> {
-    let mut out = Vec::new();
-    let m = n as u32;
-    let r = if bits == 16 {
-        let buf: Vec<u16> = (0..n * n)
-            .flat_map(|i| [dn[0][i], dn[1][i], dn[2][i]])
-            .collect();
-        image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(m, m, buf)
-            .expect("sized")
-            .write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png)
-    } else {
-        let buf: Vec<u8> = (0..n * n)
-            .flat_map(|i| [dn[0][i], dn[1][i], dn[2][i]].map(|v| v.min(255) as u8))
-            .collect();
-        image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(m, m, buf)
-            .expect("sized")
-            .write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png)
-    };
-    r.map_err(|e| Error::numerical("twin", format!("PNG encoding: {e}")))?;
-    Ok(out)
-}
-
 /// Write one pairs folder of `frames` (indices into `set`).
 #[allow(clippy::too_many_arguments)]
 fn write_folder(
@@ -120,13 +99,13 @@ fn write_folder(
             .map(|&f| (f as f64 * dpp).round().clamp(0.0, max_dn) as u16)
             .collect()
     });
-    crate::io::write_atomic(dir.join("white.png"), &png(&white, n, bits)?)?;
+    crate::io::write_atomic(dir.join("white.png"), &capture_png(&white, n, bits)?)?;
     let read = Normal::new(0.0, s.read_noise_e.max(0.0)).expect("finite read noise");
     let mut entries = Vec::new();
+    let e_per_power = dpp * s.full_well_e / max_dn;
     for (k, (&f, name)) in frames.iter().zip(names).enumerate() {
         let fr = &set.frames[f];
         let mut rng = rand::rngs::StdRng::seed_from_u64(seed.wrapping_mul(1_000_003) + k as u64);
-        let e_per_power = dpp * s.full_well_e / max_dn;
         let dn: [Vec<u16>; 3] = [0, 1, 2].map(|c| {
             fr.power[c]
                 .iter()
@@ -135,7 +114,7 @@ fn write_folder(
         });
         let cap = format!("p{k:03}_capture.png");
         let truth = format!("p{k:03}_truth.npy");
-        crate::io::write_atomic(dir.join(&cap), &png(&dn, n, bits)?)?;
+        crate::io::write_atomic(dir.join(&cap), &capture_png(&dn, n, bits)?)?;
         let data: Vec<f64> = (0..n * n)
             .flat_map(|i| [0, 1, 2].map(|c| fr.ideal[c][i] as f64))
             .collect();

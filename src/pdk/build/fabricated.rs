@@ -222,42 +222,9 @@ pub fn fabricated(
         .iter()
         .map(|&w| tables::film(&model, w))
         .collect::<Result<_>>()?;
-    let put = |t: &tables::Raw, r: c64| -> Vec<Vec<Vec<[f64; 2]>>> {
-        t.iter()
-            .map(|pw| {
-                pw.iter()
-                    .map(|wa| {
-                        wa.iter()
-                            .map(|&v| {
-                                let z = v * r;
-                                [z.re, z.im]
-                            })
-                            .collect()
-                    })
-                    .collect()
-            })
-            .collect()
-    };
-    let composed = |t: &tables::Raw, r: &tables::Raw, tm: bool| -> tables::Raw {
-        (0..np)
-            .map(|p| {
-                (0..nw)
-                    .map(|w| {
-                        (0..na)
-                            .map(|a| {
-                                let s_in = films[w].n_cover * angles[a].to_radians().sin();
-                                tables::compose(
-                                    &films[w], t[p][w][a], angles[a], r[p][w][a], s_in, tm,
-                                )
-                            })
-                            .collect()
-                    })
-                    .collect()
-            })
-            .collect()
-    };
-    let te = composed(&layer.t_te, &layer.r_te, false);
-    let tm = composed(&layer.t_tm, &layer.r_tm, true);
+    let order: Vec<usize> = (0..np).collect();
+    let put = |t: &tables::Raw, r: c64| tables::file_table(t, r, &order);
+    let tables::RawTables { te, tm } = tables::compose_layer(&layer, &films, &angles);
     let one = c64::new(1.0, 0.0);
     let posts = nominal
         .posts

@@ -91,11 +91,15 @@ pub fn choice(key: &str) -> Result<MaterialChoice> {
 pub fn load(key: &str, materials_dir: &Path) -> Result<(MaterialChoice, Material)> {
     let c = choice(key)?;
     let m = load_yml(materials_dir.join(c.file))?;
-    let m = match c.k_override {
+    Ok((c, modified(c, m)))
+}
+
+/// The choice's modification of its file's data (a replaced extinction coefficient).
+fn modified(c: MaterialChoice, m: Material) -> Material {
+    match c.k_override {
         Some(k) => m.with_k(k),
         None => m,
-    };
-    Ok((c, m))
+    }
 }
 
 /// The post material of `key` for a resolved PDK: from `dir/materials/` when the folder holds
@@ -118,9 +122,5 @@ pub fn load_for(key: &str, dir: &Path) -> Result<(MaterialChoice, Material)> {
             &format!("{} {}", crate::pdk::builtin::LABEL, c.file),
         )?
     };
-    let m = match c.k_override {
-        Some(k) => m.with_k(k),
-        None => m,
-    };
-    Ok((c, m))
+    Ok((c, modified(c, m)))
 }

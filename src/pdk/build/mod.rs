@@ -220,33 +220,8 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
         .iter()
         .map(|&w| tables::film(&model, w))
         .collect::<Result<_>>()?;
-    let composed_of = |layer: &tables::LayerRaw| -> tables::RawTables {
-        let composed = |t: &tables::Raw, r: &tables::Raw, tm: bool| -> tables::Raw {
-            t.iter()
-                .zip(r)
-                .map(|(tp, rp)| {
-                    tp.iter()
-                        .zip(rp)
-                        .enumerate()
-                        .map(|(w, (tw, rw))| {
-                            tw.iter()
-                                .zip(rw)
-                                .zip(&options.angles_deg)
-                                .map(|((&t, &r), &a)| {
-                                    let s_in = films[w].n_cover * a.to_radians().sin();
-                                    tables::compose(&films[w], t, a, r, s_in, tm)
-                                })
-                                .collect()
-                        })
-                        .collect()
-                })
-                .collect()
-        };
-        tables::RawTables {
-            te: composed(&layer.t_te, &layer.r_te, false),
-            tm: composed(&layer.t_tm, &layer.r_tm, true),
-        }
-    };
+    let composed_of =
+        |layer: &tables::LayerRaw| tables::compose_layer(layer, &films, &options.angles_deg);
     // The composition is checked at the base count, where the whole stack is solved too.
     let raw_base = composed_of(&base);
     let (layer, convergence) = refine::climb(
@@ -320,23 +295,7 @@ pub fn build(pdk_dir: &Path, options: &BuildOptions, progress: &Progress) -> Res
         key(a).total_cmp(&key(b))
     });
     // A raw table as the file holds it: rotated by `r`, `[re, im]`, posts in `order`.
-    let put = |t: &tables::Raw, r: c64| -> Vec<Vec<Vec<[f64; 2]>>> {
-        order
-            .iter()
-            .map(|&i| {
-                t[i].iter()
-                    .map(|a| {
-                        a.iter()
-                            .map(|&v| {
-                                let z = v * r;
-                                [z.re, z.im]
-                            })
-                            .collect()
-                    })
-                    .collect()
-            })
-            .collect()
-    };
+    let put = |t: &tables::Raw, r: c64| tables::file_table(t, r, &order);
     let one = c64::new(1.0, 0.0);
     // t is referenced like the table; r is the layer's own reflection, unrotated.
     let layer_tables = super::LayerTables {

@@ -215,3 +215,53 @@ pub fn compose(
     let a = incoming(t, n, s_in, tm) * film.factor(r_out, s_out, tm);
     c64::new(a.re, a.im)
 }
+
+/// The uniform array's response of a layer table: every entry composed with its wavelength's
+/// film (`films[w]`), leaving at the incident direction (`s_out = s_in`).
+pub fn compose_layer(layer: &LayerRaw, films: &[ExitFilm], angles_deg: &[f64]) -> RawTables {
+    let composed = |t: &Raw, r: &Raw, tm: bool| -> Raw {
+        t.iter()
+            .zip(r)
+            .map(|(tp, rp)| {
+                tp.iter()
+                    .zip(rp)
+                    .enumerate()
+                    .map(|(w, (tw, rw))| {
+                        tw.iter()
+                            .zip(rw)
+                            .zip(angles_deg)
+                            .map(|((&t, &r), &a)| {
+                                let s_in = films[w].n_cover * a.to_radians().sin();
+                                compose(&films[w], t, a, r, s_in, tm)
+                            })
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    RawTables {
+        te: composed(&layer.t_te, &layer.r_te, false),
+        tm: composed(&layer.t_tm, &layer.r_tm, true),
+    }
+}
+
+/// A raw table as the library file holds it: posts in `order`, each entry rotated by `r`,
+/// as `[re, im]`.
+pub fn file_table(t: &Raw, r: c64, order: &[usize]) -> Vec<Vec<Vec<[f64; 2]>>> {
+    order
+        .iter()
+        .map(|&i| {
+            t[i].iter()
+                .map(|a| {
+                    a.iter()
+                        .map(|&v| {
+                            let z = v * r;
+                            [z.re, z.im]
+                        })
+                        .collect()
+                })
+                .collect()
+        })
+        .collect()
+}
