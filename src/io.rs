@@ -220,3 +220,32 @@ pub mod names {
     pub const VERIFY_MD: &str = "verify.md";
     pub const RUN_JSON: &str = "run.json";
 }
+
+/// sha256 over a folder's files (recursively, in sorted relative-path order, each path and its
+/// contents' sha256): any file added, removed, renamed or changed changes it. `None` when the
+/// folder or a file in it cannot be read.
+pub fn tree_sha256(dir: &Path) -> Option<String> {
+    fn walk(root: &Path, dir: &Path, out: &mut Vec<(String, String)>) -> Option<()> {
+        for e in std::fs::read_dir(dir).ok()? {
+            let p = e.ok()?.path();
+            if p.is_dir() {
+                walk(root, &p, out)?;
+            } else {
+                let rel = p.strip_prefix(root).ok()?.to_string_lossy().into_owned();
+                out.push((rel, sha256_file(&p)?));
+            }
+        }
+        Some(())
+    }
+    let mut files = Vec::new();
+    walk(dir, dir, &mut files)?;
+    files.sort();
+    let mut text = String::new();
+    for (p, s) in files {
+        text.push_str(&p);
+        text.push('\0');
+        text.push_str(&s);
+        text.push('\n');
+    }
+    Some(sha256_hex(text.as_bytes()))
+}

@@ -9,8 +9,9 @@
 //! On disk, under `out/<stem>/twin/`: `library_fabricated.json` (the library as fabricated),
 //! `backsim/` (the twin's PSF bank, the masks through it), `frames/` (its renders before
 //! noise), `pairs/` and `held_out/` (pairs folders), and `twin.json` (the error model, the
-//! sha256 of every input, and the figures of the twin against the nominal bank). Steps whose
-//! recorded inputs match are reused; anything else is recomputed.
+//! sha256 of every input and of every file of the bank, and the figures of the twin against
+//! the nominal bank). The bank is reused only when its recorded inputs and every one of its
+//! files match; anything else is recomputed.
 //!
 //! An orchestrator like [`crate::pipeline`]: it may call the stages it composes (pdk build's
 //! RCWA, backsim, render, the learned restorer's frames).
@@ -58,6 +59,9 @@ pub struct TwinRecord {
     pub model: serde_json::Value,
     pub inputs: serde_json::Value,
     pub bank_mtf_sha256: String,
+    /// Every file of the twin's bank ([`crate::io::tree_sha256`]): a PSF edited after the
+    /// twin wrote it is not trusted.
+    pub bank_tree_sha256: String,
     /// Per field at the first wavelength: (field deg, nominal Strehl, twin Strehl, nominal
     /// efficiency, twin efficiency).
     pub figures: Vec<[f64; 5]>,
@@ -107,6 +111,7 @@ pub fn bank(
             if r.model == model_json
                 && r.inputs == inputs
                 && r.bank_mtf_sha256 == sha(&bank_dir.join("mtf.json"))
+                && Some(&r.bank_tree_sha256) == crate::io::tree_sha256(&bank_dir).as_ref()
             {
                 return Ok((r, bank_dir));
             }
@@ -168,6 +173,7 @@ pub fn bank(
         model: model_json,
         inputs,
         bank_mtf_sha256: sha(&bank_dir.join("mtf.json")),
+        bank_tree_sha256: crate::io::tree_sha256(&bank_dir).unwrap_or_default(),
         figures,
         aperture_area_ratio: shape.area_um2() / (std::f64::consts::PI * radius * radius),
     };
