@@ -36,6 +36,8 @@ struct Row {
     contrast_centre: Option<f64>,
     contrast_edge: Option<f64>,
     seconds_per_pair: f64,
+    /// Networks: one 540 x 540 RGB inference (the seed's capture size), seconds, best of 3.
+    seconds_540: Option<f64>,
     per_pair: Vec<Quality>,
 }
 
@@ -53,6 +55,7 @@ fn summarise(method: &str, qs: Vec<Quality>, seconds: f64) -> Row {
         contrast_centre: bars.and_then(|q| mean3(q.contrast_centre)),
         contrast_edge: bars.and_then(|q| mean3(q.contrast_edge)),
         seconds_per_pair: seconds / k,
+        seconds_540: None,
         per_pair: qs,
     }
 }
@@ -165,7 +168,7 @@ fn main() -> metafab::Result<()> {
     let d = train::device();
     for (name, dir, plain) in &nets {
         let state: serde_json::Value =
-            serde_json::from_str(&metafab::io::read_text(&dir.join("state.json"))?)
+            serde_json::from_str(&metafab::io::read_text(dir.join("state.json"))?)
                 .expect("state.json");
         let width = state
             .pointer("/options/net/width")
@@ -186,7 +189,24 @@ fn main() -> metafab::Result<()> {
             let r = infer::restore_image(&net, &p.input, n, &d);
             qs.push(l.measure(&f64s(&r), &f64s(&p.truth), n)?);
         }
-        rows.push(summarise(name, qs, t0.elapsed().as_secs_f64()));
+        let mut row = summarise(name, qs, t0.elapsed().as_secs_f64());
+        // The centre 540 x 540 of the first pair (or all of it when smaller).
+        let s = n.min(540);
+        let o = (n - s) / 2;
+        let crop: [Vec<f32>; 3] = [0, 1, 2].map(|c| {
+            (0..s * s)
+                .map(|i| held.pairs[0].input[c][(o + i / s) * n + o + i % s])
+                .collect()
+        });
+        let best = (0..3)
+            .map(|_| {
+                let t = Instant::now();
+                let _ = infer::restore_image(&net, &crop, s, &d);
+                t.elapsed().as_secs_f64()
+            })
+            .fold(f64::INFINITY, f64::min);
+        row.seconds_540 = Some(best);
+        rows.push(row);
     }
     let best_classical = rows[1..=Method::ALL.len()]
         .iter()
@@ -200,12 +220,12 @@ fn main() -> metafab::Result<()> {
          restorers use the nominal bank (what the masks' user knows); networks take the capture \
          flat-fielded by the twin's white field. Means over the pairs; contrast on the bar \
          target, mean over R, G, B.\n\n\
-         | method | PSNR dB | SSIM | contrast centre | contrast edge | s per pair |\n|---|---|---|---|---|---|\n",
+         | method | PSNR dB | SSIM | contrast centre | contrast edge | s per pair | s per 540^2 |\n|---|---|---|---|---|---|---|\n",
     );
     let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
     for r in &rows {
         md.push_str(&format!(
-            "| {}{} | {:.2} | {:.4} | {} | {} | {:.2} |\n",
+            "| {}{} | {:.2} | {:.4} | {} | {} | {:.2} | {} |\n",
             r.method,
             if r.method == best_classical {
                 " (best classical)"
@@ -216,7 +236,8 @@ fn main() -> metafab::Result<()> {
             r.ssim,
             f(r.contrast_centre),
             f(r.contrast_edge),
-            r.seconds_per_pair
+            r.seconds_per_pair,
+            r.seconds_540.map_or("-".to_string(), |x| format!("{x:.2}"))
         ));
     }
     print!("{md}");

@@ -168,7 +168,7 @@ pub fn write(
         .iter()
         .flat_map(|c| c.iter().copied())
         .fold(0f32, f32::max) as f64;
-    if !(fmax > 0.0) {
+    if fmax.is_nan() || fmax <= 0.0 {
         return Err(Error::numerical("twin", "the white scene renders dark"));
     }
     let dpp = s.exposure * max_dn / fmax;

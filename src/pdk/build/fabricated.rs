@@ -154,7 +154,9 @@ pub fn fabricated(
             .map_or(nominal.harmonics, |c| c.harmonics[p][iw_nominal[w]][a])
     };
     let (np, nw, na) = (ds.len(), wls.len(), angles.len());
-    let mut by_count: Vec<(usize, Vec<(usize, usize, usize)>)> = Vec::new();
+    // (harmonic count, the (post, wavelength, angle) entries solved at it).
+    type Entries = Vec<(usize, usize, usize)>;
+    let mut by_count: Vec<(usize, Entries)> = Vec::new();
     for w in 0..nw {
         for a in 0..na {
             for p in 0..np {
