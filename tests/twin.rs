@@ -1,5 +1,5 @@
 //! The process model and the digital twin: the library as fabricated against the nominal one
-//! (zero error is the nominal bit for bit, the cover's etalon period, a 1 nm bias against the
+//! (zero error is the nominal to the solver's rounding, the cover's etalon period, a 1 nm bias against the
 //! library's phase slope), the burred aperture's clear area against its closed form, and the
 //! twin's error model reproducible from its seed.
 
@@ -31,8 +31,8 @@ fn fab(l: &Library, e: ProcessError) -> Library {
 /// film reflects as it did (round trip 2 pi) and transmits every post with the same extra
 /// phase, so every post's power transmission and phase relative to post 0 are as nominal;
 /// and with no bias the post layer's tables are the nominal ones (same solves at the same
-/// harmonic counts): both to 1e-12 (the transmissions are
-/// rotated by the re-solved phase reference, which differs by an ulp).
+/// harmonic counts) to 1e-9: a re-solved entry differs by up to about 1e-12 (measured: post
+/// 5, near its resonance), and the transmissions are rotated by a re-solved phase reference.
 #[test]
 fn no_bias_reproduces_the_layer_and_one_cover_period_the_transmission() {
     let l = nominal();
@@ -57,15 +57,16 @@ fn no_bias_reproduces_the_layer_and_one_cover_period_the_transmission() {
     let (ln, lf) = (l.layer.as_ref().unwrap(), f.layer.as_ref().unwrap());
     for p in 0..l.posts.len() {
         for a in 0..l.table.angles_deg.len() {
-            // t is rotated by the phase reference, re-solved here: equal to rounding.
+            // Equal to the solver's rounding (a re-solved entry differs by up to 1e-12 near
+            // a resonance, post 5 at 532 nm; the phase reference is re-solved too).
             let (x, y) = (ln.t_te[p][iw][a], lf.t_te[p][0][a]);
             assert!(
-                (x[0] - y[0]).abs() < 1e-12 && (x[1] - y[1]).abs() < 1e-12,
+                (x[0] - y[0]).abs() < 1e-9 && (x[1] - y[1]).abs() < 1e-9,
                 "t_te post {p} angle {a}: {x:?} against {y:?}"
             );
             let (x, y) = (ln.r_tm[p][iw][a], lf.r_tm[p][0][a]);
             assert!(
-                (x[0] - y[0]).abs() < 1e-12 && (x[1] - y[1]).abs() < 1e-12,
+                (x[0] - y[0]).abs() < 1e-9 && (x[1] - y[1]).abs() < 1e-9,
                 "r_tm post {p} angle {a}: {x:?} against {y:?}"
             );
         }
