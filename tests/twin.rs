@@ -1,6 +1,6 @@
 //! The process model and the digital twin: the library as fabricated against the nominal one
-//! (zero error is the nominal to the solver's rounding, the cover's etalon period, a 1 nm bias against the
-//! library's phase slope), the burred aperture's clear area against its closed form, and the
+//! (zero error is the nominal to the solver's rounding, the cover's etalon period, a 1 nm
+//! bias against the library's phase slope), the burred aperture's clear area against its closed form, and the
 //! twin's error model reproducible from its seed.
 
 use metafab::backsim::propagate::Grid;

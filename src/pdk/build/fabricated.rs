@@ -8,7 +8,7 @@
 //!
 //! * every entry is solved at the harmonic count the nominal library converged it at (its
 //!   `convergence.harmonics`, else the library's count), so a zero error model reproduces the
-//!   nominal tables bit for bit;
+//!   nominal tables to the solver's rounding (1e-12 measured, 1e-9 tested);
 //! * the wavelength axis is the nominal one's points that bracket the wavelengths asked for
 //!   (and the design wavelength), so interpolating the result at those wavelengths is the
 //!   same bilinear rule as the nominal library's;
