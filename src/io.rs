@@ -109,6 +109,12 @@ pub fn read_text(path: impl AsRef<Path>) -> Result<String> {
     })
 }
 
+/// For `#[serde(skip_serializing_if = "crate::io::is_zero")]`: a field that is absent at its
+/// default of zero, so reports written before it existed keep their bytes.
+pub fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
 /// Lower-case hex SHA-256 of `bytes`.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     use sha2::{Digest, Sha256};

@@ -824,3 +824,158 @@ fn the_masks_read_back_hold_the_post_layout_chose_at_every_site() {
         assert!(a == b, "{sym}: fill differs");
     }
 }
+
+/// `metafab verify RECIPE --out OUT --pdk PDK --json`: exit code and summary.
+fn run_verify(d: &Path, recipe: &Path, out: &Path, pdk: &Path) -> (Option<i32>, String) {
+    let o = metafab(
+        d,
+        &[
+            "--quiet",
+            "verify",
+            recipe.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--pdk",
+            pdk.to_str().unwrap(),
+        ],
+    );
+    (o.status.code(), String::from_utf8_lossy(&o.stderr).into())
+}
+
+/// The committed rules with their (zero) `[bias]` table replaced by `table`.
+fn with_bias(rules: &str, table: &str) -> String {
+    let zero = "target_nm = [60.0, 190.0]\nbias_nm = [0.0, 0.0]";
+    assert!(
+        rules.contains(zero),
+        "the committed rules carry a zero bias table"
+    );
+    rules.replacen(zero, table, 1)
+}
+
+#[test]
+fn a_mask_bias_is_drawn_by_layout_and_undone_by_verify() {
+    // A size-dependent bias (2 nm at 50 nm, 8 nm at 200 nm, linear): layout draws every post
+    // at its target plus the bias; verify, reading the same rules, finds every post matched
+    // with a diameter error of the polygon's alone, and the same phase error as the unbiased
+    // masks. The biased masks checked against unbiased rules are not this PDK's (3.2 to 7.2 nm
+    // off, beyond the 3 nm match tolerance): verify fails.
+    let bias = |t: f64| 2.0 + 6.0 * (t - 50.0) / 150.0;
+    let mut rms = Vec::new();
+    let dirs = [tempdir(), tempdir()];
+    for (run, dir) in dirs.iter().enumerate() {
+        let d = dir.path();
+        let pdk = test_pdk(d);
+        if run == 1 {
+            let rules = std::fs::read_to_string(pdk.join("rules.toml")).unwrap();
+            let table = "target_nm = [50.0, 200.0]\nbias_nm = [2.0, 8.0]";
+            std::fs::write(pdk.join("rules.toml"), with_bias(&rules, table)).unwrap();
+        }
+        design_json(&d.join("o"), 30.0, true);
+        let recipe = small_recipe(d, &[]);
+        let rep = run_layout(d, &recipe, &d.join("o"), &[]);
+        let lib = gds21::GdsLibrary::load(d.join("o/metasurface.gds")).unwrap();
+        for (k, cell) in rep["post_cells"].as_array().unwrap().iter().enumerate() {
+            let t = cell["diameter_um"].as_f64().unwrap() * 1000.0;
+            let b = if run == 1 { bias(t) } else { 0.0 };
+            assert!(
+                (cell["bias_nm"].as_f64().unwrap_or(0.0) - b).abs() < 1e-9,
+                "P{k}"
+            );
+            assert_eq!(cell.get("bias_nm").is_some(), run == 1, "absent when zero");
+            let Some(s) = lib.structs.iter().find(|s| s.name == format!("P{k}")) else {
+                continue;
+            };
+            let gds21::GdsElement::GdsBoundary(poly) = &s.elems[0] else {
+                panic!("post cell without boundary")
+            };
+            let v: Vec<(i64, i64)> = poly.xy[..32]
+                .iter()
+                .map(|p| (p.x as i64, p.y as i64))
+                .collect();
+            let d_eq = 2.0 * (area2(&v) as f64 / 2.0 / std::f64::consts::PI).sqrt();
+            assert!(
+                (d_eq - (t + b)).abs() < 0.3,
+                "P{k}: drawn {d_eq} nm, want {}",
+                t + b
+            );
+        }
+        let (code, err) = run_verify(d, &recipe, &d.join("o"), &pdk);
+        assert_eq!(code, Some(0), "{err}");
+        let drc: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("o/drc.json")).unwrap()).unwrap();
+        for s in drc["shapes"].as_array().unwrap() {
+            let t = s["library_diameter_nm"].as_f64().unwrap();
+            let b = if run == 1 { bias(t) } else { 0.0 };
+            assert!(
+                (s["bias_nm"].as_f64().unwrap_or(0.0) - b).abs() < 1e-9,
+                "{s}"
+            );
+            assert!(s["diameter_error_nm"].as_f64().unwrap().abs() < 0.3, "{s}");
+        }
+        let pe: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("o/phase_error.json")).unwrap())
+                .unwrap();
+        assert_eq!(pe["posts_unmatched"], 0);
+        rms.push(pe["rms_rad"].as_f64().unwrap());
+    }
+    // The polygons differ by their snapping only (a few hundredths of a nm, x dphase/dd).
+    assert!((rms[0] - rms[1]).abs() < 2e-3, "phase error rms {rms:?}");
+    // The biased masks against the unbiased rules.
+    let (biased, plain) = (dirs[1].path(), dirs[0].path());
+    let (code, err) = run_verify(
+        biased,
+        &biased.join("small.toml"),
+        &biased.join("o"),
+        &plain.join("pdk"),
+    );
+    assert_eq!(code, Some(3), "{err}");
+}
+
+#[test]
+fn a_bias_table_that_breaks_the_posts_is_a_one_line_error() {
+    let dir = tempdir();
+    let d = dir.path();
+    let pdk = test_pdk(d);
+    let rules = std::fs::read_to_string(pdk.join("rules.toml")).unwrap();
+    design_json(&d.join("o"), 30.0, false);
+    let recipe = small_recipe(d, &[]);
+    for (table, want) in [
+        (
+            "target_nm = [50.0]\nbias_nm = [1.0, 2.0]",
+            "the same number",
+        ),
+        (
+            "target_nm = [90.0, 80.0]\nbias_nm = [1.0, 2.0]",
+            "bias.target_nm[1]",
+        ),
+        ("target_nm = [80.0]\nbias_nm = [60.0]", "bias.bias_nm[0]"),
+        ("target_nm = [80.0]\nbias_nm = [nan]", "bias.bias_nm[0]"),
+        // Post 0 (80 nm) drawn at 96.6 nm lands within 1 nm of post 1 (96.7 nm).
+        (
+            "target_nm = [80.0, 96.7]\nbias_nm = [16.6, 0.0]",
+            "at least 1 nm apart",
+        ),
+    ] {
+        std::fs::write(pdk.join("rules.toml"), with_bias(&rules, table)).unwrap();
+        let o = metafab(
+            d,
+            &[
+                "--quiet",
+                "layout",
+                recipe.to_str().unwrap(),
+                "--out",
+                d.join("o").to_str().unwrap(),
+                "--pdk",
+                pdk.to_str().unwrap(),
+            ],
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{table}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(
+            err.contains("rules.toml") && err.contains(want),
+            "{table}: {err}"
+        );
+        assert!(!d.join("o/metasurface.gds").exists());
+    }
+}

@@ -228,6 +228,10 @@ pub fn run(
         .map(|(k, p)| PostCellReport {
             cell: metasurface::post_cell_name(k),
             diameter_um: prep.pdk.library.posts[k].diameter_um,
+            bias_nm: prep
+                .pdk
+                .rules
+                .bias_nm(prep.pdk.library.posts[k].diameter_um * 1000.0),
             vertices: p.vertices.len(),
             equivalent_diameter_nm: nm(p.equivalent_diameter_dbu),
             diameter_error_nm: nm(p.diameter_error_dbu),

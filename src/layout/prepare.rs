@@ -106,8 +106,10 @@ pub fn prepare(
         ));
     }
     let mut posts = Vec::with_capacity(pdk.library.posts.len());
+    // Drawn = target + the rules' mask bias (the process brings it back to the target).
+    let drawn_nm = pdk.drawn_diameters_nm();
     for (k, post) in pdk.library.posts.iter().enumerate() {
-        let d_dbu = post.diameter_um * 1000.0 / dbu_nm as f64;
+        let d_dbu = drawn_nm[k] / dbu_nm as f64;
         let poly = PostPolygon::new(d_dbu, pdk.rules.post_vertices)?;
         if 2 * poly.half_extent_dbu >= pitch_dbu {
             return Err(Error::input(

@@ -18,7 +18,11 @@ pub struct FileEntry {
 #[derive(Debug, Clone, Serialize)]
 pub struct PostCellReport {
     pub cell: String,
+    /// The library's (target) diameter.
     pub diameter_um: f64,
+    /// Mask bias (nm): the cell draws `diameter_um` + this (absent when zero).
+    #[serde(skip_serializing_if = "crate::io::is_zero")]
+    pub bias_nm: f64,
     pub vertices: usize,
     pub equivalent_diameter_nm: f64,
     /// Equivalent minus drawn diameter (nm).

@@ -146,9 +146,43 @@ pub struct Net {
     out: Conv2d,
 }
 
+/// Serialises every draw from the backend's generator. burn initialises parameters lazily, at
+/// first use, from one process-wide generator: two networks built on two threads (the tests
+/// run in parallel) would interleave their draws, and a seeded network would depend on what
+/// else ran. Holding this lock, a network is seeded, built and materialised in one piece.
+static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Touches every float parameter, so its lazy initialiser runs now, in field order (the order
+/// the first forward pass would use them).
+struct Materialise;
+
+impl burn::module::ModuleVisitor for Materialise {
+    fn visit_float<const D: usize>(&mut self, p: &burn::module::Param<Tensor<D>>) {
+        let _ = p.val();
+    }
+}
+
 impl Net {
-    /// A network of shape `cfg`, initialised from the device's seeded generator.
+    /// A network of shape `cfg`, its weights drawn now from the backend's generator seeded by
+    /// `seed`: the same weights whatever other threads do.
+    pub fn seeded(cfg: &NetConfig, d: &Device, seed: u64) -> Self {
+        let _g = INIT.lock().unwrap_or_else(|e| e.into_inner());
+        d.seed(seed);
+        let n = Self::build(cfg, d);
+        n.visit(&mut Materialise);
+        n
+    }
+
+    /// A network of shape `cfg`, its weights drawn now from the backend's generator in
+    /// whatever state it is (for loading weights into, or a throwaway network).
     pub fn new(cfg: &NetConfig, d: &Device) -> Self {
+        let _g = INIT.lock().unwrap_or_else(|e| e.into_inner());
+        let n = Self::build(cfg, d);
+        n.visit(&mut Materialise);
+        n
+    }
+
+    fn build(cfg: &NetConfig, d: &Device) -> Self {
         let c = cfg.width;
         Net {
             e1a: conv3(IN_CHANNELS, c, d),
@@ -184,5 +218,42 @@ impl Net {
         let d1 = Tensor::cat(vec![self.u1.forward(d2), e1], 1);
         let d1 = g(&self.c1b, g(&self.c1a, d1));
         rgb + self.out.forward(d1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`Net::seeded`] draws every weight at once, in field order; before it, burn drew them
+    /// lazily at the first forward pass. The two orders must give the same weights, or the
+    /// committed weights (trained before) would no longer follow from their command and seed.
+    #[test]
+    fn materialising_draws_what_the_first_forward_pass_drew() {
+        for attention in [true, false] {
+            let cfg = NetConfig {
+                width: 4,
+                attention,
+            };
+            let d = crate::learned::train::device();
+            let a = Net::seeded(&cfg, &d, 11);
+            let _g = INIT.lock().unwrap();
+            d.seed(11);
+            let b = Net::build(&cfg, &d);
+            let _ = b.forward(Tensor::zeros([1, IN_CHANNELS, 32, 32], &d));
+            drop(_g);
+            struct C(Vec<u32>);
+            impl burn::module::ModuleVisitor for C {
+                fn visit_float<const D: usize>(&mut self, p: &burn::module::Param<Tensor<D>>) {
+                    let v: Vec<f32> = p.val().into_data().try_to_vec::<f32>().unwrap();
+                    self.0.extend(v.iter().map(|x| x.to_bits()));
+                }
+            }
+            let (mut ca, mut cb) = (C(vec![]), C(vec![]));
+            a.visit(&mut ca);
+            b.visit(&mut cb);
+            assert!(ca.0.len() > 100);
+            assert_eq!(ca.0, cb.0, "attention {attention}");
+        }
     }
 }

@@ -1,7 +1,9 @@
 //! Training: Adam on the masked Charbonnier loss sqrt((y - t)^2 + eps^2) (eps 1e-3, Uformer's),
 //! over batches drawn from stage 1's frames or stage 2's pairs, checkpointed and resumable.
 //!
-//! Determinism: the network is initialised from the device's generator seeded by `seed`, and
+//! Determinism: the network is initialised from the device's generator seeded by `seed` (all
+//! its weights drawn at once under a process-wide lock, [`Net::seeded`], so other threads'
+//! networks cannot interleave their draws), and
 //! step k's batch from its own generator seeded by (seed, k), so a run killed at step k and
 //! resumed from its checkpoint draws the same batches as one that was not: with the weights
 //! and Adam's moments restored bit for bit, it ends with the same weights (tested).
@@ -183,7 +185,6 @@ pub fn train(
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let t0 = Instant::now();
     let dev = device().autodiff();
-    dev.seed(o.seed);
     let wpath = dir.join("weights.bpk");
     let opath = dir.join("optimizer.bpk");
     let spath = dir.join("state.json");
@@ -193,7 +194,7 @@ pub fn train(
         .with_beta_2(0.999)
         .with_epsilon(1e-8)
         .init();
-    let mut net = Net::new(&o.net, &dev);
+    let mut net = Net::seeded(&o.net, &dev, o.seed);
     let mut state = State {
         options: o.clone(),
         data: fingerprint.to_string(),

@@ -160,7 +160,7 @@ pub fn place_posts(
     let shapes = ShapeTable::build(
         &lib,
         (l.layer, l.datatype),
-        &pdk.library,
+        &pdk.drawn_diameters_nm(),
         pdk.rules.post_vertices as usize,
         opts.library_match_tol_nm,
         dbu_nm,

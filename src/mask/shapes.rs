@@ -6,13 +6,13 @@
 
 use crate::gds::read::GdsLibrary;
 use crate::mask::geometry::{self as geo, P};
-use crate::pdk::Library;
 use std::collections::HashMap;
 
 /// Why a shape matches no library post.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Match {
-    /// Library post index and diameter error (nm, drawn - library).
+    /// Library post index and diameter error (nm: as drawn in the file minus the post's drawn
+    /// diameter, its target plus the mask bias).
     Post(usize, f64),
     /// Not a post-like polygon or no diameter within tolerance; the reason.
     None(String),
@@ -54,9 +54,11 @@ pub fn measure(verts: &[P], dbu_nm: f64) -> (f64, P, f64, bool, f64) {
     (a, c, w, cv, d)
 }
 
-/// Match a measured post to the library.
+/// Match a measured post to the library: to the post whose drawn diameter (`drawn_nm`, the
+/// library's targets plus the mask bias, [`crate::pdk::Pdk::drawn_diameters_nm`]) is nearest,
+/// with the error measured from that drawn diameter.
 pub fn match_library(
-    lib: &Library,
+    drawn_nm: &[f64],
     d_nm: f64,
     n: usize,
     convex: bool,
@@ -69,11 +71,10 @@ pub fn match_library(
             if convex { "" } else { ", not convex" }
         ));
     }
-    let best = lib
-        .posts
+    let best = drawn_nm
         .iter()
         .enumerate()
-        .map(|(k, p)| (k, d_nm - p.diameter_um * 1000.0))
+        .map(|(k, &p)| (k, d_nm - p))
         .min_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
     match best {
         Some((k, e)) if e.abs() <= tol_nm => Match::Post(k, e),
@@ -105,7 +106,7 @@ impl ShapeTable {
     pub fn build(
         gds: &GdsLibrary,
         posts_layer: (i16, i16),
-        lib: &Library,
+        drawn_nm: &[f64],
         post_vertices: usize,
         tol_nm: f64,
         dbu_nm: f64,
@@ -158,7 +159,8 @@ impl ShapeTable {
                 let reach = geo::circumradius(&verts, (0.0, 0.0));
                 let off = centroid.0.hypot(centroid.1);
                 let site_post = off <= lattice_tol && reach <= q as f64;
-                let matched = match_library(lib, d, verts.len(), convex, post_vertices, tol_nm);
+                let matched =
+                    match_library(drawn_nm, d, verts.len(), convex, post_vertices, tol_nm);
                 let id = shapes.len() as u32;
                 known.insert(key.clone(), id);
                 ids.push(id);

@@ -56,6 +56,18 @@ pub struct PdkRecord {
     pub rules_sha256: String,
 }
 
+/// Each library post's target diameter plus `rules`' mask bias (nm).
+pub fn drawn_diameters_nm(rules: &Rules, library: &Library) -> Vec<f64> {
+    library
+        .posts
+        .iter()
+        .map(|p| {
+            let t = p.diameter_um * 1000.0;
+            t + rules.bias_nm(t)
+        })
+        .collect()
+}
+
 impl Pdk {
     /// Load `dir/rules.toml` and the library it names as default (or `library`, a name such as
     /// `si_lowloss`, which reads `dir/library_<name>.json`).
@@ -65,6 +77,13 @@ impl Pdk {
             library,
             "given explicitly",
         )
+    }
+
+    /// The diameter the layout draws for each library post (nm): its target plus the rules'
+    /// mask bias. Verify matches the posts it reads against these, and measures each post's
+    /// diameter error from its drawn diameter (undoing the bias).
+    pub fn drawn_diameters_nm(&self) -> Vec<f64> {
+        drawn_diameters_nm(&self.rules, &self.library)
     }
 
     /// The record written into reports.

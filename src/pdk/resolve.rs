@@ -137,6 +137,7 @@ pub fn load_from(source: &PdkSource, library: Option<&str>, how: &str) -> Result
         }
     };
     let library = Library::parse(&text, &file)?;
+    check_drawn(&rules, &library, &dir.join("rules.toml"))?;
     Ok(Pdk {
         library_sha256: crate::io::sha256_hex(text.as_bytes()),
         rules_sha256: crate::io::sha256_hex(rules_text.as_bytes()),
@@ -148,6 +149,37 @@ pub fn load_from(source: &PdkSource, library: Option<&str>, how: &str) -> Result
         rules,
         library,
     })
+}
+
+/// With the mask bias applied, every post must still be drawn (> 0 nm, narrower than the
+/// pitch) and tell from the others by at least 1 nm: the masks are read back by matching each
+/// drawn diameter to its post.
+fn check_drawn(rules: &Rules, library: &Library, rules_path: &Path) -> Result<()> {
+    let drawn = super::drawn_diameters_nm(rules, library);
+    let pitch_nm = library.cell.pitch_um * 1000.0;
+    for (k, &d) in drawn.iter().enumerate() {
+        if !(d > 0.0 && d < pitch_nm) {
+            return Err(Error::input(
+                rules_path,
+                "bias",
+                format!(
+                    "post {k} ({:.1} nm) would be drawn {d:.1} nm wide (allowed: > 0 and < the pitch {pitch_nm} nm)",
+                    library.posts[k].diameter_um * 1000.0
+                ),
+            ));
+        }
+        if let Some(j) = (0..k).find(|&j| (drawn[j] - d).abs() < 1.0) {
+            return Err(Error::input(
+                rules_path,
+                "bias",
+                format!(
+                    "posts {j} and {k} would be drawn {:.1} and {d:.1} nm wide (allowed: drawn diameters at least 1 nm apart, so the masks can be read back)",
+                    drawn[j]
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Library names a source holds.

@@ -32,6 +32,85 @@ pub struct StackRules {
     pub source: String,
 }
 
+/// The mask bias (`[bias]`): what the layout draws for a post the library tabulates at a
+/// target diameter, `drawn = target + bias(target)`, so that the process (EBL exposure and
+/// etch, which widen or narrow a feature by an amount that depends on its size) leaves the
+/// target. `bias(d)` is piecewise linear in `target_nm`, constant beyond its ends. Absent: no
+/// bias (drawn = target).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BiasRules {
+    /// Target (fabricated) diameters (nm), strictly increasing.
+    pub target_nm: Vec<f64>,
+    /// Drawn minus target diameter at each `target_nm` (nm).
+    pub bias_nm: Vec<f64>,
+    /// Where the table comes from (a process calibration, or "assumption: ...").
+    pub source: String,
+}
+
+/// Largest mask bias allowed (nm): beyond this a post is another post, not a corrected one.
+pub const MAX_BIAS_NM: f64 = 50.0;
+
+impl BiasRules {
+    /// `bias(target_nm)` (nm): linear between the table's points, constant beyond its ends.
+    pub fn at(&self, target_nm: f64) -> f64 {
+        let (t, b) = (&self.target_nm, &self.bias_nm);
+        let n = t.len();
+        if target_nm <= t[0] {
+            return b[0];
+        }
+        if target_nm >= t[n - 1] {
+            return b[n - 1];
+        }
+        let i = t.partition_point(|&x| x <= target_nm) - 1;
+        let f = (target_nm - t[i]) / (t[i + 1] - t[i]);
+        b[i] + f * (b[i + 1] - b[i])
+    }
+
+    fn check(&self, path: &Path) -> Result<()> {
+        let (t, b) = (&self.target_nm, &self.bias_nm);
+        if t.is_empty() || t.len() != b.len() {
+            return Err(Error::input(
+                path,
+                "bias",
+                format!(
+                    "target_nm has {} entries and bias_nm {} (allowed: the same number, at least 1)",
+                    t.len(),
+                    b.len()
+                ),
+            ));
+        }
+        for (k, w) in t.windows(2).enumerate() {
+            if !(w[1] > w[0]) {
+                return Err(Error::input(
+                    path,
+                    format!("bias.target_nm[{}]", k + 1),
+                    format!("{} after {} (allowed: strictly increasing)", w[1], w[0]),
+                ));
+            }
+        }
+        for (k, &v) in t.iter().enumerate() {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::input(
+                    path,
+                    format!("bias.target_nm[{k}]"),
+                    format!("{v} (allowed: a finite diameter > 0 nm)"),
+                ));
+            }
+        }
+        for (k, &v) in b.iter().enumerate() {
+            if !(v.is_finite() && v.abs() <= MAX_BIAS_NM) {
+                return Err(Error::input(
+                    path,
+                    format!("bias.bias_nm[{k}]"),
+                    format!("{v} (allowed: finite, -{MAX_BIAS_NM} to {MAX_BIAS_NM} nm)"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The angle weighting of the post selection.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -153,6 +232,9 @@ pub struct Rules {
     /// Alignment-mark design (defaults when the section is absent).
     #[serde(default)]
     pub marks: MarkRules,
+    /// The mask bias (`[bias]`; absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bias: Option<BiasRules>,
 }
 
 impl Rules {
@@ -222,7 +304,16 @@ impl Rules {
                 "the cross must fit inside the frame opening (cross_um < frame_um - 2 frame_width_um) and be wider than its arms",
             ));
         }
+        if let Some(b) = &rules.bias {
+            b.check(path)?;
+        }
         Ok(rules)
+    }
+
+    /// Drawn minus target diameter of a post whose target is `target_nm` (nm; 0 without a
+    /// `[bias]` table).
+    pub fn bias_nm(&self, target_nm: f64) -> f64 {
+        self.bias.as_ref().map_or(0.0, |b| b.at(target_nm))
     }
 
     /// The layer for `role`, or an input error naming the rules file.

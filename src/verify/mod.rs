@@ -177,11 +177,12 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     let mut f = Findings::new(opts.max_examples);
     let names: Vec<String> = lib.cells.iter().map(|c| c.name.clone()).collect();
     let r = &pdk.rules.rules;
+    let drawn_nm = pdk.drawn_diameters_nm();
     let post_rules = drc::posts::PostRules {
         min_feature_nm: r.min_feature_um * 1000.0,
         max_aspect: r.max_aspect_ratio,
         height_nm: pdk.library.cell.post_height_um * 1000.0,
-        library: &pdk.library,
+        drawn_nm: &drawn_nm,
         post_vertices: pv,
         match_tol_nm: opts.mask.library_match_tol_nm,
         grid_tol_dbu: opts.grid_tol_dbu,
@@ -326,7 +327,8 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     progress.inc(1);
 
     f.finish();
-    let shape_entries = report::shape_entries(&posts, &shapes, &names, &pdk.library, dbu_nm);
+    let shape_entries =
+        report::shape_entries(&posts, &shapes, &names, &pdk.library, &drawn_nm, dbu_nm);
     let (violations, warnings) = drc::entries(&f);
     let pass = violations.iter().all(|e| e.count == 0);
     let drc = drc::DrcReport {

@@ -17,6 +17,7 @@ pub fn shape_entries(
     shapes: &ShapeTable,
     names: &[String],
     lib: &Library,
+    drawn_nm: &[f64],
     dbu_nm: f64,
 ) -> Vec<ShapeEntry> {
     use rayon::prelude::*;
@@ -54,9 +55,10 @@ pub fn shape_entries(
         .enumerate()
         .map(|(k, s)| {
             let nv = s.verts.len();
-            let (lp, ld, ae, pe, se, de, ph, nm) = match &s.matched {
+            let (lp, ld, bias, ae, pe, se, de, ph, nm) = match &s.matched {
                 Match::Post(i, e) => {
-                    let d = lib.posts[*i].diameter_um * 1000.0 / dbu_nm;
+                    let target_nm = lib.posts[*i].diameter_um * 1000.0;
+                    let d = drawn_nm[*i] / dbu_nm;
                     let circle = std::f64::consts::PI * d * d / 4.0;
                     let rbar = s
                         .verts
@@ -68,7 +70,8 @@ pub fn shape_entries(
                         nv as f64 / 2.0 * rbar * rbar * (std::f64::consts::TAU / nv as f64).sin();
                     (
                         Some(*i),
-                        Some(d * dbu_nm),
+                        Some(target_nm),
+                        drawn_nm[*i] - target_nm,
                         Some(s.area / circle - 1.0),
                         Some(ideal / circle - 1.0),
                         Some((s.area - ideal) / circle),
@@ -77,7 +80,17 @@ pub fn shape_entries(
                         None,
                     )
                 }
-                Match::None(w) => (None, None, None, None, None, None, None, Some(w.clone())),
+                Match::None(w) => (
+                    None,
+                    None,
+                    0.0,
+                    None,
+                    None,
+                    None,
+                    None,
+                    None,
+                    Some(w.clone()),
+                ),
             };
             ShapeEntry {
                 cell: names[s.cell].clone(),
@@ -86,6 +99,7 @@ pub fn shape_entries(
                 diameter_nm: s.diameter_nm,
                 library_post: lp,
                 library_diameter_nm: ld,
+                bias_nm: bias,
                 area_error_rel: ae,
                 polygon_area_error_rel: pe,
                 snapping_area_error_rel: se,
@@ -162,6 +176,9 @@ pub fn write(dir: &Path, c: &Checked) -> Result<Vec<PathBuf>> {
         md,
         "\n## Post cells: drawn polygon against the library circle\n"
     );
+    if d.shapes.iter().any(|s| s.bias_nm != 0.0) {
+        let _ = writeln!(md, "The PDK's rules carry a mask bias (`[bias]`): each post is drawn at its library diameter plus the bias, and the errors below are measured from that drawn diameter, so the bias itself is not an error.\n");
+    }
     let _ = writeln!(md, "Area error = drawn area / library circle - 1, split into the polygon part (ideal regular n-gon of the drawn mean vertex radius against the circle) and the snapping part (drawn minus that n-gon, over the circle); phase = dphase/dd x diameter error.\n");
     let _ = writeln!(md, "| cell | vertices | posts | d (nm) | library d (nm) | area err | polygon | snapping | d err (nm) | phase (rad) | width (nm) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     let o = |v: Option<f64>, p: usize| v.map(|x| format!("{x:.p$}")).unwrap_or_else(|| "-".into());

@@ -39,9 +39,13 @@ pub struct ShapeEntry {
     pub diameter_nm: f64,
     /// Matched library post, if any.
     pub library_post: Option<usize>,
-    /// Library diameter (nm).
+    /// Library (target) diameter (nm).
     pub library_diameter_nm: Option<f64>,
-    /// Drawn area minus the library circle's area, relative.
+    /// The mask bias the rules add to that target (nm; absent when zero): the post should be
+    /// drawn `library_diameter_nm + bias_nm` wide, and its errors below are measured from that.
+    #[serde(skip_serializing_if = "crate::io::is_zero")]
+    pub bias_nm: f64,
+    /// Drawn area minus the drawn circle's area (target plus bias), relative.
     pub area_error_rel: Option<f64>,
     /// Polygon part: ideal regular n-gon with the drawn mean vertex radius minus the circle.
     pub polygon_area_error_rel: Option<f64>,

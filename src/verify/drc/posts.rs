@@ -8,7 +8,6 @@ use super::findings::{Findings, Violation};
 use super::spacing::Units;
 use crate::mask::shapes::{match_library, measure, Match, ShapeTable};
 use crate::mask::sites::{decode, PostId, Posts};
-use crate::pdk::Library;
 use rayon::prelude::*;
 
 /// The limits of the per-post rules.
@@ -16,7 +15,8 @@ pub struct PostRules<'a> {
     pub min_feature_nm: f64,
     pub max_aspect: f64,
     pub height_nm: f64,
-    pub library: &'a Library,
+    /// Each library post's drawn diameter (nm; target plus mask bias).
+    pub drawn_nm: &'a [f64],
     pub post_vertices: usize,
     pub match_tol_nm: f64,
     pub grid_tol_dbu: f64,
@@ -176,7 +176,7 @@ pub fn run(
             d_nm: d,
             width_nm: w * u.dbu_nm,
             matched: match_library(
-                r.library,
+                r.drawn_nm,
                 d,
                 buf.len(),
                 convex,
