@@ -56,6 +56,7 @@ pub mod regress;
 pub mod render;
 pub mod restore;
 pub mod system;
+pub mod tolerance;
 pub mod twin;
 pub mod verify;
 

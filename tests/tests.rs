@@ -69,3 +69,7 @@ mod restore_mtf;
 
 // The process model and the digital twin: the library as fabricated, the burred aperture.
 mod twin;
+
+// Fabrication tolerance: zero error is the nominal, the Monte Carlo reproducible, a bias of the
+// library's step makes each post its neighbour.
+mod tolerance;

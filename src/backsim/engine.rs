@@ -86,8 +86,12 @@ impl Setup {
                 .max(self.aperture_radius_um + b + 2.0 * m)
                 .max(2.0 * b + self.options.psf_half_width_um + m);
         }
-        let n = fft_size((need / self.pitch_um).ceil() as usize);
-        let n = n + n % 2;
+        // Even (the windows are centred on a sample) and 5-smooth (an odd smooth size plus
+        // one need not be: 1875 = 3 x 5^4 but 1876 = 4 x 7 x 67, five times slower).
+        let mut n = fft_size((need / self.pitch_um).ceil() as usize);
+        while n % 2 == 1 {
+            n = fft_size(n + 1);
+        }
         let wl_min = self
             .options
             .wavelengths_um
@@ -481,7 +485,9 @@ pub fn simulate(
     let fig = spot_figures(&psf);
     let r_disc = 3.0 * fig.fwhm_um;
     let p_disc = power_in_disc(&psf, fig.peak_x_um, fig.peak_y_um, r_disc);
-    let pupil = effective_pupil(&layers, x_f, setup.aperture_radius_um, fig.peak_x_um);
+    // The diffraction limit of the stop as drawn (a burred one: the disc of its area), not of
+    // the windows' reach (`setup.aperture_radius_um`, which may be larger).
+    let pupil = effective_pupil(&layers, x_f, shape.equivalent_radius_um(), fig.peak_x_um);
     let omega = std::f64::consts::PI * pupil.na_tangential * pupil.na_sagittal / (wl * wl);
     let strehl_excl_post_loss = fig.peak / (p_t * omega);
     let strehl_incl_post_loss = fig.peak / (p_ap * omega);

@@ -98,16 +98,47 @@ impl ApertureShape {
         r
     }
 
-    /// Bounds on the edge's radius about the centre: (at most, at least).
+    /// Bounds on the edge's radius about the centre: (at most, at least). Burrs that do not
+    /// overlap peak at their centres, so the edge moves by at most the largest height either
+    /// way; overlapping ones by at most the sum of the heights.
     fn edge_bounds_um(&self) -> (f64, f64) {
-        let up: f64 = self.burrs.iter().map(|b| b.height_um.max(0.0)).sum();
-        let down: f64 = self.burrs.iter().map(|b| (-b.height_um).max(0.0)).sum();
+        let (up, down) = if self.burrs_disjoint() {
+            let m = |f: fn(&Burr) -> f64| self.burrs.iter().map(f).fold(0.0, f64::max);
+            (m(|b| b.height_um.max(0.0)), m(|b| (-b.height_um).max(0.0)))
+        } else {
+            (
+                self.burrs.iter().map(|b| b.height_um.max(0.0)).sum(),
+                self.burrs.iter().map(|b| (-b.height_um).max(0.0)).sum(),
+            )
+        };
         (self.radius_um + up, (self.radius_um - down).max(0.0))
+    }
+
+    /// Whether no two burrs overlap (their spans, centre +- half-width, are disjoint).
+    fn burrs_disjoint(&self) -> bool {
+        let n = self.burrs.len();
+        (0..n).all(|i| {
+            (i + 1..n).all(|j| {
+                let (a, b) = (&self.burrs[i], &self.burrs[j]);
+                let d = (a.angle_rad - b.angle_rad + std::f64::consts::PI).rem_euclid(TAU)
+                    - std::f64::consts::PI;
+                d.abs() >= a.half_width_rad + b.half_width_rad
+            })
+        })
     }
 
     /// The largest distance of the clear area from the axis (um): what the windows must hold.
     pub fn reach_um(&self) -> f64 {
         self.centre_um[0].hypot(self.centre_um[1]) + self.edge_bounds_um().0
+    }
+
+    /// The radius of the disc of the same clear area (um): the stop the diffraction limit and
+    /// the Strehl ratio refer to.
+    pub fn equivalent_radius_um(&self) -> f64 {
+        if self.burrs.is_empty() {
+            return self.radius_um;
+        }
+        (self.area_um2() / std::f64::consts::PI).sqrt()
     }
 
     /// Whether `(x, y)` (um, from the axis) is clear.

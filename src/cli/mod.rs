@@ -24,6 +24,7 @@ mod predict;
 mod render;
 mod restore;
 mod run;
+mod tolerance;
 mod train;
 mod twin;
 mod verify;
@@ -129,6 +130,8 @@ enum Command {
     Train(train::Args),
     /// The digital twin of the fabricated camera: process errors through RCWA and backsim, stage 2's pairs (simulated).
     Twin(twin::Args),
+    /// Fabrication tolerance: Monte Carlo of the masks under the recipe's process error model, yield against its spec.
+    Tolerance(tolerance::Args),
 }
 
 /// Parse the command line and run the subcommand.
@@ -157,6 +160,7 @@ pub fn run() -> Result<()> {
         Command::CompareQuality(a) => compare_quality::run(&cli.global, a),
         Command::Train(a) => train::run(&cli.global, a),
         Command::Twin(a) => twin::run(&cli.global, a),
+        Command::Tolerance(a) => tolerance::run(&cli.global, a),
     }
 }
 

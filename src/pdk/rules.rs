@@ -81,7 +81,8 @@ impl BiasRules {
             ));
         }
         for (k, w) in t.windows(2).enumerate() {
-            if !(w[1] > w[0]) {
+            // NaNs are caught below; here only the order.
+            if w[1] <= w[0] {
                 return Err(Error::input(
                     path,
                     format!("bias.target_nm[{}]", k + 1),

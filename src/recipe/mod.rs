@@ -29,6 +29,8 @@ pub struct Recipe {
     pub backsim: BacksimOptions,
     /// Options of the layout stage.
     pub layout: LayoutOptions,
+    /// Options of `metafab tolerance` (`[tolerance]`; defaults when absent).
+    pub tolerance: crate::tolerance::options::ToleranceOptions,
 }
 
 /// The file's shape: system sections at top level. (`#[serde(flatten)]` would lose the spans
@@ -48,6 +50,8 @@ struct RawRecipe {
     #[serde(default)]
     backsim: BacksimOptions,
     layout: LayoutOptions,
+    #[serde(default)]
+    tolerance: crate::tolerance::options::ToleranceOptions,
 }
 
 impl From<RawRecipe> for Recipe {
@@ -65,6 +69,7 @@ impl From<RawRecipe> for Recipe {
             design: r.design,
             backsim: r.backsim,
             layout: r.layout,
+            tolerance: r.tolerance,
         }
     }
 }
@@ -82,6 +87,7 @@ impl From<Recipe> for RawRecipe {
             design: r.design,
             backsim: r.backsim,
             layout: r.layout,
+            tolerance: r.tolerance,
         }
     }
 }
@@ -183,6 +189,9 @@ impl Recipe {
         self.design.validate(file, &self.system)?;
         self.layout.validate(file, &self.system)?;
         self.backsim.validate(file, &self.system)?;
+        // The fields against the lens's field of view are checked when `metafab tolerance`
+        // runs: the defaults (0, 40, 70 deg) need not fit every recipe that never runs it.
+        self.tolerance.validate(file, f64::INFINITY)?;
         Ok(())
     }
 }

@@ -103,6 +103,10 @@ pub fn bank(
         "library": pdk.library_sha256,
         "backsim": serde_json::to_value(backsim).unwrap_or_default(),
         "nominal_mtf": sha(&nominal_mtf),
+        // 2: the Strehl and diffraction limit refer to the burred stop's own area, and the
+        // windows to its true reach (before, to a disc of the summed burr heights): a twin
+        // written before is not trusted.
+        "engine": 2,
     });
     let model_json = serde_json::to_value(model).unwrap_or_default();
     let rec_path = tdir.join("twin.json");

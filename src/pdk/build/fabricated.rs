@@ -71,6 +71,62 @@ pub fn bracketing_wavelengths(l: &Library, wavelengths_um: &[f64]) -> Result<Vec
     Ok(out)
 }
 
+/// The post layer as fabricated under a global bias: the RCWA part of [`fabricated`], which
+/// does not depend on the cover (the cover enters through the film the layer is composed
+/// with). [`assemble`] turns it into a library at any cover without another solve.
+#[derive(Clone)]
+pub struct FabricatedLayer {
+    /// Etched minus drawn diameter (nm).
+    pub bias_nm: f64,
+    /// The nominal axis's wavelengths it is tabulated at ([`bracketing_wavelengths`]).
+    pub wavelengths_um: Vec<f64>,
+    pub layer: LayerRaw,
+}
+
+impl FabricatedLayer {
+    /// The layer at `(1 - f) a + f b`, entry by entry (complex linear in the bias: the
+    /// Monte Carlo's interpolation between tabulated biases; `a` and `b` on one axis).
+    pub fn lerp(a: &FabricatedLayer, b: &FabricatedLayer, f: f64) -> FabricatedLayer {
+        let mix = |x: &tables::Raw, y: &tables::Raw| -> tables::Raw {
+            x.iter()
+                .zip(y)
+                .map(|(xp, yp)| {
+                    xp.iter()
+                        .zip(yp)
+                        .map(|(xw, yw)| {
+                            xw.iter()
+                                .zip(yw)
+                                .map(|(u, v)| *u * (1.0 - f) + *v * f)
+                                .collect()
+                        })
+                        .collect()
+                })
+                .collect()
+        };
+        FabricatedLayer {
+            bias_nm: (1.0 - f) * a.bias_nm + f * b.bias_nm,
+            wavelengths_um: a.wavelengths_um.clone(),
+            layer: LayerRaw {
+                t_te: mix(&a.layer.t_te, &b.layer.t_te),
+                t_tm: mix(&a.layer.t_tm, &b.layer.t_tm),
+                r_te: mix(&a.layer.r_te, &b.layer.r_te),
+                r_tm: mix(&a.layer.r_tm, &b.layer.r_tm),
+            },
+        }
+    }
+}
+
+fn check_cover(cover: f64) -> Result<()> {
+    if !(cover.is_finite() && (0.0..=5.0).contains(&cover)) {
+        return Err(Error::input(
+            "process",
+            "cover_above_posts_um",
+            format!("{cover} is out of range (allowed: 0 to 5 um)"),
+        ));
+    }
+    Ok(())
+}
+
 /// The library `nominal` as fabricated under `e`, tabulated at the nominal wavelengths that
 /// bracket `wavelengths_um` (see the module docs). `post` is the post material the nominal
 /// library was built from (`materials::load` of its `material`).
@@ -84,18 +140,27 @@ pub fn fabricated(
     let cover = e
         .cover_above_posts_um
         .unwrap_or_else(|| nominal_cover_um(nominal));
-    if !(cover.is_finite() && (0.0..=5.0).contains(&cover)) {
-        return Err(Error::input(
-            "process",
-            "cover_above_posts_um",
-            format!("{cover} is out of range (allowed: 0 to 5 um)"),
-        ));
-    }
-    if !(e.bias_nm.is_finite() && e.bias_nm.abs() <= 50.0) {
+    check_cover(cover)?;
+    let layer = fabricated_layer(nominal, post.clone(), e.bias_nm, wavelengths_um, progress)?;
+    let rot = nominal_reference(nominal, post.clone())?;
+    progress.inc(1);
+    assemble(nominal, post, &layer, cover, rot)
+}
+
+/// The post layer of `nominal`'s posts `bias_nm` wider than drawn, solved by RCWA at every
+/// entry's converged harmonic count (see the module docs).
+pub fn fabricated_layer(
+    nominal: &Library,
+    post: Material,
+    bias_nm: f64,
+    wavelengths_um: &[f64],
+    progress: &Progress,
+) -> Result<FabricatedLayer> {
+    if !(bias_nm.is_finite() && bias_nm.abs() <= 50.0) {
         return Err(Error::input(
             "process",
             "bias_nm",
-            format!("{} is out of range (allowed: -50 to 50 nm)", e.bias_nm),
+            format!("{bias_nm} is out of range (allowed: -50 to 50 nm)"),
         ));
     }
     if nominal.layer.is_none() {
@@ -105,9 +170,7 @@ pub fn fabricated(
             "the library has no post-layer tables (allowed: a library built by `metafab pdk build` with them)",
         ));
     }
-    let model = CellModel::reference(&nominal.cell.post_material, post.clone(), cover);
-    let nominal_model =
-        CellModel::reference(&nominal.cell.post_material, post, nominal_cover_um(nominal));
+    let model = CellModel::reference(&nominal.cell.post_material, post, nominal_cover_um(nominal));
     if (model.cell.pitch_um - nominal.cell.pitch_um).abs() > 1e-12
         || (model.cell.post_height_um - nominal.cell.post_height_um).abs() > 1e-12
     {
@@ -123,14 +186,13 @@ pub fn fabricated(
     let wls = bracketing_wavelengths(nominal, wavelengths_um)?;
     let angles = nominal.table.angles_deg.clone();
     let drawn: Vec<f64> = nominal.posts.iter().map(|p| p.diameter_um).collect();
-    let ds: Vec<f64> = drawn.iter().map(|d| d + 1e-3 * e.bias_nm).collect();
+    let ds: Vec<f64> = drawn.iter().map(|d| d + 1e-3 * bias_nm).collect();
     if let Some(d) = ds.iter().find(|&&d| d <= 0.0 || d >= nominal.cell.pitch_um) {
         return Err(Error::input(
             "process",
             "bias_nm",
             format!(
-                "{} nm makes a post {:.1} nm wide (allowed: 0 to the pitch)",
-                e.bias_nm,
+                "{bias_nm} nm makes a post {:.1} nm wide (allowed: 0 to the pitch)",
                 d * 1e3
             ),
         ));
@@ -191,13 +253,30 @@ pub fn fabricated(
             layer.r_tm[p][w][a] = x[3];
         }
     }
-    // The nominal phase reference: post 0 as drawn, the nominal cover, design wavelength,
-    // normal incidence, at its own count.
-    let iw_design = wls
-        .iter()
-        .position(|&w| (w - nominal.design_wavelength_um).abs() < 1e-12)
-        .expect("inserted");
-    let n0 = harmonics_of(0, iw_design, 0);
+    Ok(FabricatedLayer {
+        bias_nm,
+        wavelengths_um: wls,
+        layer,
+    })
+}
+
+/// The nominal phase reference as a rotation: post 0 as drawn, the nominal cover, design
+/// wavelength, normal incidence, at its own harmonic count (one solve).
+pub fn nominal_reference(nominal: &Library, post: Material) -> Result<c64> {
+    let nominal_model =
+        CellModel::reference(&nominal.cell.post_material, post, nominal_cover_um(nominal));
+    let n0 = nominal
+        .convergence
+        .as_ref()
+        .and_then(|c| {
+            let iw = nominal
+                .table
+                .wavelengths_um
+                .iter()
+                .position(|&a| (a - nominal.design_wavelength_um).abs() < 1e-12)?;
+            Some(c.harmonics[0][iw][0])
+        })
+        .unwrap_or(nominal.harmonics);
     let plan = nominal_model.layer_plan(
         nominal.design_wavelength_um,
         0.0,
@@ -207,9 +286,8 @@ pub fn fabricated(
         },
     )?;
     let r0 = plan.solve(Pattern::Disc {
-        diameter_um: drawn[0],
+        diameter_um: nominal.posts[0].diameter_um,
     })?;
-    progress.inc(1);
     let film0 = tables::film(&nominal_model, nominal.design_wavelength_um)?;
     let reference = tables::compose(
         &film0,
@@ -219,14 +297,35 @@ pub fn fabricated(
         0.0,
         false,
     );
-    let rot = c64::from_polar(1.0, -reference.arg());
+    Ok(c64::from_polar(1.0, -reference.arg()))
+}
+
+/// The library of `layer` composed with `cover` um of SiO2 above the posts, phases rotated by
+/// `rot` ([`nominal_reference`]): no RCWA, the film is composed analytically.
+pub fn assemble(
+    nominal: &Library,
+    post: Material,
+    layer: &FabricatedLayer,
+    cover: f64,
+    rot: c64,
+) -> Result<Library> {
+    check_cover(cover)?;
+    let model = CellModel::reference(&nominal.cell.post_material, post, cover);
+    let wls = layer.wavelengths_um.clone();
+    let angles = nominal.table.angles_deg.clone();
+    let np = nominal.posts.len();
+    let iw_design = wls
+        .iter()
+        .position(|&w| (w - nominal.design_wavelength_um).abs() < 1e-12)
+        .expect("inserted");
     let films: Vec<_> = wls
         .iter()
         .map(|&w| tables::film(&model, w))
         .collect::<Result<_>>()?;
     let order: Vec<usize> = (0..np).collect();
     let put = |t: &tables::Raw, r: c64| tables::file_table(t, r, &order);
-    let tables::RawTables { te, tm } = tables::compose_layer(&layer, &films, &angles);
+    let layer_raw = &layer.layer;
+    let tables::RawTables { te, tm } = tables::compose_layer(layer_raw, &films, &angles);
     let one = c64::new(1.0, 0.0);
     let posts = nominal
         .posts
@@ -254,7 +353,7 @@ pub fn fabricated(
         material: nominal.material.clone(),
         material_source: format!(
             "{}; as fabricated (pdk::build::fabricated): posts {:+} nm wider than drawn, {cover} um of SiO2 above them",
-            nominal.material_source, e.bias_nm
+            nominal.material_source, layer.bias_nm
         ),
         cell,
         design_wavelength_um: nominal.design_wavelength_um,
@@ -267,10 +366,10 @@ pub fn fabricated(
             tm: put(&tm, rot),
         },
         layer: Some(LayerTables {
-            t_te: put(&layer.t_te, rot),
-            t_tm: put(&layer.t_tm, rot),
-            r_te: put(&layer.r_te, one),
-            r_tm: put(&layer.r_tm, one),
+            t_te: put(&layer_raw.t_te, rot),
+            t_tm: put(&layer_raw.t_tm, rot),
+            r_te: put(&layer_raw.r_te, one),
+            r_tm: put(&layer_raw.r_tm, one),
         }),
         convergence: None,
     })

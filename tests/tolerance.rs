@@ -1,0 +1,249 @@
+//! Fabrication tolerance (`metafab::tolerance`): the zero error model gives exactly the
+//! nominal back-simulation, the Monte Carlo is reproducible from its seed (and a run of N is
+//! the first N of a longer one), a bias of the library's step turns each post into its
+//! neighbour (RCWA), the yield's interval against its closed form, and the windows' sizes.
+
+use crate::layout::{design_json, run_layout, small_recipe, test_pdk};
+use crate::util::*;
+use metafab::progress::Progress;
+use metafab::tolerance::model::ErrorModel;
+use metafab::tolerance::options::ToleranceOptions;
+use metafab::tolerance::{self, RunOptions};
+use std::path::Path;
+
+/// The small lens laid out with the test PDK in `d/o`; (recipe, PDK).
+fn small_lens(d: &Path) -> (metafab::recipe::LoadedRecipe, metafab::pdk::Pdk) {
+    test_pdk(d);
+    design_json(&d.join("o"), 30.0, true);
+    let recipe = small_recipe(d, &[]);
+    run_layout(d, &recipe, &d.join("o"), &[]);
+    // The back-simulation needs the design's air gap (the design stage writes it).
+    let p = d.join("o/design.json");
+    let mut j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    j["air_gap_um"] = serde_json::json!(50.0);
+    std::fs::write(&p, serde_json::to_string_pretty(&j).unwrap()).unwrap();
+    let loaded = metafab::recipe::load(&recipe).unwrap();
+    let pdk = loaded.resolve_pdk(Some(d.join("pdk")), None).unwrap();
+    (loaded, pdk)
+}
+
+/// Fields whose aperture shadow (20 um radius) stays on the 30 um metasurface.
+fn small_options(model: ErrorModel) -> ToleranceOptions {
+    ToleranceOptions {
+        fields_deg: vec![0.0, 0.5],
+        model,
+        ..ToleranceOptions::default()
+    }
+}
+
+/// The recipe's back-simulation with margins for the small stop's diffraction (a 20 um stop
+/// spreads over 700 um of substrate).
+fn backsim(loaded: &metafab::recipe::LoadedRecipe) -> metafab::backsim::BacksimOptions {
+    metafab::backsim::BacksimOptions {
+        edge_margin_um: 80.0,
+        ..loaded.recipe.backsim.clone()
+    }
+}
+
+fn run(
+    d: &Path,
+    loaded: &metafab::recipe::LoadedRecipe,
+    pdk: &metafab::pdk::Pdk,
+    opts: &ToleranceOptions,
+    samples: usize,
+    seed: u64,
+    sweep_points: usize,
+) -> tolerance::report::ToleranceReport {
+    let r = &loaded.recipe;
+    tolerance::run(
+        &r.system,
+        &backsim(loaded),
+        opts,
+        &loaded.origin(),
+        &d.join("o"),
+        pdk,
+        &RunOptions {
+            samples,
+            seed,
+            sweep_points,
+        },
+        &Progress::hidden(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn zero_error_gives_exactly_the_nominal_back_simulation() {
+    let dir = tempdir();
+    let d = dir.path();
+    let (loaded, pdk) = small_lens(d);
+    let opts = small_options(ErrorModel::none());
+    let rep = run(d, &loaded, &pdk, &opts, 3, 5, 1);
+    // Every sample, and every sweep (none: nothing varies), is the nominal lens bit for bit.
+    assert!(rep.tolerances.is_empty());
+    for s in &rep.samples {
+        assert_eq!(s.cases, rep.nominal, "sample {}", s.index);
+        assert_eq!(
+            (s.bias_nm, s.cover_delta_um, s.burrs, s.shift_um),
+            (0.0, 0.0, 0, 0.0)
+        );
+    }
+    // And the nominal is `metafab backsim`'s, bit for bit, at the same fields and wavelength.
+    let r = &loaded.recipe;
+    let bo = metafab::backsim::BacksimOptions {
+        fields_deg: opts.fields_deg.clone(),
+        wavelengths_um: vec![opts.wavelength_um],
+        ..backsim(&loaded)
+    };
+    let bank = metafab::backsim::stage_to(
+        &r.system,
+        &bo,
+        &loaded.origin(),
+        &d.join("o"),
+        Some(&pdk),
+        &d.join("bank"),
+        &Progress::hidden(),
+    )
+    .unwrap();
+    assert_eq!(bank.fields.len(), rep.nominal.len());
+    for (f, c) in bank.fields.iter().zip(&rep.nominal) {
+        assert_eq!(f.angle_deg, c.field_deg);
+        assert_eq!(f.strehl_incl_post_loss, c.strehl, "{} deg", c.field_deg);
+        assert_eq!(f.efficiency, c.efficiency, "{} deg", c.field_deg);
+    }
+    assert_eq!(rep.yield_.samples, 3);
+    assert_eq!(rep.yield_.passed == 3, rep.nominal_passes);
+}
+
+#[test]
+fn the_monte_carlo_is_reproducible_from_its_seed() {
+    let dir = tempdir();
+    let d = dir.path();
+    let (loaded, pdk) = small_lens(d);
+    // The aperture's errors only (no RCWA), scaled to the 20 um stop: up to 8 burrs of
+    // -0.3 to 0.6 um over 4 to 12 deg, up to 0.5 um of decentre and 1 um of overlay.
+    let model = ErrorModel {
+        bias_nm: 0.0,
+        cover_um: 0.0,
+        max_burrs: 8,
+        burr_height_um: [-0.3, 0.6],
+        burr_half_width_deg: [4.0, 12.0],
+        decentre_um: 0.5,
+        overlay_um: 1.0,
+    };
+    let opts = small_options(model);
+    let a = run(d, &loaded, &pdk, &opts, 4, 11, 1);
+    let b = run(d, &loaded, &pdk, &opts, 4, 11, 1);
+    assert_eq!(a, b);
+    assert_eq!(
+        serde_json::to_vec(&a).unwrap(),
+        serde_json::to_vec(&b).unwrap()
+    );
+    // A shorter run is the longer one's beginning; another seed draws other lenses.
+    let short = run(d, &loaded, &pdk, &opts, 2, 11, 0);
+    assert_eq!(short.samples[..], a.samples[..2]);
+    let other = run(d, &loaded, &pdk, &opts, 2, 12, 0);
+    assert_ne!(other.samples[0].shift_um, a.samples[0].shift_um);
+    // The errors were drawn, and they move the figures.
+    assert!(a.samples.iter().any(|s| s.burrs > 0 && s.shift_um > 0.0));
+    assert!(a.samples.iter().all(|s| s.cases != a.nominal));
+    // The written report names what it does not model.
+    let out = d.join("o/tolerance");
+    let files = tolerance::write(&a, &out).unwrap();
+    assert!(files.iter().any(|f| f.ends_with("tolerance.json")));
+    let text = std::fs::read_to_string(out.join("tolerance.json")).unwrap();
+    assert!(text.contains("per-post diameter error"), "not_modelled");
+    for t in &a.tolerances {
+        assert!(t
+            .points
+            .iter()
+            .all(|p| p[0].is_finite() && p[1].is_finite()));
+    }
+}
+
+#[test]
+fn the_yield_interval_is_wilson_s() {
+    use metafab::tolerance::report::wilson;
+    // 50 of 100: 0.5 -+ 1.96 sqrt(0.25 / 100 + 1.96^2 / 40000) / (1 + 1.96^2 / 100).
+    let [lo, hi] = wilson(50, 100);
+    assert!(
+        (lo - 0.40383).abs() < 1e-5 && (hi - 0.59617).abs() < 1e-5,
+        "{lo} {hi}"
+    );
+    // All pass: the lower end is n / (n + z^2).
+    let z2 = 1.959_963_984_540_054f64.powi(2);
+    let [lo, hi] = wilson(100, 100);
+    assert!(
+        (lo - 100.0 / (100.0 + z2)).abs() < 1e-12 && hi == 1.0,
+        "{lo}"
+    );
+    assert_eq!(wilson(0, 10)[0], 0.0);
+}
+
+#[test]
+fn every_window_is_even_and_five_smooth() {
+    // An odd smooth size plus one need not be smooth (1875 -> 1876 = 4 x 7 x 67): the
+    // sampling steps to the next even smooth size instead.
+    let dir = tempdir();
+    let d = dir.path();
+    let recipe = small_recipe(d, &[]);
+    let loaded = metafab::recipe::load(&recipe).unwrap();
+    let r = &loaded.recipe;
+    let design = metafab::design::DesignFile::reference_lens(30.0, 22.2, 0.532, 5);
+    let lib = metafab::backsim::synthetic::synthetic_library();
+    let mut sizes = std::collections::BTreeSet::new();
+    for k in 0..400 {
+        let mut s = metafab::backsim::setup(&r.system, &r.backsim, &design, 100.0, &lib);
+        s.aperture_radius_um = 100.0 + 0.37 * k as f64;
+        let n = s.sampling().unwrap().n;
+        let mut m = n;
+        for p in [2, 3, 5] {
+            while m % p == 0 {
+                m /= p;
+            }
+        }
+        assert!(n % 2 == 0 && m == 1, "n = {n}");
+        sizes.insert(n);
+    }
+    assert!(sizes.len() > 5);
+}
+
+/// RCWA (about a minute): posts 0 and 1 of si_lowloss are 61 and 78 nm wide; biased by the
+/// 17 nm between them, post 0's layer is post 1's (same solves, same harmonic counts at
+/// 532 nm), and its phase moves by the library's step, phi_1 - phi_0.
+#[test]
+fn a_bias_of_the_library_step_makes_each_post_its_neighbour() {
+    use metafab::pdk::build::fabricated;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let l = metafab::pdk::Library::load(root.join("pdk/library_si_lowloss.json")).unwrap();
+    let (_, post) =
+        metafab::pdk::build::materials::load_for(&l.material, &root.join("pdk")).unwrap();
+    let step_nm = (l.posts[1].diameter_um - l.posts[0].diameter_um) * 1e3;
+    let h = Progress::hidden();
+    let layer = fabricated::fabricated_layer(&l, post.clone(), step_nm, &[0.532], &h).unwrap();
+    let rot = fabricated::nominal_reference(&l, post.clone()).unwrap();
+    let cover = fabricated::nominal_cover_um(&l);
+    let f = fabricated::assemble(&l, post, &layer, cover, rot).unwrap();
+    let iw = l
+        .table
+        .wavelengths_um
+        .iter()
+        .position(|&w| (w - 0.532).abs() < 1e-12)
+        .unwrap();
+    let (ln, lf) = (l.layer.as_ref().unwrap(), f.layer.as_ref().unwrap());
+    for a in 0..l.table.angles_deg.len() {
+        for (tn, tf) in [(&ln.t_te, &lf.t_te), (&ln.t_tm, &lf.t_tm)] {
+            let (x, y) = (tn[1][iw][a], tf[0][0][a]);
+            assert!(
+                (x[0] - y[0]).hypot(x[1] - y[1]) < 1e-9,
+                "angle {}: post 1 {x:?}, post 0 biased {y:?}",
+                l.table.angles_deg[a]
+            );
+        }
+    }
+    let dphi = f.posts[0].phase_rad - l.posts[0].phase_rad;
+    let step = l.posts[1].phase_rad - l.posts[0].phase_rad;
+    assert!((dphi - step).abs() < 1e-9, "{dphi} vs the step {step}");
+    assert!((f.posts[0].transmission - l.posts[1].transmission).abs() < 1e-9);
+}
