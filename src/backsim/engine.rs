@@ -87,7 +87,8 @@ impl Setup {
                 .max(2.0 * b + self.options.psf_half_width_um + m);
         }
         // Even (the windows are centred on a sample) and 5-smooth (an odd smooth size plus
-        // one need not be: 1875 = 3 x 5^4 but 1876 = 4 x 7 x 67, five times slower).
+        // one need not be: 1875 = 3 x 5^4 but 1876 = 4 x 7 x 67, whose FFT falls back to
+        // rustfft's slower prime-size algorithms).
         let mut n = fft_size((need / self.pitch_um).ceil() as usize);
         while n % 2 == 1 {
             n = fft_size(n + 1);
