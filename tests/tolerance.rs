@@ -247,3 +247,62 @@ fn a_bias_of_the_library_step_makes_each_post_its_neighbour() {
     assert!((dphi - step).abs() < 1e-9, "{dphi} vs the step {step}");
     assert!((f.posts[0].transmission - l.posts[1].transmission).abs() < 1e-9);
 }
+
+#[test]
+fn bad_input_is_a_one_line_error_and_writes_nothing() {
+    let dir = tempdir();
+    let d = dir.path();
+    let pdk = test_pdk(d);
+    let out = d.join("o");
+    let run = |recipe: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "--quiet",
+            "tolerance",
+            recipe.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--pdk",
+            pdk.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = metafab(d, &args);
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(!out.join("tolerance").exists(), "{extra:?} wrote output");
+        err
+    };
+    let recipe = small_recipe(d, &[]);
+    // No nominal run in the folder: the command says which file and what to run.
+    let e = run(&recipe, &[]);
+    assert!(
+        e.contains("design.json") && e.contains("metafab run"),
+        "{e}"
+    );
+    // A field beyond the lens's field of view, a range beyond what is allowed.
+    for (from, to, key) in [
+        (
+            "fields_deg = [0.0, 40.0, 70.0]",
+            "fields_deg = [0.0, 80.0]",
+            "tolerance.fields_deg",
+        ),
+        (
+            "bias_nm = 10.0 ",
+            "bias_nm = 40.0 ",
+            "tolerance.model.bias_nm",
+        ),
+        (
+            "burr_height_um = [-0.75, 3.0]",
+            "burr_height_um = [3.0, -0.75]",
+            "tolerance.model.burr_height_um",
+        ),
+    ] {
+        let bad = small_recipe(d, &[(from, to)]);
+        let e = run(&bad, &[]);
+        assert!(e.contains(key) && e.contains("small.toml"), "{key}: {e}");
+    }
+    let recipe = small_recipe(d, &[]);
+    design_json(&out, 30.0, false);
+    let e = run(&recipe, &["--samples", "0"]);
+    assert!(e.contains("--samples"), "{e}");
+}
