@@ -297,17 +297,9 @@ pub fn stage(
     stage_to(system, options, origin, dir, pdk, &out, progress)
 }
 
-/// [`stage`] with the results written to `out` instead of the options' folder in `dir` (the
-/// digital twin's bank: the same masks and design, another library or aperture).
-pub fn stage_to(
-    system: &System,
-    options: &BacksimOptions,
-    origin: &Origin,
-    dir: &Path,
-    pdk: Option<&Pdk>,
-    out: &Path,
-    progress: &Progress,
-) -> Result<BacksimReport> {
+/// The design a back-simulation of `dir` reads: its `design.json`, checked against the
+/// system (radius, wavelength) and as this recipe's, with the air gap it chose (um).
+pub fn load_design(system: &System, origin: &Origin, dir: &Path) -> Result<(DesignFile, f64)> {
     let design_path = dir.join(crate::io::names::DESIGN_JSON);
     let (design, _) = DesignFile::load_checked(
         &design_path,
@@ -319,6 +311,21 @@ pub fn stage_to(
         &crate::design::file::DesignOwner::of(origin.name, system),
     )?;
     let air_gap_um = design.air_gap(&design_path)?;
+    Ok((design, air_gap_um))
+}
+
+/// [`stage`] with the results written to `out` instead of the options' folder in `dir` (the
+/// digital twin's bank: the same masks and design, another library or aperture).
+pub fn stage_to(
+    system: &System,
+    options: &BacksimOptions,
+    origin: &Origin,
+    dir: &Path,
+    pdk: Option<&Pdk>,
+    out: &Path,
+    progress: &Progress,
+) -> Result<BacksimReport> {
+    let (design, air_gap_um) = load_design(system, origin, dir)?;
     let diameter = system.metasurface.diameter_um;
     let synthetic;
     let (library, library_file) = match pdk {

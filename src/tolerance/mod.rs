@@ -25,7 +25,6 @@ pub mod response;
 use crate::backsim::engine::{simulate, Buffers, CaseResult, Sampling, Setup};
 use crate::backsim::mtf::mtf_curve;
 use crate::backsim::BacksimOptions;
-use crate::design::DesignFile;
 use crate::error::{Error, Result};
 use crate::pdk::Pdk;
 use crate::progress::Progress;
@@ -156,16 +155,7 @@ pub fn plan<'a>(
             ));
         }
     }
-    let (design, _) = DesignFile::load_checked(
-        &design_path,
-        system.metasurface.diameter_um / 2.0,
-        Some(system.optics.wavelength_um),
-    )?;
-    design.check_owner(
-        &design_path,
-        &crate::design::file::DesignOwner::of(origin.name, system),
-    )?;
-    let air_gap_um = design.air_gap(&design_path)?;
+    let (design, air_gap_um) = crate::backsim::load_design(system, origin, dir)?;
     progress.set_message("tolerance: read GDS");
     let source = crate::mask::MaskPosts::read(&gds, pdk, system.metasurface.diameter_um)?;
     let cache = folder(dir).join("response.json");
