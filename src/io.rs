@@ -224,6 +224,7 @@ pub mod names {
     pub const DRC_JSON: &str = "drc.json";
     pub const PHASE_JSON: &str = "phase_error.json";
     pub const VERIFY_MD: &str = "verify.md";
+    pub const STRAY_JSON: &str = "stray_light.json";
     pub const RUN_JSON: &str = "run.json";
 }
 

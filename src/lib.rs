@@ -55,6 +55,7 @@ pub mod recipe;
 pub mod regress;
 pub mod render;
 pub mod restore;
+pub mod straylight;
 pub mod system;
 pub mod tolerance;
 pub mod twin;

@@ -73,6 +73,11 @@ pub struct SensorSpec {
     pub cover_to_pixels_um: f64,
     /// Pixel pitch (um), used for sampling checks of images on the sensor.
     pub pixel_pitch_um: f64,
+    /// Active area of the sensor `[width, height]` (um), centred on the lens axis: where stray
+    /// light through the aperture face counts against the image. Optional; without it the
+    /// stray-light figures are given for the image circle only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub active_area_um: Option<[f64; 2]>,
 }
 
 /// Materials a recipe may name for substrate and cover glass.
@@ -180,6 +185,18 @@ impl System {
             100.0,
             "0.1 to 100 um",
         )?;
+        if let Some(a) = s.active_area_um {
+            for (k, v) in ["width", "height"].iter().zip(a) {
+                check_range(
+                    file,
+                    &format!("sensor.active_area_um ({k})"),
+                    v,
+                    1.0,
+                    1.0e6,
+                    "1 um to 1 m",
+                )?;
+            }
+        }
         Ok(())
     }
 

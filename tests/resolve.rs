@@ -122,6 +122,7 @@ fn a_recipe_s_library_is_the_one_every_command_uses_and_records() {
                 dir: d.join("run"),
                 use_local_angle: loaded.recipe.layout.use_local_angle,
                 owner: None,
+                stack: None,
             },
             &metafab::verify::VerifyOptions::default(),
             &metafab::progress::Progress::hidden(),

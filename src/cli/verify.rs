@@ -44,6 +44,7 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
             &loaded.recipe.name,
             s,
         )),
+        stack: Some(metafab::straylight::StackSpec { system: s.clone() }),
     };
     let opts = VerifyOptions {
         neighbour: if args.neighbours == "rtree" {

@@ -264,6 +264,7 @@ pub fn run(
                         dir: dir.to_path_buf(),
                         use_local_angle: r.layout.use_local_angle,
                         owner: Some(crate::design::file::DesignOwner::of(origin.name, s)),
+                        stack: Some(crate::straylight::StackSpec { system: s.clone() }),
                     },
                     &crate::verify::VerifyOptions::default(),
                     &p,

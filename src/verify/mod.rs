@@ -49,6 +49,9 @@ pub struct VerifyInputs<'a> {
     pub use_local_angle: bool,
     /// The recipe design.json must belong to (`None`: not checked, for hand-made files).
     pub owner: Option<crate::design::file::DesignOwner>,
+    /// The recipe's stack, field of view and sensor, for the stray light through the aperture
+    /// face's clear areas (`None`: the clear areas are listed, their light not traced).
+    pub stack: Option<crate::straylight::StackSpec>,
 }
 
 /// Seconds spent per step.
@@ -60,6 +63,7 @@ pub struct Timings {
     pub gaps_s: f64,
     pub aperture_s: f64,
     pub phase_s: f64,
+    pub stray_s: f64,
     pub reports_s: f64,
     pub total_s: f64,
 }
@@ -80,6 +84,8 @@ pub struct Checked {
     pub phase: Option<phase_error::PhaseErrorReport>,
     /// Why there is no phase report (when `phase` is `None`).
     pub phase_note: String,
+    /// The aperture face's clear areas and the light they send to the sensor.
+    pub stray: Option<crate::straylight::StrayReport>,
     pub timings: Timings,
 }
 
@@ -115,6 +121,54 @@ fn unknown_layers(
             ),
         });
     }
+}
+
+/// The aperture face's clear areas: the die (the outline layer's bounding box, or the film's)
+/// less the film and the marks drawn on the face (the marks are film too), in the metasurface
+/// frame (um).
+fn clear_areas(
+    pdk: &Pdk,
+    polys: &[OtherPoly],
+    film_l: (i16, i16),
+    marks_l: (i16, i16),
+    mirror_x: f64,
+    dbu_um: f64,
+    o: &crate::straylight::StrayOptions,
+) -> Result<crate::straylight::ClearFace> {
+    let out_l = layer_of(pdk, "outline").ok();
+    let to_um = |p: &OtherPoly| -> crate::straylight::PolyUm {
+        p.verts
+            .iter()
+            .map(|v| (v.0 * dbu_um * mirror_x, v.1 * dbu_um))
+            .collect()
+    };
+    let bbox = |ps: &mut dyn Iterator<Item = &OtherPoly>| {
+        ps.fold(None, |acc: Option<[f64; 4]>, p| {
+            let b = geometry::bounds(&to_um(p));
+            // Mirroring swaps the x bounds.
+            let (x0, x1) = (b[0].min(b[2]), b[0].max(b[2]));
+            Some(match acc {
+                None => [x0, b[1], x1, b[3]],
+                Some(a) => [a[0].min(x0), a[1].min(b[1]), a[2].max(x1), a[3].max(b[3])],
+            })
+        })
+    };
+    let die = bbox(&mut polys.iter().filter(|p| Some(p.layer) == out_l))
+        .or_else(|| bbox(&mut polys.iter().filter(|p| p.layer == film_l)));
+    let opaque: Vec<crate::straylight::PolyUm> = polys
+        .iter()
+        .filter(|p| p.layer == film_l || p.layer == marks_l)
+        .map(to_um)
+        .collect();
+    Ok(match die {
+        Some(die) => crate::straylight::clear_face(die, &opaque, o.cell_um, o.trace_um, o.max_cells),
+        None => crate::straylight::ClearFace {
+            die_um: [0.0; 4],
+            cell_um: o.cell_um,
+            cells: [0, 0],
+            regions: Vec::new(),
+        },
+    })
 }
 
 /// Collect every placed polygon of a file (for the aperture face).
@@ -281,13 +335,14 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
         &mut f,
     );
     unknown_layers(&ap_polys, &known, "aperture face: ", u, &mut f);
+    let face = clear_areas(pdk, &ap_polys, film_l, marks_l, mirror_x, dbu_um, &opts.stray)?;
     tm.aperture_s = t.elapsed().as_secs_f64();
     progress.inc(1);
 
     let t = Instant::now();
     progress.set_message("phase error");
     let design_path = inputs.dir.join(DESIGN_JSON);
-    let phase = if design_path.exists() {
+    let (phase, stray) = if design_path.exists() {
         let (d, wavelength_um) =
             DesignFile::load_checked(&design_path, inputs.metasurface_diameter_um / 2.0, None)?;
         if let Some(owner) = &inputs.owner {
@@ -311,10 +366,27 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
             },
         );
         report.pdk = Some(pdk.record());
+        let ts = Instant::now();
+        let stray = match &inputs.stack {
+            Some(spec) => {
+                let stack = spec.stack(&d.phase, wavelength_um, d.air_gap(&design_path)?)?;
+                let s = &spec.system;
+                Some(crate::straylight::analyse(
+                    &face,
+                    &stack,
+                    s.optics.half_fov_deg,
+                    s.sensor.active_area_um,
+                    std::f64::consts::PI * (s.aperture.diameter_um / 2.0).powi(2),
+                    &opts.stray,
+                ))
+            }
+            None => None,
+        };
+        tm.stray_s = ts.elapsed().as_secs_f64();
         // No post with a library phase: nothing to measure, and no NaN statistics either.
-        (report.posts > 0).then_some(report)
+        ((report.posts > 0).then_some(report), stray)
     } else {
-        None
+        (None, None)
     };
     let phase_note = match &phase {
         Some(_) => String::new(),
@@ -365,6 +437,7 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
         drc,
         phase,
         phase_note,
+        stray,
         timings: tm,
     })
 }

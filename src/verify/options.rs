@@ -46,6 +46,8 @@ pub struct VerifyOptions {
     pub histogram_bins: usize,
     /// Radial bins of the profiles.
     pub radial_bins: usize,
+    /// Sampling of the stray-light trace through the aperture face's clear areas.
+    pub stray: crate::straylight::StrayOptions,
 }
 
 impl Default for VerifyOptions {
@@ -64,6 +66,7 @@ impl Default for VerifyOptions {
             map_pixels: 400,
             histogram_bins: 72,
             radial_bins: 80,
+            stray: crate::straylight::StrayOptions::default(),
         }
     }
 }

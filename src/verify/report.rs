@@ -220,6 +220,7 @@ pub fn write(dir: &Path, c: &Checked) -> Result<Vec<PathBuf>> {
     } else {
         let _ = writeln!(md, "\n## Phase error\n\nNot measured: {}.", c.phase_note);
     }
+    stray_section(dir, c, &mut md, &mut files)?;
     let _ = writeln!(
         md,
         "\n## Timings (s)\n\n{}",
@@ -229,4 +230,53 @@ pub fn write(dir: &Path, c: &Checked) -> Result<Vec<PathBuf>> {
     crate::io::write_atomic(&md_path, md.as_bytes())?;
     files.push(md_path);
     Ok(files)
+}
+
+/// `stray_light.json`, its figures and the section of `verify.md`: every clear area of the
+/// aperture face and the light it sends to the sensor.
+fn stray_section(dir: &Path, c: &Checked, md: &mut String, files: &mut Vec<PathBuf>) -> Result<()> {
+    let _ = writeln!(md, "\n## Clear areas of the aperture face and their stray light\n");
+    let Some(s) = &c.stray else {
+        let _ = writeln!(md, "Not traced: no `design.json` beside the masks, or no recipe stack given.");
+        return Ok(());
+    };
+    let path = dir.join(crate::io::names::STRAY_JSON);
+    crate::io::write_json(&path, s)?;
+    files.push(path);
+    let pct = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:.2} %", 100.0 * x));
+    let _ = writeln!(md, "{}.\n", s.definition);
+    let _ = writeln!(md, "| area | centre (um) | clear area (um^2) | power / stop's | on the sensor / stop's | in the image circle / stop's | sensor lit | image circle lit | through the metasurface |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    for (k, r) in s.regions.iter().enumerate() {
+        let _ = writeln!(
+            md,
+            "| {} | ({:.1}, {:.1}) | {:.0} | {:.3} | {} | {} | {} | {} | {} |",
+            if r.region.is_stop { "stop".to_string() } else { format!("{k}") },
+            r.region.centroid_um[0],
+            r.region.centroid_um[1],
+            r.region.area_um2,
+            r.power_vs_stop,
+            pct(r.sensor_power_vs_stop),
+            pct(Some(r.image_circle_power_vs_stop)),
+            pct(r.sensor_fraction_lit),
+            pct(r.image_circle_fraction_lit),
+            pct(Some(r.through_metasurface)),
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\n- clear areas besides the stop: {}; their light on the sensor {} of the stop's; in the image circle (radius {:.0} um) {:.2} % of the stop's light there",
+        s.other_regions,
+        pct(s.other_sensor_power_vs_stop),
+        s.sensor.image_circle_um,
+        100.0 * s.other_image_circle_vs_stop
+    );
+    let stem = dir.join("stray_light");
+    for f in super::super::straylight::plots::figures(&stem, s)? {
+        let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        if name.ends_with(".png") {
+            let _ = writeln!(md, "\n![{name}]({name})");
+        }
+        files.push(f);
+    }
+    Ok(())
 }

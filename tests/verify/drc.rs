@@ -26,6 +26,7 @@ fn check_dir(
         dir: dir.join("out"),
         use_local_angle,
         owner: None,
+        stack: None,
     };
     verify::check(&inputs, opts, &metafab::progress::Progress::hidden()).unwrap()
 }
@@ -845,6 +846,7 @@ fn verify_refuses_a_design_phase_no_metasurface_can_make() {
         dir: dir.path().join("out"),
         use_local_angle: false,
         owner: None,
+        stack: None,
     };
     let e = verify::check(
         &inputs,

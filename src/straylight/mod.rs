@@ -1,0 +1,459 @@
+//! Stray light through the aperture face: every clear area of the film besides the stop (the
+//! mark windows) lets light onto the metasurface face and on to the pixels, unfocused. This
+//! room finds the clear areas of the face as written ([`clear`]), traces their light through
+//! the stack by geometric optics ([`trace`]) and says how much reaches the sensor and the
+//! image circle, against the light the stop sends, for a scene of uniform radiance over the
+//! field of view ([`analyse`]) or for one field ([`field_light`]).
+//!
+//! Definitions. A clear area `A` under a scene of uniform radiance `L` over the cone of half
+//! angle `theta_max` (in air) takes the power `L A pi sin^2 theta_max`; every figure is a
+//! fraction of the power the stop takes, so it is the area ratio times the share that lands.
+//! The directions are a product rule: rings equal in projected solid angle (uniform in
+//! `sin^2 theta`) times equally spaced azimuths, each cell of equal weight, its direction jittered within the
+//! cell per traced point (stratified sampling). Not modelled:
+//! Fresnel losses at the faces (the same few per cent on every path), light the metasurface
+//! leaves undiffracted (a ray crossing the metasurface goes wholly into the designed order),
+//! scatter from the marks, and any housing or baffle in front of the lens.
+//!
+//! **Invariant:** knows no stage: it takes polygons in um and a [`trace::Stack`]; verify and
+//! backsim read the files and call it.
+
+pub mod clear;
+pub mod plots;
+pub mod trace;
+
+pub use clear::{clear_face, ClearFace, ClearRegion, PolyUm};
+pub use trace::{Landing, Stack};
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Sampling of the analysis.
+#[derive(Debug, Clone)]
+pub struct StrayOptions {
+    /// Raster cell of the face (um).
+    pub cell_um: f64,
+    /// Spacing of the traced points within a clear area (um).
+    pub trace_um: f64,
+    /// Most raster cells (the cell grows past it).
+    pub max_cells: usize,
+    /// Rings of directions, equal in projected solid angle.
+    pub rings: usize,
+    /// Azimuths per ring.
+    pub azimuths: usize,
+    /// Bin of the landing map on the pixel plane (um).
+    pub bin_um: f64,
+}
+
+impl Default for StrayOptions {
+    fn default() -> Self {
+        StrayOptions {
+            cell_um: 1.0,
+            trace_um: 4.0,
+            max_cells: 1 << 24,
+            rings: 24,
+            azimuths: 48,
+            bin_um: 10.0,
+        }
+    }
+}
+
+/// The sensor the light lands on.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Sensor {
+    /// Active area `[width, height]` (um), centred on the axis; `None` when the recipe does not
+    /// give it (the image circle's figures are still given).
+    pub active_um: Option<[f64; 2]>,
+    /// Radius of the image circle (um): where the chief ray at the edge of the field lands.
+    pub image_circle_um: f64,
+}
+
+/// What one clear area sends to the pixels.
+#[derive(Debug, Clone, Serialize)]
+pub struct RegionLight {
+    pub region: ClearRegion,
+    /// Power it takes from the scene, as a fraction of the stop's (the area ratio).
+    pub power_vs_stop: f64,
+    /// Power landing on the active area, as a fraction of the stop's power.
+    pub sensor_power_vs_stop: Option<f64>,
+    /// Power landing in the image circle, as a fraction of the stop's power.
+    pub image_circle_power_vs_stop: f64,
+    /// Fraction of the active area's bins it lights (not given for the stop, which focuses).
+    pub sensor_fraction_lit: Option<f64>,
+    /// Fraction of the image circle's bins it lights (not given for the stop, which focuses).
+    pub image_circle_fraction_lit: Option<f64>,
+    /// Fraction of its own power that crosses the metasurface on the way.
+    pub through_metasurface: f64,
+    /// Fraction of its own power lost evanescent at the metasurface.
+    pub evanescent: f64,
+}
+
+/// Landing maps on the pixel plane, `nx` x `ny` bins of `bin_um` from `origin_um`, row-major
+/// `[y][x]`, in units of the stop's power per bin.
+#[derive(Debug, Clone, Serialize)]
+pub struct LandingMaps {
+    pub origin_um: [f64; 2],
+    pub bin_um: f64,
+    pub nx: usize,
+    pub ny: usize,
+    #[serde(skip)]
+    pub stop: Vec<f64>,
+    #[serde(skip)]
+    pub other: Vec<f64>,
+}
+
+/// The analysis of a face under a uniform scene.
+#[derive(Debug, Clone, Serialize)]
+pub struct StrayReport {
+    pub definition: &'static str,
+    pub half_fov_deg: f64,
+    pub sensor: Sensor,
+    pub stop_area_um2: f64,
+    /// The clear areas, the stop first.
+    pub regions: Vec<RegionLight>,
+    /// Clear areas besides the stop.
+    pub other_regions: usize,
+    /// Their power on the active area, as a fraction of the stop's.
+    pub other_sensor_power_vs_stop: Option<f64>,
+    /// Their power in the image circle, as a fraction of the stop's power there: the veiling
+    /// glare's share against the image, before any efficiency loss of the focused light.
+    pub other_image_circle_vs_stop: f64,
+    pub face: FaceSummary,
+    pub sampling: SamplingSummary,
+    pub maps: LandingMaps,
+}
+
+/// The raster the areas were found on.
+#[derive(Debug, Clone, Serialize)]
+pub struct FaceSummary {
+    pub die_um: [f64; 4],
+    pub cell_um: f64,
+    pub cells: [usize; 2],
+}
+
+/// The trace's sampling.
+#[derive(Debug, Clone, Serialize)]
+pub struct SamplingSummary {
+    pub trace_um: f64,
+    pub rings: usize,
+    pub azimuths: usize,
+    pub rays: u64,
+}
+
+const DEFINITION: &str = "a scene of uniform radiance over the field of view (half angle half_fov_deg in air) lights every clear area of the aperture face; each clear area's light is traced by geometric optics through the substrate, the metasurface (generalised Snell with the design phase, where the ray lands inside its disc) or bare glass, the air gap, the cover glass and the gap to the pixels. Powers are fractions of the power the stop takes (the area ratio times the share that lands); Fresnel losses, the metasurface's undiffracted light, scatter and housings are not modelled";
+
+/// Radius of the image circle: where the chief ray (through the centre of the stop) at the
+/// edge of the field lands.
+pub fn image_circle_um(stack: &Stack, half_fov_deg: f64) -> f64 {
+    match stack.land((0.0, 0.0), (half_fov_deg.to_radians().sin(), 0.0)) {
+        Landing::Pixels { x, y, .. } => x.hypot(y),
+        Landing::Evanescent => 0.0,
+    }
+}
+
+/// A deterministic uniform number in [0, 1) from three indices (splitmix64).
+fn jitter(a: u64, b: u64, c: u64) -> f64 {
+    let mut z = a
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(b.wrapping_mul(0xBF58_476D_1CE4_E5B9))
+        .wrapping_add(c.wrapping_mul(0x94D0_49BB_1331_11EB));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// The direction of cell `(k, j)` of the product rule, jittered within its cell for sample
+/// `n` (stratified: every cell keeps its equal weight, and the samples' directions differ, so
+/// the maps fill without the moire of one fixed direction set).
+fn direction(s2: f64, rings: usize, azimuths: usize, k: usize, j: usize, n: u64) -> (f64, f64) {
+    let u = (k as f64 + jitter(n, 2 * k as u64, j as u64)) / rings as f64 * s2;
+    let a = (j as f64 + jitter(n, 2 * k as u64 + 1, j as u64)) * std::f64::consts::TAU
+        / azimuths as f64;
+    let s = u.sqrt();
+    (s * a.cos(), s * a.sin())
+}
+
+struct Tally {
+    sensor: f64,
+    circle: f64,
+    metasurface: f64,
+    evanescent: f64,
+    map: Vec<f64>,
+}
+
+impl Tally {
+    fn new(bins: usize) -> Self {
+        Tally {
+            sensor: 0.0,
+            circle: 0.0,
+            metasurface: 0.0,
+            evanescent: 0.0,
+            map: vec![0.0; bins],
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn tally(
+    region: &ClearRegion,
+    stack: &Stack,
+    half_fov_deg: f64,
+    opts: &StrayOptions,
+    weight: f64,
+    sensor: &Sensor,
+    grid: &LandingMaps,
+) -> Tally {
+    let r2 = sensor.image_circle_um * sensor.image_circle_um;
+    let half = sensor.active_um.map(|a| [a[0] / 2.0, a[1] / 2.0]);
+    let s2 = half_fov_deg.to_radians().sin().powi(2);
+    let bins = grid.nx * grid.ny;
+    region
+        .samples
+        .par_iter()
+        .enumerate()
+        .fold(
+            || Tally::new(bins),
+            |mut t, (n, &p)| {
+                for k in 0..opts.rings {
+                    for j in 0..opts.azimuths {
+                        let s = direction(s2, opts.rings, opts.azimuths, k, j, n as u64);
+                        match stack.land(p, s) {
+                            Landing::Evanescent => t.evanescent += weight,
+                            Landing::Pixels { x, y, metasurface } => {
+                                if metasurface {
+                                    t.metasurface += weight;
+                                }
+                                if x * x + y * y <= r2 {
+                                    t.circle += weight;
+                                }
+                                if half.is_some_and(|h| x.abs() <= h[0] && y.abs() <= h[1]) {
+                                    t.sensor += weight;
+                                }
+                                let i = ((x - grid.origin_um[0]) / grid.bin_um).floor();
+                                let j = ((y - grid.origin_um[1]) / grid.bin_um).floor();
+                                if i >= 0.0
+                                    && j >= 0.0
+                                    && (i as usize) < grid.nx
+                                    && (j as usize) < grid.ny
+                                {
+                                    t.map[j as usize * grid.nx + i as usize] += weight;
+                                }
+                            }
+                        }
+                    }
+                }
+                t
+            },
+        )
+        .reduce_with(|mut a, b| {
+            a.sensor += b.sensor;
+            a.circle += b.circle;
+            a.metasurface += b.metasurface;
+            a.evanescent += b.evanescent;
+            for (x, y) in a.map.iter_mut().zip(&b.map) {
+                *x += y;
+            }
+            a
+        })
+        .unwrap_or_else(|| Tally::new(bins))
+}
+
+/// The map's grid: the active area, or (without one) a square of twice the die's reach plus the
+/// image circle.
+fn grid(face: &ClearFace, sensor: &Sensor, bin_um: f64) -> LandingMaps {
+    let half = match sensor.active_um {
+        Some(a) => [a[0] / 2.0, a[1] / 2.0],
+        None => {
+            let d = face.die_um.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let h = 2.0 * d + sensor.image_circle_um;
+            [h, h]
+        }
+    };
+    let bin = bin_um.max(2.0 * half[0].max(half[1]) / 2048.0);
+    let nx = ((2.0 * half[0] / bin).ceil() as usize).max(1);
+    let ny = ((2.0 * half[1] / bin).ceil() as usize).max(1);
+    LandingMaps {
+        origin_um: [-(nx as f64) * bin / 2.0, -(ny as f64) * bin / 2.0],
+        bin_um: bin,
+        nx,
+        ny,
+        stop: vec![0.0; nx * ny],
+        other: vec![0.0; nx * ny],
+    }
+}
+
+/// Fraction of the bins inside `inside` that hold light.
+fn lit(map: &[f64], g: &LandingMaps, inside: impl Fn(f64, f64) -> bool) -> f64 {
+    let (mut n, mut l) = (0usize, 0usize);
+    for j in 0..g.ny {
+        for i in 0..g.nx {
+            let x = g.origin_um[0] + (i as f64 + 0.5) * g.bin_um;
+            let y = g.origin_um[1] + (j as f64 + 0.5) * g.bin_um;
+            if inside(x, y) {
+                n += 1;
+                if map[j * g.nx + i] > 0.0 {
+                    l += 1;
+                }
+            }
+        }
+    }
+    if n == 0 {
+        0.0
+    } else {
+        l as f64 / n as f64
+    }
+}
+
+/// Trace every clear area of `face` under a uniform scene over the field of view.
+/// `stop_area_um2` is the stop's area where the face has no stop region (the figures' unit).
+pub fn analyse(
+    face: &ClearFace,
+    stack: &Stack,
+    half_fov_deg: f64,
+    active_um: Option<[f64; 2]>,
+    stop_area_um2: f64,
+    opts: &StrayOptions,
+) -> StrayReport {
+    let sensor = Sensor {
+        active_um,
+        image_circle_um: image_circle_um(stack, half_fov_deg),
+    };
+    let ndirs = opts.rings * opts.azimuths;
+    let stop_area = face
+        .regions
+        .iter()
+        .find(|r| r.is_stop)
+        .map_or(stop_area_um2, |r| r.area_um2)
+        .max(f64::MIN_POSITIVE);
+    let mut maps = grid(face, &sensor, opts.bin_um);
+    let mut regions = Vec::with_capacity(face.regions.len());
+    let mut rays = 0u64;
+    let (ic, half) = (sensor.image_circle_um, active_um.map(|a| [a[0] / 2.0, a[1] / 2.0]));
+    for region in &face.regions {
+        let w = region.sample_area_um2 / stop_area / ndirs as f64;
+        rays += (region.samples.len() * ndirs) as u64;
+        let t = tally(region, stack, half_fov_deg, opts, w, &sensor, &maps);
+        let power = region.area_um2 / stop_area;
+        let per = |v: f64| if power > 0.0 { v / power } else { 0.0 };
+        // The stop focuses: how many bins its sampled rays reach says more about the sampling
+        // than about the light, so the lit fractions are for the unfocused areas only.
+        let circle_lit = (!region.is_stop).then(|| lit(&t.map, &maps, |x, y| x * x + y * y <= ic * ic));
+        let sensor_lit = half
+            .filter(|_| !region.is_stop)
+            .map(|h| lit(&t.map, &maps, |x, y| x.abs() <= h[0] && y.abs() <= h[1]));
+        let into = if region.is_stop {
+            &mut maps.stop
+        } else {
+            &mut maps.other
+        };
+        for (a, b) in into.iter_mut().zip(&t.map) {
+            *a += b;
+        }
+        regions.push(RegionLight {
+            region: region.clone(),
+            power_vs_stop: power,
+            sensor_power_vs_stop: half.map(|_| t.sensor),
+            image_circle_power_vs_stop: t.circle,
+            sensor_fraction_lit: sensor_lit,
+            image_circle_fraction_lit: circle_lit,
+            through_metasurface: per(t.metasurface),
+            evanescent: per(t.evanescent),
+        });
+    }
+    let others: Vec<&RegionLight> = regions.iter().filter(|r| !r.region.is_stop).collect();
+    let stop_in_circle = regions
+        .iter()
+        .find(|r| r.region.is_stop)
+        .map_or(0.0, |r| r.image_circle_power_vs_stop);
+    let other_circle: f64 = others.iter().map(|r| r.image_circle_power_vs_stop).sum();
+    StrayReport {
+        definition: DEFINITION,
+        half_fov_deg,
+        sensor,
+        stop_area_um2: stop_area,
+        other_regions: others.len(),
+        other_sensor_power_vs_stop: half
+            .map(|_| others.iter().filter_map(|r| r.sensor_power_vs_stop).sum()),
+        other_image_circle_vs_stop: if stop_in_circle > 0.0 {
+            other_circle / stop_in_circle
+        } else {
+            0.0
+        },
+        regions,
+        face: FaceSummary {
+            die_um: face.die_um,
+            cell_um: face.cell_um,
+            cells: face.cells,
+        },
+        sampling: SamplingSummary {
+            trace_um: opts.trace_um,
+            rings: opts.rings,
+            azimuths: opts.azimuths,
+            rays,
+        },
+        maps,
+    }
+}
+
+/// For one field (air direction cosines `s`, a collimated beam over the face): each clear
+/// area's power on the active area and in the image circle, as fractions of the power the stop
+/// takes at that field.
+pub fn field_light(
+    face: &ClearFace,
+    stack: &Stack,
+    s: (f64, f64),
+    sensor: &Sensor,
+    stop_area_um2: f64,
+) -> Vec<(f64, f64)> {
+    let half = sensor.active_um.map(|a| [a[0] / 2.0, a[1] / 2.0]);
+    let r2 = sensor.image_circle_um * sensor.image_circle_um;
+    face.regions
+        .iter()
+        .map(|region| {
+            let w = region.sample_area_um2 / stop_area_um2.max(f64::MIN_POSITIVE);
+            region.samples.iter().fold((0.0, 0.0), |acc, &p| match stack.land(p, s) {
+                Landing::Pixels { x, y, .. } => (
+                    acc.0
+                        + if half.is_none_or(|h| x.abs() <= h[0] && y.abs() <= h[1]) {
+                            w
+                        } else {
+                            0.0
+                        },
+                    acc.1 + if x * x + y * y <= r2 { w } else { 0.0 },
+                ),
+                Landing::Evanescent => acc,
+            })
+        })
+        .collect()
+}
+
+/// What the stray-light analysis needs from the recipe besides the design: the stack's
+/// thicknesses and materials, the field of view and the sensor.
+#[derive(Debug, Clone)]
+pub struct StackSpec {
+    pub system: crate::system::System,
+}
+
+impl StackSpec {
+    /// The stack at the design's wavelength and air gap.
+    pub fn stack(
+        &self,
+        phase: &crate::design::EvenPhase,
+        wavelength_um: f64,
+        air_gap_um: f64,
+    ) -> crate::error::Result<Stack> {
+        let s = &self.system;
+        Ok(Stack {
+            substrate_index: s.substrate_material().n(wavelength_um)?,
+            substrate_um: s.substrate.thickness_um,
+            metasurface_radius_um: s.metasurface.diameter_um / 2.0,
+            phase: phase.clone(),
+            wavelength_um,
+            air_gap_um,
+            cover_index: s.cover_glass_material().n(wavelength_um)?,
+            cover_um: s.sensor.cover_glass_thickness_um,
+            cover_to_pixels_um: s.sensor.cover_to_pixels_um,
+        })
+    }
+}
