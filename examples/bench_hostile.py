@@ -138,7 +138,6 @@ def main():
     text = text.replace("half_fov_deg = 70.0", "half_fov_deg = 3.0").replace("diameter_um = 220.0", "diameter_um = 150.0", 1)
     text = text.replace("diameter_um = 1540.0", "diameter_um = 220.0").replace(
         "fields_deg = [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 65.0, 70.0]\n\n[layout]", "fields_deg = [0.0, 1.5, 3.0]\n\n[layout]")
-    text = text.replace("mark_offset_um = [1000.0, 1000.0]", "mark_offset_um = [450.0, 450.0]")
     sr = os.path.join(small, "h220.toml")
     open(sr, "w").write(text)
     for cmd in ["design", "layout"]:

@@ -32,10 +32,6 @@ pub fn recipe_text() -> String {
         "fields_deg = [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 65.0, 70.0]\n\n[layout]",
         "fields_deg = [0.0, 1.5, 3.0]\n\n[layout]",
     )
-    .replace(
-        "mark_offset_um = [1000.0, 1000.0]",
-        "mark_offset_um = [450.0, 450.0]",
-    )
 }
 
 struct Lens {

@@ -22,14 +22,15 @@ pub fn test_pdk(dir: &Path) -> PathBuf {
     pdk
 }
 
-/// The small lens: 60 um metasurface, 40 um aperture, 600 um die, marks at (+-150, +-150) um.
+/// The small lens: 60 um metasurface, 40 um aperture, 600 um die, marks in the street at
+/// (+-500, +-500) um.
 pub fn small_recipe(dir: &Path, layout_extra: &[(&str, &str)]) -> PathBuf {
     let mut text = recipe_with("diameter_um = 1540.0", "diameter_um = 60.0")
         .replacen("diameter_um = 220.0", "diameter_um = 40.0", 1)
         .replacen("die_um = [2500.0, 2500.0]", "die_um = [600.0, 600.0]", 1)
         .replacen(
-            "mark_offset_um = [1000.0, 1000.0]",
-            "mark_offset_um = [150.0, 150.0]",
+            "mark_offset_um = [1450.0, 1450.0]",
+            "mark_offset_um = [500.0, 500.0]",
             1,
         );
     for (from, to) in layout_extra {

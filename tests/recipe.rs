@@ -184,8 +184,8 @@ fn a_metasurface_too_large_to_write_is_refused_by_check_and_layout_before_anythi
         &recipe_with("diameter_um = 1540.0", "diameter_um = 90000.0")
             .replace("die_um = [2500.0, 2500.0]", "die_um = [100000.0, 100000.0]")
             .replace(
-                "mark_offset_um = [1000.0, 1000.0]",
-                "mark_offset_um = [40000.0, 40000.0]",
+                "mark_offset_um = [1450.0, 1450.0]",
+                "mark_offset_um = [50200.0, 50200.0]",
             ),
     );
     let p = p.to_str().unwrap();

@@ -32,11 +32,7 @@ pub fn chain_recipe(dir: &Path, layout_extra: &str) -> PathBuf {
         "fields_deg = [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 65.0, 70.0]\n\n[layout]",
         "fields_deg = [0.0, 5.0, 10.0]\n\n[layout]",
     )
-    .replacen("[layout]\n", &format!("[layout]\n{layout_extra}"), 1)
-    .replace(
-        "mark_offset_um = [1000.0, 1000.0]",
-        "mark_offset_um = [450.0, 450.0]",
-    );
+    .replacen("[layout]\n", &format!("[layout]\n{layout_extra}"), 1);
     write(dir, "chain.toml", &text)
 }
 

@@ -217,6 +217,7 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
                 ny: c.stray.ny,
                 power: c.stray.power.iter().sum(),
             }),
+            aperture_face: None,
         });
     }
     plots::efficiency_chart(
@@ -295,6 +296,66 @@ pub fn stage(
 ) -> Result<BacksimReport> {
     let out = dir.join(options::folder_name(options));
     stage_to(system, options, origin, dir, pdk, &out, progress)
+}
+
+/// Add to every field the light of the aperture face's clear areas besides the stop
+/// ([`crate::straylight::field_light`]), read from the masks' `aperture.gds`.
+fn aperture_face_light(
+    system: &System,
+    design: &DesignFile,
+    air_gap_um: f64,
+    pdk: &Pdk,
+    path: &Path,
+    rep: &mut BacksimReport,
+) -> Result<()> {
+    use crate::straylight as sl;
+    let o = sl::StrayOptions::default();
+    let face = sl::read_face(path, pdk, &crate::mask::read::MaskOptions::default(), &o)?;
+    let spec = sl::StackSpec {
+        system: system.clone(),
+    };
+    let design_stack = spec.stack(&design.phase, system.optics.wavelength_um, air_gap_um)?;
+    let sensor = sl::Sensor {
+        active_um: system.sensor.active_area_um,
+        image_circle_um: sl::image_circle_um(&design_stack, system.optics.half_fov_deg),
+    };
+    let stop_area = face.regions.iter().find(|r| r.is_stop).map_or(
+        std::f64::consts::PI * (system.aperture.diameter_um / 2.0).powi(2),
+        |r| r.area_um2,
+    );
+    let others: Vec<usize> = (0..face.regions.len())
+        .filter(|&k| !face.regions[k].is_stop)
+        .collect();
+    let area: f64 = others
+        .iter()
+        .map(|&k| face.regions[k].area_um2)
+        .sum::<f64>()
+        + 0.0;
+    for f in &mut rep.fields {
+        let stack = spec.stack(&design.phase, f.wavelength_nm * 1e-3, air_gap_um)?;
+        let s = (f.angle_deg.to_radians().sin(), 0.0);
+        let light = sl::field_light(&face, &stack, s, &sensor, stop_area);
+        let (mut on, mut circle, mut w, mut cx, mut cy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for &k in &others {
+            let l = light[k];
+            on += l.sensor;
+            circle += l.circle;
+            if let Some(c) = l.centroid_um {
+                let a = face.regions[k].area_um2;
+                w += a;
+                cx += a * c[0];
+                cy += a * c[1];
+            }
+        }
+        f.aperture_face = Some(report::ApertureFaceLight {
+            clear_areas: others.len(),
+            area_vs_stop: area / stop_area,
+            sensor_power_vs_stop: sensor.active_um.map(|_| on + 0.0),
+            image_circle_power_vs_stop: circle + 0.0,
+            centroid_um: (w > 0.0).then(|| [cx / w, cy / w]),
+        });
+    }
+    Ok(())
 }
 
 /// The design a back-simulation of `dir` reads: its `design.json`, checked against the
@@ -384,6 +445,11 @@ pub fn stage_to(
         source: source.as_ref(),
     };
     let mut rep = run(&inputs, out, progress)?;
+    let aperture = dir.join(crate::io::names::APERTURE_GDS);
+    if let (Some(pdk), true) = (pdk, aperture.is_file()) {
+        aperture_face_light(system, &design, air_gap_um, pdk, &aperture, &mut rep)?;
+        crate::io::write_json(out.join("mtf.json"), &rep)?;
+    }
     if !from_masks {
         rep.warnings.insert(
             0,

@@ -90,6 +90,28 @@ pub struct FieldResult {
     /// lie and its total (absent in reports written before it was recorded).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stray: Option<LandingGeometry>,
+    /// Light through the aperture face's clear areas besides the stop (the mark windows) at
+    /// this field: unfocused, outside the power budget above (which is the stop's). Absent
+    /// where the masks have no `aperture.gds` or in reports written before it was traced.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aperture_face: Option<ApertureFaceLight>,
+}
+
+/// What the aperture face's clear areas besides the stop send to the pixels at one field
+/// (`crate::straylight::field_light`: geometric optics through the stack, a collimated beam).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ApertureFaceLight {
+    /// Clear areas besides the stop.
+    pub clear_areas: usize,
+    /// Their clear area as a fraction of the stop's.
+    pub area_vs_stop: f64,
+    /// Their power landing on the sensor's active area, as a fraction of the power the stop
+    /// takes (absent when the recipe gives no active area).
+    pub sensor_power_vs_stop: Option<f64>,
+    /// Their power landing in the image circle, as a fraction of the power the stop takes.
+    pub image_circle_power_vs_stop: f64,
+    /// Centre of their light on the pixel plane (um), where any lands.
+    pub centroid_um: Option<[f64; 2]>,
 }
 
 /// The PSF file's grid: `m` x `m` samples (row-major `[y][x]`) at `pitch_um`, sample

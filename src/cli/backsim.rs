@@ -170,5 +170,33 @@ pub fn print_summary(global: &Global, rep: &BacksimReport, dir: &std::path::Path
         100.0 * u.criterion,
         if u.pass { "pass" } else { "FAIL" }
     );
+    let faces: Vec<_> = rep
+        .fields
+        .iter()
+        .filter_map(|f| f.aperture_face.as_ref())
+        .collect();
+    if let Some(a) = faces.first() {
+        if a.clear_areas == 0 {
+            let _ = writeln!(text, "  aperture face: no clear area besides the stop");
+        } else {
+            let range = |v: &mut dyn Iterator<Item = f64>| {
+                v.fold((f64::INFINITY, f64::NEG_INFINITY), |m, x| {
+                    (m.0.min(x), m.1.max(x))
+                })
+            };
+            let (s0, s1) = range(&mut faces.iter().filter_map(|f| f.sensor_power_vs_stop));
+            let (c0, c1) = range(&mut faces.iter().map(|f| f.image_circle_power_vs_stop));
+            let sensor = if s0.is_finite() {
+                format!("{s0:.2} to {s1:.2} x the stop's power to the sensor, ")
+            } else {
+                String::new()
+            };
+            let _ = writeln!(
+                text,
+                "  aperture face: {} clear areas besides the stop ({:.2} x its area) send {sensor}{:.3} to {:.3} x into the image circle (unfocused; verify's stray_light.json for a whole scene)",
+                a.clear_areas, a.area_vs_stop, c0, c1
+            );
+        }
+    }
     out!("{text}");
 }

@@ -17,7 +17,7 @@ mod options;
 mod prepare;
 pub mod report;
 
-pub use options::{LayoutOptions, LookupRule, Symmetry};
+pub use options::{LayoutOptions, LookupRule, MarkDesign, Symmetry};
 pub use prepare::{prepare, Prepared};
 
 use crate::error::Result;
@@ -85,6 +85,15 @@ fn gds_name(s: &str) -> String {
         .collect();
     n.truncate(20);
     n
+}
+
+/// How the film's holes are drawn, for the report.
+fn film_holes(windows: bool) -> &'static str {
+    if windows {
+        "mark windows cut in by keyholes; merged: die square with the disc and four windows as holes"
+    } else {
+        "no windows (the marks are in the dicing street); merged: die square with the disc as its one hole"
+    }
 }
 
 /// Run the layout stage: check inputs, write the masks, the `.lyp` and `layout.json`.
@@ -155,10 +164,14 @@ pub fn run(
             p
         }
     };
+    // Windows in the film only for marks inside the die; kerf marks sit on the street's clear
+    // glass, outside the film.
+    let in_die = opts.mark_design == MarkDesign::Window;
     let windows: Vec<(i64, i64, i64, i64)> = prep
         .marks
         .keepouts()
         .into_iter()
+        .filter(|_| in_die)
         .map(|p| {
             (
                 p[0].0.min(p[2].0),
@@ -289,7 +302,11 @@ pub fn run(
             phase_centre_um: opts.phase_centre_um,
         },
         marks: MarksReport {
-            design: "box-in-box: cross (metasurface face) inside a square frame (aperture face); triangular flag beside mark 0".into(),
+            design: match opts.mark_design {
+                MarkDesign::Kerf => "box-in-box: cross (metasurface face) inside a square frame (aperture face); triangular flag beside mark 0; in the dicing street, outside the die outline (the die is diced at its outline and the marks go with the street)",
+                MarkDesign::Window => "box-in-box: cross (metasurface face) inside a square frame (aperture face); triangular flag beside mark 0; inside the die, each in a clear window of the aperture film (the keep-out square)",
+            }
+            .into(),
             metasurface_face_dbu: prep.marks.centres_dbu.clone(),
             aperture_face_dbu: ap_marks,
             flag_mark_index: 0,
@@ -299,9 +316,9 @@ pub fn run(
         },
         aperture: ApertureReport {
             representation: if film.polygons.len() > 4 {
-                "four quadrant polygons of the film around a square of half side 1.25 r, plus sectors between that square and the disc (GDSII's 8191-point limit); mark windows cut in by keyholes; merged: die square with the disc and four windows as holes".into()
+                format!("four quadrant polygons of the film around a square of half side 1.25 r, plus sectors between that square and the disc (GDSII's 8191-point limit); {}", film_holes(in_die))
             } else {
-                "four quadrant polygons of the film meeting along the axes; mark windows cut in by keyholes; merged: die square with the disc and four windows as holes".into()
+                format!("four quadrant polygons of the film meeting along the axes; {}", film_holes(in_die))
             },
             mirror: if prep.mirror_aperture { "x -> -x".into() } else { "none".into() },
             diameter_um: system.aperture.diameter_um,

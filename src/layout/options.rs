@@ -28,6 +28,20 @@ pub enum Symmetry {
     Flat,
 }
 
+/// Where the alignment marks go, and so whether the aperture film has windows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MarkDesign {
+    /// Marks outside the die, in the dicing street: the film covers the whole die but the
+    /// stop, and the marks (and the clear glass around them) go with the street when the wafer
+    /// is diced at the die outline. No path for light to the sensor besides the stop.
+    Kerf,
+    /// Marks inside the die, each in a clear window of the film (the keep-out square) so the
+    /// cross on the metasurface face can be seen through the substrate. The windows let
+    /// unfocused light onto the sensor: verify's stray-light table says how much.
+    Window,
+}
+
 /// Options of the layout stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -68,6 +82,9 @@ pub struct LayoutOptions {
     pub phase_centre_um: [f64; 2],
     /// Alignment marks at (+-x, +-y) (um), metasurface-face coordinates.
     pub mark_offset_um: [f64; 2],
+    /// Marks in the dicing street (`kerf`, keep-outs wholly outside the die) or in windows of
+    /// the film inside the die (`window`).
+    pub mark_design: MarkDesign,
     /// Timestamp written into the GDS files unless `--timestamp` is given.
     pub timestamp: String,
 }
@@ -112,7 +129,8 @@ impl Default for LayoutOptions {
             arrays: true,
             diagonal_arrays: true,
             phase_centre_um: [0.0, 0.0],
-            mark_offset_um: [1000.0, 1000.0],
+            mark_offset_um: [1450.0, 1450.0],
+            mark_design: MarkDesign::Kerf,
             timestamp: "2000-01-01T00:00:00".to_string(),
         }
     }

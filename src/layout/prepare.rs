@@ -6,7 +6,7 @@
 use super::lattice::SiteChooser;
 use super::lookup::LookupPlan;
 use super::marks::MarkPlan;
-use super::{um_to_dbu, LayoutInputs, LayoutOptions};
+use super::{um_to_dbu, LayoutInputs, LayoutOptions, MarkDesign};
 use crate::design::file::DesignOwner;
 use crate::design::DesignFile;
 use crate::error::{Error, Result};
@@ -157,26 +157,45 @@ pub fn prepare(
             ),
         ));
     }
-    if ox + k >= half_die_dbu.0 || oy + k >= half_die_dbu.1 {
-        return Err(Error::input(
-            rp,
-            "layout.mark_offset_um",
-            format!(
-                "the mark keep-outs reach beyond the die {:?} um",
-                opts.die_um
-            ),
-        ));
-    }
-    let near = ((ox - k) as f64).hypot((oy - k) as f64);
-    if near < radius_dbu as f64 {
-        return Err(Error::input(
-            rp,
-            "layout.mark_offset_um",
-            format!(
-                "the mark keep-outs overlap the metasurface (radius {} um)",
-                sys.metasurface.diameter_um / 2.0
-            ),
-        ));
+    match opts.mark_design {
+        MarkDesign::Window => {
+            if ox + k >= half_die_dbu.0 || oy + k >= half_die_dbu.1 {
+                return Err(Error::input(
+                    rp,
+                    "layout.mark_offset_um",
+                    format!(
+                        "the mark keep-outs reach beyond the die {:?} um (mark_design = \"window\" puts the marks inside the die)",
+                        opts.die_um
+                    ),
+                ));
+            }
+            let near = ((ox - k) as f64).hypot((oy - k) as f64);
+            if near < radius_dbu as f64 {
+                return Err(Error::input(
+                    rp,
+                    "layout.mark_offset_um",
+                    format!(
+                        "the mark keep-outs overlap the metasurface (radius {} um)",
+                        sys.metasurface.diameter_um / 2.0
+                    ),
+                ));
+            }
+        }
+        MarkDesign::Kerf => {
+            if ox - k < half_die_dbu.0 && oy - k < half_die_dbu.1 {
+                return Err(Error::input(
+                    rp,
+                    "layout.mark_offset_um",
+                    format!(
+                        "mark_design = \"kerf\" needs the mark keep-outs (half side {} um) wholly outside the die {:?} um, in the dicing street (or use mark_design = \"window\")",
+                        k as f64 * dbu_nm as f64 / 1000.0,
+                        opts.die_um
+                    ),
+                ));
+            }
+            records::to_i32(ox + k)?;
+            records::to_i32(oy + k)?;
+        }
     }
     if marks.frame_width_dbu + marks.flag_dbu > k - marks.half_frame_dbu {
         return Err(Error::input(

@@ -288,3 +288,35 @@ impl PostSource for MaskPosts {
         }
     }
 }
+
+/// Every placed polygon of a file with no posts in it (the aperture face), with the count
+/// left out past the caps of `opts` (`max_other_polygons`, `max_other_vertices`).
+pub fn all_polygons(h: &Hierarchy, opts: &MaskOptions) -> (Vec<super::sites::OtherPoly>, u64) {
+    let shapes = ShapeTable {
+        shapes: Vec::new(),
+        shape_of: h
+            .lib
+            .cells
+            .iter()
+            .map(|c| vec![u32::MAX; c.polygons.len()])
+            .collect(),
+        anchor_of: h
+            .lib
+            .cells
+            .iter()
+            .map(|c| vec![(0, 0); c.polygons.len()])
+            .collect(),
+        max_reach: 0.0,
+    };
+    let placed = place(
+        h,
+        &shapes,
+        &SiteGrid::new(1, 0),
+        &PlaceLimits {
+            max_irregular: 0,
+            ..opts.place_limits(1.0)
+        },
+        &opts.walk,
+    );
+    (placed.others, placed.others_overflow)
+}

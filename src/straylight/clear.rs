@@ -219,7 +219,11 @@ mod tests {
         let stop = &face.regions[0];
         assert!(stop.is_stop);
         let disc = 0.5 * n as f64 * r * r * (std::f64::consts::TAU / n as f64).sin();
-        assert!((stop.area_um2 - disc).abs() < 0.01 * disc, "{} {disc}", stop.area_um2);
+        assert!(
+            (stop.area_um2 - disc).abs() < 0.01 * disc,
+            "{} {disc}",
+            stop.area_um2
+        );
         assert!(stop.centroid_um[0].abs() < 0.05 && stop.centroid_um[1].abs() < 0.05);
         // Film as four bars around a 30 um window and no stop: the window is the one region.
         let bars = vec![

@@ -19,10 +19,12 @@
 //! backsim read the files and call it.
 
 pub mod clear;
+pub mod face;
 pub mod plots;
 pub mod trace;
 
 pub use clear::{clear_face, ClearFace, ClearRegion, PolyUm};
+pub use face::{face, read_face};
 pub use trace::{Landing, Stack};
 
 use rayon::prelude::*;
@@ -329,7 +331,10 @@ pub fn analyse(
     let mut maps = grid(face, &sensor, opts.bin_um);
     let mut regions = Vec::with_capacity(face.regions.len());
     let mut rays = 0u64;
-    let (ic, half) = (sensor.image_circle_um, active_um.map(|a| [a[0] / 2.0, a[1] / 2.0]));
+    let (ic, half) = (
+        sensor.image_circle_um,
+        active_um.map(|a| [a[0] / 2.0, a[1] / 2.0]),
+    );
     for region in &face.regions {
         let w = region.sample_area_um2 / stop_area / ndirs as f64;
         rays += (region.samples.len() * ndirs) as u64;
@@ -338,7 +343,8 @@ pub fn analyse(
         let per = |v: f64| if power > 0.0 { v / power } else { 0.0 };
         // The stop focuses: how many bins its sampled rays reach says more about the sampling
         // than about the light, so the lit fractions are for the unfocused areas only.
-        let circle_lit = (!region.is_stop).then(|| lit(&t.map, &maps, |x, y| x * x + y * y <= ic * ic));
+        let circle_lit =
+            (!region.is_stop).then(|| lit(&t.map, &maps, |x, y| x * x + y * y <= ic * ic));
         let sensor_lit = half
             .filter(|_| !region.is_stop)
             .map(|h| lit(&t.map, &maps, |x, y| x.abs() <= h[0] && y.abs() <= h[1]));
@@ -374,7 +380,14 @@ pub fn analyse(
         stop_area_um2: stop_area,
         other_regions: others.len(),
         other_sensor_power_vs_stop: half
-            .map(|_| others.iter().filter_map(|r| r.sensor_power_vs_stop).sum()),
+            // `+ 0.0`: a float sum of nothing is -0.0.
+            .map(|_| {
+                others
+                    .iter()
+                    .filter_map(|r| r.sensor_power_vs_stop)
+                    .sum::<f64>()
+                    + 0.0
+            }),
         other_image_circle_vs_stop: if stop_in_circle > 0.0 {
             other_circle / stop_in_circle
         } else {
@@ -396,34 +409,51 @@ pub fn analyse(
     }
 }
 
-/// For one field (air direction cosines `s`, a collimated beam over the face): each clear
-/// area's power on the active area and in the image circle, as fractions of the power the stop
-/// takes at that field.
+/// What one clear area sends to the pixels at one field.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FieldLight {
+    /// Power on the active area (all that lands, without one), as a fraction of the stop's.
+    pub sensor: f64,
+    /// Power in the image circle, as a fraction of the stop's.
+    pub circle: f64,
+    /// Centre of the light that lands (um).
+    pub centroid_um: Option<[f64; 2]>,
+}
+
+/// For one field (air direction cosines `s`, a collimated beam over the face): what each clear
+/// area sends to the pixels, as fractions of the power the stop takes at that field.
 pub fn field_light(
     face: &ClearFace,
     stack: &Stack,
     s: (f64, f64),
     sensor: &Sensor,
     stop_area_um2: f64,
-) -> Vec<(f64, f64)> {
+) -> Vec<FieldLight> {
     let half = sensor.active_um.map(|a| [a[0] / 2.0, a[1] / 2.0]);
     let r2 = sensor.image_circle_um * sensor.image_circle_um;
     face.regions
         .iter()
         .map(|region| {
             let w = region.sample_area_um2 / stop_area_um2.max(f64::MIN_POSITIVE);
-            region.samples.iter().fold((0.0, 0.0), |acc, &p| match stack.land(p, s) {
-                Landing::Pixels { x, y, .. } => (
-                    acc.0
-                        + if half.is_none_or(|h| x.abs() <= h[0] && y.abs() <= h[1]) {
-                            w
-                        } else {
-                            0.0
-                        },
-                    acc.1 + if x * x + y * y <= r2 { w } else { 0.0 },
-                ),
-                Landing::Evanescent => acc,
-            })
+            let (mut on, mut circle, mut landed, mut sx, mut sy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            for &p in &region.samples {
+                if let Landing::Pixels { x, y, .. } = stack.land(p, s) {
+                    landed += w;
+                    sx += w * x;
+                    sy += w * y;
+                    if half.is_none_or(|h| x.abs() <= h[0] && y.abs() <= h[1]) {
+                        on += w;
+                    }
+                    if x * x + y * y <= r2 {
+                        circle += w;
+                    }
+                }
+            }
+            FieldLight {
+                sensor: on,
+                circle,
+                centroid_um: (landed > 0.0).then(|| [sx / landed, sy / landed]),
+            }
         })
         .collect()
 }

@@ -26,7 +26,12 @@ pub fn figures(stem: &Path, r: &StrayReport) -> Result<Vec<PathBuf>> {
     let map_path = PathBuf::from(format!("{}_map.png", stem.display()));
     let mut bytes = Vec::new();
     image::codecs::png::PngEncoder::new(&mut bytes)
-        .write_image(&px, m.nx as u32, m.ny as u32, image::ExtendedColorType::Rgb8)
+        .write_image(
+            &px,
+            m.nx as u32,
+            m.ny as u32,
+            image::ExtendedColorType::Rgb8,
+        )
         .map_err(|e| Error::io(&map_path, std::io::Error::other(e)))?;
     crate::io::write_atomic(&map_path, &bytes)?;
     // Irradiance (fraction of the stop's power per mm^2) in rings of 4 bins.

@@ -100,7 +100,10 @@ mod tests {
         };
         let ts = (th.sin() / 1.5).asin();
         let want = 2000.0 + 600.0 * ts.tan() + 420.0 * th.tan() + 100.0 * ts.tan();
-        assert!((x - want).abs() < 1e-9 && y == 0.0 && !metasurface, "{x} {want}");
+        assert!(
+            (x - want).abs() < 1e-9 && y == 0.0 && !metasurface,
+            "{x} {want}"
+        );
     }
 
     #[test]

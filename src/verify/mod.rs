@@ -20,7 +20,7 @@ use crate::design::DesignFile;
 use crate::error::{Error, Result};
 use crate::gds::read::{self as gds_read, GdsLibrary, Hierarchy};
 use crate::mask::geometry;
-use crate::mask::sites::{self, OtherPoly, PlaceLimits, Posts, SiteGrid};
+use crate::mask::sites::{OtherPoly, Posts};
 use crate::pdk::Pdk;
 use crate::progress::Progress;
 use drc::spacing::Units;
@@ -123,86 +123,6 @@ fn unknown_layers(
     }
 }
 
-/// The aperture face's clear areas: the die (the outline layer's bounding box, or the film's)
-/// less the film and the marks drawn on the face (the marks are film too), in the metasurface
-/// frame (um).
-fn clear_areas(
-    pdk: &Pdk,
-    polys: &[OtherPoly],
-    film_l: (i16, i16),
-    marks_l: (i16, i16),
-    mirror_x: f64,
-    dbu_um: f64,
-    o: &crate::straylight::StrayOptions,
-) -> Result<crate::straylight::ClearFace> {
-    let out_l = layer_of(pdk, "outline").ok();
-    let to_um = |p: &OtherPoly| -> crate::straylight::PolyUm {
-        p.verts
-            .iter()
-            .map(|v| (v.0 * dbu_um * mirror_x, v.1 * dbu_um))
-            .collect()
-    };
-    let bbox = |ps: &mut dyn Iterator<Item = &OtherPoly>| {
-        ps.fold(None, |acc: Option<[f64; 4]>, p| {
-            let b = geometry::bounds(&to_um(p));
-            // Mirroring swaps the x bounds.
-            let (x0, x1) = (b[0].min(b[2]), b[0].max(b[2]));
-            Some(match acc {
-                None => [x0, b[1], x1, b[3]],
-                Some(a) => [a[0].min(x0), a[1].min(b[1]), a[2].max(x1), a[3].max(b[3])],
-            })
-        })
-    };
-    let die = bbox(&mut polys.iter().filter(|p| Some(p.layer) == out_l))
-        .or_else(|| bbox(&mut polys.iter().filter(|p| p.layer == film_l)));
-    let opaque: Vec<crate::straylight::PolyUm> = polys
-        .iter()
-        .filter(|p| p.layer == film_l || p.layer == marks_l)
-        .map(to_um)
-        .collect();
-    Ok(match die {
-        Some(die) => crate::straylight::clear_face(die, &opaque, o.cell_um, o.trace_um, o.max_cells),
-        None => crate::straylight::ClearFace {
-            die_um: [0.0; 4],
-            cell_um: o.cell_um,
-            cells: [0, 0],
-            regions: Vec::new(),
-        },
-    })
-}
-
-/// Collect every placed polygon of a file (for the aperture face).
-fn all_polygons(h: &Hierarchy, opts: &VerifyOptions) -> (Vec<OtherPoly>, u64) {
-    let shapes = crate::mask::shapes::ShapeTable {
-        shapes: Vec::new(),
-        shape_of: h
-            .lib
-            .cells
-            .iter()
-            .map(|c| vec![u32::MAX; c.polygons.len()])
-            .collect(),
-        anchor_of: h
-            .lib
-            .cells
-            .iter()
-            .map(|c| vec![(0, 0); c.polygons.len()])
-            .collect(),
-        max_reach: 0.0,
-    };
-    let grid = SiteGrid::new(1, 0);
-    let placed = sites::place(
-        h,
-        &shapes,
-        &grid,
-        &PlaceLimits {
-            max_irregular: 0,
-            ..opts.mask.place_limits(1.0)
-        },
-        &opts.mask.walk,
-    );
-    (placed.others, placed.others_overflow)
-}
-
 /// Run every check on the masks in `inputs.dir` (design.json optional: without it no phase
 /// report). Nothing is written.
 pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -> Result<Checked> {
@@ -289,7 +209,7 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
     let ap_h = Hierarchy::new(&ap_lib, None, &opts.mask.walk)
         .map_err(|e| gds_read::gds_error(&ap_path, e))?;
     crate::mask::read::check_other_count(&ap_path, ap_h.flat_polygons(), &opts.mask)?;
-    let (ap_polys, ap_overflow) = all_polygons(&ap_h, opts);
+    let (ap_polys, ap_overflow) = crate::mask::read::all_polygons(&ap_h, &opts.mask);
     if ap_overflow > 0 {
         return Err(Error::input(
             &ap_path,
@@ -335,7 +255,7 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
         &mut f,
     );
     unknown_layers(&ap_polys, &known, "aperture face: ", u, &mut f);
-    let face = clear_areas(pdk, &ap_polys, film_l, marks_l, mirror_x, dbu_um, &opts.stray)?;
+    let face = crate::straylight::face(pdk, &ap_polys, mirror_x, &opts.stray)?;
     tm.aperture_s = t.elapsed().as_secs_f64();
     progress.inc(1);
 

@@ -235,9 +235,15 @@ pub fn write(dir: &Path, c: &Checked) -> Result<Vec<PathBuf>> {
 /// `stray_light.json`, its figures and the section of `verify.md`: every clear area of the
 /// aperture face and the light it sends to the sensor.
 fn stray_section(dir: &Path, c: &Checked, md: &mut String, files: &mut Vec<PathBuf>) -> Result<()> {
-    let _ = writeln!(md, "\n## Clear areas of the aperture face and their stray light\n");
+    let _ = writeln!(
+        md,
+        "\n## Clear areas of the aperture face and their stray light\n"
+    );
     let Some(s) = &c.stray else {
-        let _ = writeln!(md, "Not traced: no `design.json` beside the masks, or no recipe stack given.");
+        let _ = writeln!(
+            md,
+            "Not traced: no `design.json` beside the masks, or no recipe stack given."
+        );
         return Ok(());
     };
     let path = dir.join(crate::io::names::STRAY_JSON);
@@ -250,7 +256,11 @@ fn stray_section(dir: &Path, c: &Checked, md: &mut String, files: &mut Vec<PathB
         let _ = writeln!(
             md,
             "| {} | ({:.1}, {:.1}) | {:.0} | {:.3} | {} | {} | {} | {} | {} |",
-            if r.region.is_stop { "stop".to_string() } else { format!("{k}") },
+            if r.region.is_stop {
+                "stop".to_string()
+            } else {
+                format!("{k}")
+            },
             r.region.centroid_um[0],
             r.region.centroid_um[1],
             r.region.area_um2,
@@ -272,7 +282,10 @@ fn stray_section(dir: &Path, c: &Checked, md: &mut String, files: &mut Vec<PathB
     );
     let stem = dir.join("stray_light");
     for f in super::super::straylight::plots::figures(&stem, s)? {
-        let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = f
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         if name.ends_with(".png") {
             let _ = writeln!(md, "\n![{name}]({name})");
         }
