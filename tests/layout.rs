@@ -697,7 +697,11 @@ fn check_klayout_report(
         "hole {hole}"
     );
     assert_eq!(k["aperture_polygons_merged"], 1, "{k}");
-    assert_eq!(k["aperture_holes"], 5, "disc + four mark windows: {k}");
+    // The marks are in the dicing street (mark_design = "kerf"): the film's one hole is the
+    // disc, and each mark has two 21-bar verniers on each face.
+    assert_eq!(k["aperture_holes"], 1, "the disc alone: {k}");
+    assert_eq!(k["metasurface_vernier_bars"], 4 * 2 * 21, "{k}");
+    assert_eq!(k["aperture_vernier_bars"], 4 * 2 * 21, "{k}");
     // Marks on both faces at the reported (mirror-consistent) positions.
     let sorted = |v: &serde_json::Value| {
         let mut p: Vec<(i64, i64)> = v

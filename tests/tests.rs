@@ -21,6 +21,10 @@ mod layout;
 // The GDSII format: reader robustness, mutation stress, an independent encoder.
 mod gds;
 
+// Stray light through the aperture face's clear areas: the mark windows listed with their
+// light, the kerf marks leaving only the stop.
+mod straylight;
+
 // Verification from the GDS as written: design rules and phase error on broken masks.
 mod verify;
 

@@ -33,6 +33,20 @@ pub struct MarkPlan {
     pub flag_dbu: i64,
     /// Half side of each keep-out square (= clear window in the aperture film).
     pub half_keepout_dbu: i64,
+    /// Vernier bars per vernier (0: none), the metasurface face's pitch, the aperture face's
+    /// extra pitch (the resolution), bar width and length, gap from the keep-out.
+    pub vernier_bars: usize,
+    pub vernier_pitch_dbu: i64,
+    pub vernier_step_dbu: i64,
+    pub vernier_bar_dbu: [i64; 2],
+    pub vernier_gap_dbu: i64,
+}
+
+/// Which face a vernier is drawn for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Face {
+    Metasurface,
+    Aperture,
 }
 
 impl MarkPlan {
@@ -48,7 +62,47 @@ impl MarkPlan {
             cross_width_dbu: um(m.cross_width_um),
             flag_dbu: um(m.flag_um),
             half_keepout_dbu: half_frame + um(m.keepout_um),
+            vernier_bars: m.vernier_bars,
+            vernier_pitch_dbu: um(m.vernier_pitch_um),
+            vernier_step_dbu: um(m.vernier_step_um),
+            vernier_bar_dbu: [um(m.vernier_bar_um[0]), um(m.vernier_bar_um[1])],
+            vernier_gap_dbu: um(m.vernier_gap_um),
         }
+    }
+
+    /// The verniers of every mark for `face` (metasurface-face coordinates; the caller mirrors
+    /// the aperture face): beyond each mark's keep-out on the side away from the die centre, an
+    /// x vernier (bars along x, read for the x offset) past it in y and a y vernier past it in x.
+    /// Bar k sits at k pitch from the vernier's centre, the pitch being `vernier_pitch_dbu` on
+    /// the metasurface face and that plus `vernier_step_dbu` on the aperture face; the centre
+    /// bar is 1.5 times as long (symmetric), so the faces' bar sets share their centre.
+    pub fn verniers(&self, face: Face) -> Vec<Poly> {
+        if self.vernier_bars == 0 {
+            return Vec::new();
+        }
+        let p = self.vernier_pitch_dbu
+            + match face {
+                Face::Metasurface => 0,
+                Face::Aperture => self.vernier_step_dbu,
+            };
+        let [w, l] = self.vernier_bar_dbu;
+        let n = (self.vernier_bars / 2) as i64;
+        let off = self.half_keepout_dbu + self.vernier_gap_dbu + 3 * l / 4;
+        let mut out = Vec::new();
+        let away = |c: i64| if c < 0 { -1 } else { 1 };
+        for &(cx, cy) in &self.centres_dbu {
+            let (sx, sy) = (away(cx), away(cy));
+            for k in -n..=n {
+                let h = if k == 0 { 3 * l / 4 } else { l / 2 };
+                // x vernier: vertical bars at x = cx + k p, centred at y = cy + sy off.
+                let (x, y) = (cx + k * p, cy + sy * off);
+                out.push(rect(x - w / 2, y - h, x + w / 2, y + h));
+                // y vernier: horizontal bars at y = cy + k p, centred at x = cx + sx off.
+                let (x, y) = (cx + sx * off, cy + k * p);
+                out.push(rect(x - h, y - w / 2, x + h, y + w / 2));
+            }
+        }
+        out
     }
 
     /// The cross of each mark (metasurface face), one 12-vertex polygon each.

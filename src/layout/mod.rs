@@ -128,6 +128,11 @@ pub fn run(
     let mut extras = Vec::new();
     extras.extend(on(&l_marks, prep.marks.crosses()));
     extras.extend(on(&l_marks, vec![prep.marks.flag()]));
+    // Verniers in the street only: inside the die they would need windows of their own.
+    let street = opts.mark_design == MarkDesign::Kerf;
+    if street {
+        extras.extend(on(&l_marks, prep.marks.verniers(marks::Face::Metasurface)));
+    }
     extras.extend(on(&l_keep, prep.marks.keepouts()));
     extras.extend(on(&l_out, vec![rect(-hx, -hy, hx, hy)]));
     extras.extend(on(
@@ -189,6 +194,16 @@ pub fn run(
         prep.marks.frames().into_iter().map(mir).collect(),
     ));
     ap_polys.extend(on(&l_marks, vec![mir(prep.marks.flag())]));
+    if street {
+        ap_polys.extend(on(
+            &l_marks,
+            prep.marks
+                .verniers(marks::Face::Aperture)
+                .into_iter()
+                .map(mir)
+                .collect(),
+        ));
+    }
     ap_polys.extend(on(
         &l_keep,
         prep.marks.keepouts().into_iter().map(mir).collect(),

@@ -179,6 +179,18 @@ pub struct MarkRules {
     /// Keep-out margin around each mark (drawn on the keep-out layer); also the least
     /// clearance between a keep-out and the metasurface disc.
     pub keepout_um: f64,
+    /// Verniers for reading the overlay after exposure, two beside every mark in the dicing
+    /// street (one reading x, one y): `vernier_bars` bars (odd) at `vernier_pitch_um` on the
+    /// metasurface face and at `vernier_pitch_um + vernier_step_um` on the aperture face. Bar k
+    /// of the two faces coincides when the faces are offset by k step, so the step is the
+    /// resolution and (bars - 1) / 2 steps either way the range. 0 bars: no verniers.
+    pub vernier_bars: usize,
+    pub vernier_pitch_um: f64,
+    pub vernier_step_um: f64,
+    /// Bar width and length (um); the centre bar (k = 0) is 1.5 times as long, on both faces.
+    pub vernier_bar_um: [f64; 2],
+    /// Gap between a mark's keep-out and its verniers (um).
+    pub vernier_gap_um: f64,
 }
 
 impl Default for MarkRules {
@@ -190,6 +202,11 @@ impl Default for MarkRules {
             cross_width_um: 10.0,
             flag_um: 30.0,
             keepout_um: 50.0,
+            vernier_bars: 0,
+            vernier_pitch_um: 8.0,
+            vernier_step_um: 0.25,
+            vernier_bar_um: [2.0, 20.0],
+            vernier_gap_um: 30.0,
         }
     }
 }
@@ -304,6 +321,30 @@ impl Rules {
                 "marks",
                 "the cross must fit inside the frame opening (cross_um < frame_um - 2 frame_width_um) and be wider than its arms",
             ));
+        }
+        if m.vernier_bars > 0 {
+            let [w, l] = m.vernier_bar_um;
+            let ok = m.vernier_bars % 2 == 1
+                && (3..=201).contains(&m.vernier_bars)
+                && [
+                    m.vernier_pitch_um,
+                    m.vernier_step_um,
+                    w,
+                    l,
+                    m.vernier_gap_um,
+                ]
+                .iter()
+                .all(|v| v.is_finite() && *v > 0.0)
+                && m.vernier_step_um < m.vernier_pitch_um
+                && w < m.vernier_pitch_um - m.vernier_step_um
+                && l > 2.0 * w;
+            if !ok {
+                return Err(Error::input(
+                    path,
+                    "marks.vernier_bars",
+                    "verniers need an odd bar count from 3 to 201, a step below the pitch, bars narrower than the pitch less the step and longer than twice their width (all > 0)",
+                ));
+            }
         }
         if let Some(b) = &rules.bias {
             b.check(path)?;

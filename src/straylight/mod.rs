@@ -487,3 +487,148 @@ impl StackSpec {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::design::EvenPhase;
+
+    fn stack() -> Stack {
+        // A paraxial lens of focal 600 um in air-equivalent path behind a 700 um plate.
+        let f = 500.0 + 100.0 / 1.46 + 20.0;
+        let k = std::f64::consts::TAU / 0.532;
+        Stack {
+            substrate_index: 1.46,
+            substrate_um: 700.0,
+            metasurface_radius_um: 770.0,
+            phase: EvenPhase {
+                norm_radius_um: 770.0,
+                coefficients_rad: vec![-k * 770.0 * 770.0 / (2.0 * f)],
+            },
+            wavelength_um: 0.532,
+            air_gap_um: 500.0,
+            cover_index: 1.46,
+            cover_um: 100.0,
+            cover_to_pixels_um: 20.0,
+        }
+    }
+
+    fn film_with_window() -> ClearFace {
+        // Film over the die but a 40 um stop (a 64-gon hole made by a slit) and a 200 um
+        // square window at (1000, 1000), drawn as film bars around it.
+        let r = 20.0;
+        let mut film: PolyUm = vec![(r, 0.0), (1250.0, 0.0), (1250.0, 900.0), (-1250.0, 900.0)];
+        film.extend([
+            (-1250.0, -1250.0),
+            (1250.0, -1250.0),
+            (1250.0, 0.0),
+            (r, 0.0),
+        ]);
+        for k in 1..64 {
+            let a = -(k as f64) * std::f64::consts::TAU / 64.0;
+            film.push((r * a.cos(), r * a.sin()));
+        }
+        let bars = vec![
+            vec![
+                (-1250.0, 900.0),
+                (900.0, 900.0),
+                (900.0, 1250.0),
+                (-1250.0, 1250.0),
+            ],
+            vec![
+                (900.0, 1100.0),
+                (1250.0, 1100.0),
+                (1250.0, 1250.0),
+                (900.0, 1250.0),
+            ],
+            vec![
+                (1100.0, 900.0),
+                (1250.0, 900.0),
+                (1250.0, 1100.0),
+                (1100.0, 1100.0),
+            ],
+        ];
+        let mut opaque = vec![film];
+        opaque.extend(bars);
+        clear_face(
+            [-1250.0, -1250.0, 1250.0, 1250.0],
+            &opaque,
+            1.0,
+            4.0,
+            1 << 24,
+        )
+    }
+
+    #[test]
+    fn a_collimated_beam_moves_the_window_by_snell_in_each_layer() {
+        let face = film_with_window();
+        assert_eq!(face.regions.len(), 2);
+        let (stop, win) = (&face.regions[0], &face.regions[1]);
+        assert!(stop.is_stop && !win.is_stop);
+        assert!((win.area_um2 - 40_000.0).abs() < 1e-9);
+        let st = stack();
+        let sensor = Sensor {
+            active_um: Some([5184.0, 3888.0]),
+            image_circle_um: image_circle_um(&st, 70.0),
+        };
+        for deg in [0.0f64, 30.0, 60.0] {
+            let th = deg.to_radians();
+            let light = field_light(&face, &st, (th.sin(), 0.0), &sensor, stop.area_um2);
+            let w = light[1];
+            // All of the window's power lands (well inside the sensor), none of it focused.
+            assert!(
+                (w.sensor - win.area_um2 / stop.area_um2).abs() < 1e-9,
+                "{deg}: {w:?}"
+            );
+            let ts = (th.sin() / 1.46).asin();
+            let shift = 700.0 * ts.tan() + 520.0 * th.tan() + 100.0 * ts.tan();
+            let c = w.centroid_um.unwrap();
+            // The sample points' centroid is the window's (4 um grid from its corner: 1 um
+            // off the true centre, the same on both axes).
+            assert!(
+                (c[0] - (win.centroid_um[0] + shift)).abs() < 2.0,
+                "{deg}: {c:?}"
+            );
+            assert!((c[1] - win.centroid_um[1]).abs() < 2.0, "{deg}: {c:?}");
+        }
+        // The stop's chief ray at the edge of the field sets the image circle; at normal
+        // incidence the stop focuses on the axis, inside it.
+        let l = field_light(&face, &st, (0.0, 0.0), &sensor, stop.area_um2);
+        assert!((l[0].circle - 1.0).abs() < 1e-9 && l[0].centroid_um.unwrap()[0].abs() < 0.5);
+    }
+
+    #[test]
+    fn a_uniform_scene_conserves_the_power_it_puts_through_each_area() {
+        let face = film_with_window();
+        let st = stack();
+        let o = StrayOptions {
+            rings: 8,
+            azimuths: 16,
+            ..StrayOptions::default()
+        };
+        // No active area: the map covers the die's reach twice over and every ray lands on it.
+        let r = analyse(&face, &st, 60.0, None, 1.0, &o);
+        let stop_area = face.regions[0].area_um2;
+        assert_eq!(r.stop_area_um2, stop_area);
+        let win = &r.regions[1];
+        assert!((win.power_vs_stop - 40_000.0 / stop_area).abs() < 1e-12);
+        let on_map: f64 = r.maps.other.iter().sum();
+        assert!(
+            (on_map + win.evanescent * win.power_vs_stop - win.power_vs_stop).abs()
+                < 1e-9 * win.power_vs_stop,
+            "{on_map} {}",
+            win.power_vs_stop
+        );
+        let stop_map: f64 = r.maps.stop.iter().sum();
+        assert!((stop_map - 1.0).abs() < 1e-9, "{stop_map}");
+        // The same inputs give the same figures (the jitter is a hash, not a generator).
+        let again = analyse(&face, &st, 60.0, None, 1.0, &o);
+        assert_eq!(r.maps.other, again.maps.other);
+        // With a sensor: its share is at most what lands, and the stop's light all falls in the
+        // image circle (it focuses there, the circle is its chief rays' reach).
+        let r = analyse(&face, &st, 60.0, Some([5184.0, 3888.0]), 1.0, &o);
+        assert!(r.regions[1].sensor_power_vs_stop.unwrap() <= win.power_vs_stop + 1e-12);
+        assert!(r.regions[0].image_circle_power_vs_stop > 0.99);
+        assert!(r.other_image_circle_vs_stop > 0.0);
+    }
+}

@@ -254,6 +254,23 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
         opts.mark_tol_um,
         &mut f,
     );
+    let m = &pdk.rules.marks;
+    let verniers = (m.vernier_bars > 0).then(|| {
+        drc::vernier::run(
+            &front,
+            &back,
+            mirror_x,
+            dbu_um,
+            &drc::vernier::VernierRules {
+                bars: m.vernier_bars,
+                pitch_um: m.vernier_pitch_um,
+                step_um: m.vernier_step_um,
+                bar_um: m.vernier_bar_um,
+                tol_um: opts.mark_tol_um,
+            },
+            &mut f,
+        )
+    });
     unknown_layers(&ap_polys, &known, "aperture face: ", u, &mut f);
     let face = crate::straylight::face(pdk, &ap_polys, mirror_x, &opts.stray)?;
     tm.aperture_s = t.elapsed().as_secs_f64();
@@ -287,9 +304,11 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
         );
         report.pdk = Some(pdk.record());
         let ts = Instant::now();
-        let stray = match &inputs.stack {
-            Some(spec) => {
-                let stack = spec.stack(&d.phase, wavelength_um, d.air_gap(&design_path)?)?;
+        // A hand-made design.json without the air gap (the design stage always writes it)
+        // has no stack to trace: the clear areas are then not traced.
+        let stray = match (&inputs.stack, d.air_gap_um) {
+            (Some(spec), Some(air_gap_um)) => {
+                let stack = spec.stack(&d.phase, wavelength_um, air_gap_um)?;
                 let s = &spec.system;
                 Some(crate::straylight::analyse(
                     &face,
@@ -300,7 +319,7 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
                     &opts.stray,
                 ))
             }
-            None => None,
+            _ => None,
         };
         tm.stray_s = ts.elapsed().as_secs_f64();
         // No post with a library phase: nothing to measure, and no NaN statistics either.
@@ -335,6 +354,7 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
         neighbour_offsets: offsets,
         aperture: fit,
         marks,
+        verniers,
         shapes: shape_entries,
         limits: serde_json::json!({
             "min_feature_um": r.min_feature_um,

@@ -168,6 +168,21 @@ pub fn write(dir: &Path, c: &Checked) -> Result<Vec<PathBuf>> {
         let _ = writeln!(md, "- aperture clear disc: diameter {:.3} um, centre ({:.3}, {:.3}) um in the metasurface frame (file frame ({:.3}, {:.3})), edge deviation {:.3} um over {} rays", a.diameter_um, a.centre_um[0], a.centre_um[1], a.centre_file_um[0], a.centre_file_um[1], a.max_edge_deviation_um, a.rays);
     }
     let _ = writeln!(md, "- alignment marks: {} on the metasurface face, {} on the aperture face (mirrored x -> -x); largest matched offset {:.3} um", d.marks.front_um.len(), d.marks.back_mirrored_um.len(), d.marks.max_offset_um);
+    if let Some(v) = &d.verniers {
+        match v.pairs.first() {
+            Some(p) => {
+                let worst = v
+                    .pairs
+                    .iter()
+                    .map(|p| p.reading_um.abs())
+                    .fold(0.0, f64::max);
+                let _ = writeln!(md, "- overlay verniers: {} pairs ({} on the metasurface face, {} on the aperture face), {} bars at {:.3} / {:.3} um: resolution {:.3} um over +-{:.2} um; largest reading as drawn {:.4} um", v.pairs.len(), v.metasurface_face, v.aperture_face, p.bars, p.pitch_metasurface_um, p.pitch_aperture_um, p.resolution_um, p.range_um, worst);
+            }
+            None => {
+                let _ = writeln!(md, "- overlay verniers: none drawn ({} on the metasurface face, {} on the aperture face)", v.metasurface_face, v.aperture_face);
+            }
+        }
+    }
     let _ = writeln!(md, "\n## Design-rule errors\n\nCounts are exact; `drc.json` keeps at most {} examples per rule (`examples_capped` says when there were more).\n", d.max_examples_per_rule);
     rule_table(&mut md, &d.violations);
     let _ = writeln!(md, "\n## Warnings\n");
@@ -242,7 +257,7 @@ fn stray_section(dir: &Path, c: &Checked, md: &mut String, files: &mut Vec<PathB
     let Some(s) = &c.stray else {
         let _ = writeln!(
             md,
-            "Not traced: no `design.json` beside the masks, or no recipe stack given."
+            "Not traced: no `design.json` beside the masks, no `air_gap_um` in it, or no recipe stack given."
         );
         return Ok(());
     };

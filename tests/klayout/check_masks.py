@@ -108,9 +108,24 @@ def main():
         res[flag_key] = flag
         return centres
 
+    def vernier_bars(ly):
+        # Bars 2 um wide and 20 um (30 um for the centre bar) long, either way round.
+        lm = ly.find_layer(*layers["marks"])
+        r = db.Region(ly.top_cell().begin_shapes_rec(lm))
+        r.merge()
+        n = 0
+        for p in r.each():
+            b = p.bbox()
+            dims = sorted([b.width(), b.height()])
+            if p.num_points() == 4 and dims[0] == 2000 and dims[1] in (20000, 30000):
+                n += 1
+        return n
+
     m = rep["marks"]
     res["metasurface_marks_dbu"] = marks(ms, m["half_cross_dbu"], "metasurface_flag_centre_dbu")
     res["aperture_marks_dbu"] = marks(ap, m["half_frame_dbu"], "aperture_flag_centre_dbu")
+    res["metasurface_vernier_bars"] = vernier_bars(ms)
+    res["aperture_vernier_bars"] = vernier_bars(ap)
     res["seconds"] = time.time() - t0
     print(json.dumps(res))
 

@@ -9,6 +9,7 @@ pub mod occupancy;
 pub mod posts;
 pub mod rules;
 pub mod spacing;
+pub mod vernier;
 
 pub use findings::{Findings, Severity, Violation};
 
@@ -81,6 +82,9 @@ pub struct DrcReport {
     pub neighbour_offsets: Vec<(i64, i64)>,
     pub aperture: Option<aperture::ApertureFit>,
     pub marks: marks::MarkReport,
+    /// The overlay verniers found on both faces and matched (absent when the rules draw none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verniers: Option<vernier::VernierReport>,
     pub shapes: Vec<ShapeEntry>,
     /// Rules and limits used.
     pub limits: serde_json::Value,
