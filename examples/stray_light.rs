@@ -66,7 +66,13 @@ fn main() -> metafab::Result<()> {
             ..StrayOptions::default()
         };
         let t = Instant::now();
-        let face = sl::clear_face([-1250.0, -1250.0, 1250.0, 1250.0], &opaque, o.cell_um, o.trace_um, o.max_cells);
+        let face = sl::clear_face(
+            [-1250.0, -1250.0, 1250.0, 1250.0],
+            &opaque,
+            o.cell_um,
+            o.trace_um,
+            o.max_cells,
+        );
         let r = sl::analyse(&face, &stack, fov, active, 0.0, &o);
         let s = t.elapsed().as_secs_f64();
         let sensor = r.other_sensor_power_vs_stop.unwrap_or(f64::NAN);

@@ -63,6 +63,41 @@ pub struct Burr {
     pub half_width_rad: f64,
 }
 
+/// `n` burrs drawn from `rng`, their azimuths spread evenly with jitter so that they do not
+/// overlap: slot k of 2 pi / n holds one burr of half-width uniform in `half_width_deg`
+/// (at most half the slot) and height uniform in `height_um`, placed uniformly within its
+/// slot. The draws per burr, in order: half-width, height, position. The twin and the
+/// tolerance Monte Carlo both draw their burrs here.
+pub fn random_burrs<R: rand::Rng>(
+    rng: &mut R,
+    n: usize,
+    height_um: [f64; 2],
+    half_width_deg: [f64; 2],
+) -> Vec<Burr> {
+    let tau = std::f64::consts::TAU;
+    let slot = if n > 0 { tau / n as f64 } else { tau };
+    (0..n)
+        .map(|k| {
+            let mut u = |r: [f64; 2]| {
+                if r[1] > r[0] {
+                    rng.random_range(r[0]..r[1])
+                } else {
+                    r[0]
+                }
+            };
+            let half_width_rad = u(half_width_deg).to_radians().min(0.5 * slot);
+            let height_um = u(height_um);
+            let jitter = (slot - 2.0 * half_width_rad).max(0.0);
+            let angle_rad = k as f64 * slot + half_width_rad + rng.random_range(0.0..=jitter);
+            Burr {
+                angle_rad,
+                height_um,
+                half_width_rad,
+            }
+        })
+        .collect()
+}
+
 /// The clear aperture as fabricated: a disc of `radius_um` centred at `centre_um` (the
 /// decentre, on the aperture face, um), its edge moved radially by burrs,
 /// r(theta) = radius + sum of the bumps (see [`Burr`]). The designed stop is

@@ -138,27 +138,12 @@ impl ErrorModel {
         } else {
             0
         };
-        let mut burrs = Vec::with_capacity(n);
-        let tau = std::f64::consts::TAU;
-        let slot = if n > 0 { tau / n as f64 } else { tau };
-        for k in 0..n {
-            let mut u = |r: [f64; 2]| {
-                if r[1] > r[0] {
-                    rng.random_range(r[0]..r[1])
-                } else {
-                    r[0]
-                }
-            };
-            let half_width_rad = u(self.burr_half_width_deg).to_radians().min(0.5 * slot);
-            let height_um = u(self.burr_height_um);
-            let jitter = (slot - 2.0 * half_width_rad).max(0.0);
-            let angle_rad = k as f64 * slot + half_width_rad + rng.random_range(0.0..=jitter);
-            burrs.push(Burr {
-                angle_rad,
-                height_um,
-                half_width_rad,
-            });
-        }
+        let burrs = crate::backsim::pupil::random_burrs(
+            &mut rng,
+            n,
+            self.burr_height_um,
+            self.burr_half_width_deg,
+        );
         Sample {
             index: i,
             bias_nm,

@@ -14,10 +14,10 @@
 //! * **sensor colour response**: channel peaks 610, 525, 470 nm with FWHM 70, 100, 80 nm
 //!   against the prior's IMX335-like 600, 535, 460 nm and 80, 90, 90 nm.
 
-use crate::backsim::pupil::{ApertureShape, Burr};
+use crate::backsim::pupil::ApertureShape;
 use crate::pdk::build::fabricated::ProcessError;
 use crate::render::colour::{Band, Spectra};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use serde::Serialize;
 
 /// The error model.
@@ -83,31 +83,12 @@ impl TwinModel {
     /// the seed (azimuths spread evenly with jitter, so that they do not overlap).
     pub fn aperture(&self, radius_um: f64) -> ApertureShape {
         let mut rng = rand::rngs::StdRng::seed_from_u64(self.seed);
-        let tau = std::f64::consts::TAU;
-        let n = self.burrs;
-        let slot = if n > 0 { tau / n as f64 } else { tau };
-        let burrs = (0..n)
-            .map(|k| {
-                let u = |rng: &mut rand::rngs::StdRng, r: [f64; 2]| {
-                    if r[1] > r[0] {
-                        rng.random_range(r[0]..r[1])
-                    } else {
-                        r[0]
-                    }
-                };
-                let half_width_rad = u(&mut rng, self.burr_half_width_deg)
-                    .to_radians()
-                    .min(0.5 * slot);
-                let height_um = u(&mut rng, self.burr_height_um);
-                let jitter = (slot - 2.0 * half_width_rad).max(0.0);
-                let angle_rad = k as f64 * slot + half_width_rad + rng.random_range(0.0..=jitter);
-                Burr {
-                    angle_rad,
-                    height_um,
-                    half_width_rad,
-                }
-            })
-            .collect();
+        let burrs = crate::backsim::pupil::random_burrs(
+            &mut rng,
+            self.burrs,
+            self.burr_height_um,
+            self.burr_half_width_deg,
+        );
         ApertureShape {
             radius_um,
             centre_um: self.decentre_um,
