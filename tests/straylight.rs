@@ -108,6 +108,10 @@ fn mark_windows_are_listed_with_their_light_and_kerf_marks_leave_only_the_stop()
     assert_eq!(s["other_regions"], 0);
     assert_eq!(s["other_sensor_power_vs_stop"].as_f64(), Some(0.0));
     assert_eq!(s["other_image_circle_vs_stop"].as_f64(), Some(0.0));
+    // Printed as 0, not -0 (a float sum of nothing is -0.0).
+    for k in ["other_sensor_power_vs_stop", "other_image_circle_vs_stop"] {
+        assert!(s[k].as_f64().unwrap().is_sign_positive(), "{k}: {s}");
+    }
     let layout: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("o/layout.json")).unwrap())
             .unwrap();

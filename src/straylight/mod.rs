@@ -210,16 +210,21 @@ fn tally(
     let half = sensor.active_um.map(|a| [a[0] / 2.0, a[1] / 2.0]);
     let s2 = half_fov_deg.to_radians().sin().powi(2);
     let bins = grid.nx * grid.ny;
-    region
+    // A fixed split into contiguous chunks, each summed in order and the chunks added in order:
+    // the same inputs give the same bits whatever the thread count or scheduling.
+    const CHUNKS: usize = 16;
+    let per = region.samples.len().div_ceil(CHUNKS).max(1);
+    let parts: Vec<Tally> = region
         .samples
-        .par_iter()
+        .par_chunks(per)
         .enumerate()
-        .fold(
-            || Tally::new(bins),
-            |mut t, (n, &p)| {
+        .map(|(c, chunk)| {
+            let mut t = Tally::new(bins);
+            for (m, &p) in chunk.iter().enumerate() {
+                let n = (c * per + m) as u64;
                 for k in 0..opts.rings {
                     for j in 0..opts.azimuths {
-                        let s = direction(s2, opts.rings, opts.azimuths, k, j, n as u64);
+                        let s = direction(s2, opts.rings, opts.azimuths, k, j, n);
                         match stack.land(p, s) {
                             Landing::Evanescent => t.evanescent += weight,
                             Landing::Pixels { x, y, metasurface } => {
@@ -245,20 +250,21 @@ fn tally(
                         }
                     }
                 }
-                t
-            },
-        )
-        .reduce_with(|mut a, b| {
-            a.sensor += b.sensor;
-            a.circle += b.circle;
-            a.metasurface += b.metasurface;
-            a.evanescent += b.evanescent;
-            for (x, y) in a.map.iter_mut().zip(&b.map) {
-                *x += y;
             }
-            a
+            t
         })
-        .unwrap_or_else(|| Tally::new(bins))
+        .collect();
+    let mut total = Tally::new(bins);
+    for t in parts {
+        total.sensor += t.sensor;
+        total.circle += t.circle;
+        total.metasurface += t.metasurface;
+        total.evanescent += t.evanescent;
+        for (x, y) in total.map.iter_mut().zip(&t.map) {
+            *x += y;
+        }
+    }
+    total
 }
 
 /// The map's grid: the active area, or (without one) a square of twice the die's reach plus the
@@ -372,7 +378,12 @@ pub fn analyse(
         .iter()
         .find(|r| r.region.is_stop)
         .map_or(0.0, |r| r.image_circle_power_vs_stop);
-    let other_circle: f64 = others.iter().map(|r| r.image_circle_power_vs_stop).sum();
+    // `+ 0.0`: a float sum of nothing is -0.0.
+    let other_circle = others
+        .iter()
+        .map(|r| r.image_circle_power_vs_stop)
+        .sum::<f64>()
+        + 0.0;
     StrayReport {
         definition: DEFINITION,
         half_fov_deg,
@@ -621,9 +632,19 @@ mod tests {
         );
         let stop_map: f64 = r.maps.stop.iter().sum();
         assert!((stop_map - 1.0).abs() < 1e-9, "{stop_map}");
-        // The same inputs give the same figures (the jitter is a hash, not a generator).
-        let again = analyse(&face, &st, 60.0, None, 1.0, &o);
+        // The same inputs give the same bits (the jitter is a hash, not a generator, and the
+        // sums run in a fixed order), on one thread as on many.
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let again = one.install(|| analyse(&face, &st, 60.0, None, 1.0, &o));
         assert_eq!(r.maps.other, again.maps.other);
+        assert_eq!(r.maps.stop, again.maps.stop);
+        assert_eq!(
+            r.regions[1].image_circle_power_vs_stop.to_bits(),
+            again.regions[1].image_circle_power_vs_stop.to_bits()
+        );
         // With a sensor: its share is at most what lands, and the stop's light all falls in the
         // image circle (it focuses there, the circle is its chief rays' reach).
         let r = analyse(&face, &st, 60.0, Some([5184.0, 3888.0]), 1.0, &o);

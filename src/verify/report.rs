@@ -265,7 +265,7 @@ fn stray_section(dir: &Path, c: &Checked, md: &mut String, files: &mut Vec<PathB
     crate::io::write_json(&path, s)?;
     files.push(path);
     let pct = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:.2} %", 100.0 * x));
-    let _ = writeln!(md, "{}.\n", s.definition);
+    let _ = writeln!(md, "*Definition:* {}.\n", s.definition);
     let _ = writeln!(md, "| area | centre (um) | clear area (um^2) | power / stop's | on the sensor / stop's | in the image circle / stop's | sensor lit | image circle lit | through the metasurface |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for (k, r) in s.regions.iter().enumerate() {
         let _ = writeln!(
