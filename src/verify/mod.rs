@@ -221,10 +221,7 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
             ),
         ));
     }
-    let mirror_x = match pdk.rules.mask.get("aperture_face_mirror").map(|s| s.trim()) {
-        Some("x") => -1.0,
-        _ => 1.0,
-    };
+    let mirror_x = crate::straylight::face::mirror_x(pdk);
     let film_l = layer_of(pdk, "aperture")?;
     let film: Vec<&OtherPoly> = ap_polys.iter().filter(|p| p.layer == film_l).collect();
     let fit = drc::aperture::run(
