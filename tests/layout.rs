@@ -831,7 +831,7 @@ fn the_masks_read_back_hold_the_post_layout_chose_at_every_site() {
 }
 
 /// `metafab verify RECIPE --out OUT --pdk PDK --json`: exit code and summary.
-fn run_verify(d: &Path, recipe: &Path, out: &Path, pdk: &Path) -> (Option<i32>, String) {
+pub fn run_verify(d: &Path, recipe: &Path, out: &Path, pdk: &Path) -> (Option<i32>, String) {
     let o = metafab(
         d,
         &[

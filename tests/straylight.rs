@@ -4,7 +4,7 @@
 //! default `kerf` design leaves the stop as the face's only clear area. Backsim adds each
 //! field's window light to `mtf.json`.
 
-use crate::layout::{run_layout, small_recipe, test_pdk};
+use crate::layout::{run_layout, run_verify, small_recipe, test_pdk};
 use crate::util::{metafab, tempdir};
 use std::path::Path;
 
@@ -23,24 +23,8 @@ fn stray(d: &Path, extra: &[(&str, &str)]) -> serde_json::Value {
     )
     .unwrap();
     run_layout(d, &r, &out, &[]);
-    let pdk = d.join("pdk");
-    let o = metafab(
-        d,
-        &[
-            "--quiet",
-            "verify",
-            r.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--pdk",
-            pdk.to_str().unwrap(),
-        ],
-    );
-    assert!(
-        o.status.success(),
-        "verify: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let (code, err) = run_verify(d, &r, &out, &d.join("pdk"));
+    assert_eq!(code, Some(0), "verify: {err}");
     let md = std::fs::read_to_string(out.join("verify.md")).unwrap();
     assert!(md.contains("## Clear areas of the aperture face"), "{md}");
     serde_json::from_str(&std::fs::read_to_string(out.join("stray_light.json")).unwrap()).unwrap()

@@ -6,7 +6,8 @@
 //! every plane interface; the metasurface adds `(lambda / 2 pi) grad phi`.
 //!
 //! Geometric optics is right here to the diffraction angle of the smallest clear area:
-//! lambda / 220 um = 0.14 deg for the mark windows, a 1.7 um blur over the 700 um substrate.
+//! lambda / 220 um = 0.14 deg in air for the mark windows, 0.095 deg in the glass: a 1.2 um
+//! blur over the 700 um substrate.
 
 use crate::design::EvenPhase;
 
