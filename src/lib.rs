@@ -54,6 +54,7 @@ pub mod rcwa;
 pub mod recipe;
 pub mod regress;
 pub mod render;
+pub mod report;
 pub mod restore;
 pub mod straylight;
 pub mod system;

@@ -22,7 +22,8 @@ fn run(d: &Path, r: &str) -> Vec<String> {
         d,
         &["run", r, "--out", "o", "--baseline", "none.json", "--quiet"],
     );
-    // The 220 um lens fails the USAF check at its single field (exit 3); that is a result.
+    // Exit 3 (a failed check, e.g. USAF at the single field) is a result, not an error: this
+    // test is about which stages run, so it accepts either verdict.
     assert!(
         matches!(o.status.code(), Some(0 | 3)),
         "{}",

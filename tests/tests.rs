@@ -31,6 +31,10 @@ mod verify;
 // Back-simulation: propagation against exact answers, ideal lens, the stage end to end.
 mod backsim;
 
+// Sharded back-simulation: three shards merged are the unsharded run byte for byte; merge's
+// refusals; `--shard` validation; the Slurm script's task arithmetic.
+mod shard;
+
 // A point source at a finite object distance: the spherical wave, the defocus it costs against
 // the closed form, `backsim --object-distance-mm`, the render's choice of bank.
 mod distance;
@@ -77,3 +81,8 @@ mod twin;
 // Fabrication tolerance: zero error is the nominal, the Monte Carlo reproducible, a bias of the
 // library's step makes each post its neighbour.
 mod tolerance;
+
+// The datasheet: report.html from `metafab run` and `metafab report`, opened in headless
+// Chromium (no console error, every image loaded, a screenshot), the check failing on planted
+// faults.
+mod report;

@@ -28,6 +28,57 @@ fn small_lens(d: &Path) -> (metafab::recipe::LoadedRecipe, metafab::pdk::Pdk) {
     (loaded, pdk)
 }
 
+/// The small lens laid out with the committed si_lowloss library solved at 2 harmonics (the
+/// convergence record dropped, so every re-solve of the post layer is cheap: these tests
+/// check the per-post machinery against itself, not the solver's accuracy); (recipe, PDK).
+fn small_lens_rcwa(d: &Path) -> (metafab::recipe::LoadedRecipe, metafab::pdk::Pdk) {
+    let pdk = d.join("pdk");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::create_dir_all(pdk.join("materials")).unwrap();
+    std::fs::copy(root.join("pdk/rules.toml"), pdk.join("rules.toml")).unwrap();
+    for e in std::fs::read_dir(root.join("pdk/materials")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), pdk.join("materials").join(e.file_name())).unwrap();
+    }
+    let mut lib: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root.join("pdk/library_si_lowloss.json")).unwrap(),
+    )
+    .unwrap();
+    lib["harmonics"] = serde_json::json!(2);
+    lib.as_object_mut().unwrap().remove("convergence");
+    let lib: metafab::pdk::Library = serde_json::from_value(lib).unwrap();
+    // The library's tables re-solved at that count (at 532 nm only), so that the layout's
+    // lookup, the nominal back-simulation and the solved bias grid are one model.
+    use metafab::pdk::build::fabricated;
+    let (_, post) = metafab::pdk::build::materials::load_for(&lib.material, &pdk).unwrap();
+    let h = Progress::hidden();
+    let layer = fabricated::fabricated_layer(&lib, post.clone(), 0.0, &[0.532], &h).unwrap();
+    let rot = fabricated::nominal_reference(&lib, post.clone()).unwrap();
+    let cover = fabricated::nominal_cover_um(&lib);
+    let mut lib = fabricated::assemble(&lib, post, &layer, cover, rot).unwrap();
+    lib.material_source = "si_lowloss at 2 harmonics (tests/tolerance.rs)".into();
+    std::fs::write(
+        pdk.join("library_si_lowloss.json"),
+        serde_json::to_string(&lib).unwrap(),
+    )
+    .unwrap();
+    // A lens that focuses on the pixels: 50 um of air, then the recipe's 100 um of fused
+    // silica (n 1.46) and 20 um to the pixels, 50 + 100 / 1.46 + 20 = 138.5 um in air.
+    let mut design = metafab::design::DesignFile::reference_lens(30.0, 138.5, 0.532, 5);
+    design.air_gap_um = Some(50.0);
+    std::fs::create_dir_all(d.join("o")).unwrap();
+    std::fs::write(
+        d.join("o/design.json"),
+        serde_json::to_string_pretty(&design).unwrap(),
+    )
+    .unwrap();
+    let recipe = small_recipe(d, &[]);
+    run_layout(d, &recipe, &d.join("o"), &[]);
+    let loaded = metafab::recipe::load(&recipe).unwrap();
+    let pdk = loaded.resolve_pdk(Some(pdk), None).unwrap();
+    (loaded, pdk)
+}
+
 /// Fields whose aperture shadow (20 um radius) stays on the 30 um metasurface.
 fn small_options(model: ErrorModel) -> ToleranceOptions {
     ToleranceOptions {
@@ -131,6 +182,7 @@ fn the_monte_carlo_is_reproducible_from_its_seed() {
         burr_half_width_deg: [4.0, 12.0],
         decentre_um: 0.5,
         overlay_um: 1.0,
+        ..ErrorModel::none()
     };
     let opts = small_options(model);
     let a = run(d, &loaded, &pdk, &opts, 4, 11, 1);
@@ -153,7 +205,10 @@ fn the_monte_carlo_is_reproducible_from_its_seed() {
     let files = tolerance::write(&a, &out).unwrap();
     assert!(files.iter().any(|f| f.ends_with("tolerance.json")));
     let text = std::fs::read_to_string(out.join("tolerance.json")).unwrap();
-    assert!(text.contains("per-post diameter error"), "not_modelled");
+    assert!(
+        text.contains("coupling between neighbouring posts"),
+        "not_modelled"
+    );
     for t in &a.tolerances {
         assert!(t
             .points
@@ -246,6 +301,131 @@ fn a_bias_of_the_library_step_makes_each_post_its_neighbour() {
     let step = l.posts[1].phase_rad - l.posts[0].phase_rad;
     assert!((dphi - step).abs() < 1e-9, "{dphi} vs the step {step}");
     assert!((f.posts[0].transmission - l.posts[1].transmission).abs() < 1e-9);
+}
+
+/// The figures of the sweeps of `name` in `r`: (error value, strehl, efficiency) per point.
+fn sweep_of(r: &tolerance::report::ToleranceReport, name: &str) -> Vec<(f64, Vec<f64>, Vec<f64>)> {
+    let t = r
+        .tolerances
+        .iter()
+        .find(|t| t.error == name)
+        .unwrap_or_else(|| panic!("no {name} sweep"));
+    t.points
+        .iter()
+        .zip(&t.strehl)
+        .zip(&t.efficiency)
+        .map(|((p, s), e)| (p[0], s.clone(), e.clone()))
+        .collect()
+}
+
+#[test]
+fn the_per_post_error_at_sigma_zero_runs_the_global_bias_s_tables_exactly() {
+    // The bias sweep of a model with the per-post error (each sweep point at sigma 0 runs the
+    // interleaved library of 3 equal levels, every site mapped to entry k x 3 + level) against
+    // the same sweep of a model without it (the plain library, the masks' posts as read): the
+    // same numbers, bit for bit. A wrong entry order or site mapping would mix posts.
+    let dir = tempdir();
+    let d = dir.path();
+    let (loaded, pdk) = small_lens_rcwa(d);
+    let plain = ErrorModel {
+        bias_nm: 2.5,
+        ..ErrorModel::none()
+    };
+    let leveled = ErrorModel {
+        post_sigma_nm: 1.0,
+        post_levels: 3,
+        ..plain.clone()
+    };
+    let a = run(d, &loaded, &pdk, &small_options(plain), 1, 3, 1);
+    let b = run(d, &loaded, &pdk, &small_options(leveled), 1, 3, 1);
+    let (sa, sb) = (sweep_of(&a, "bias_nm"), sweep_of(&b, "bias_nm"));
+    assert_eq!(sa.len(), 3);
+    assert_eq!(sa, sb);
+    // The grid reached 2.5 + sqrt(3) x 1 nm for the leveled model (and no further).
+    assert_eq!(a.response_biases_nm, vec![-2.5, 0.0, 2.5]);
+    assert_eq!(b.response_biases_nm, vec![-5.0, -2.5, 0.0, 2.5, 5.0]);
+    // And the sigma sweep moved the figures away from the nominal.
+    let s = sweep_of(&b, "post_sigma_nm");
+    assert_eq!(s.len(), 2);
+    assert_eq!(s[0].0, 0.0);
+    assert_ne!(s[1].2, s[0].2);
+}
+
+#[test]
+fn the_per_post_error_s_mean_is_the_coherent_field() {
+    // Independent per-post errors scatter light out of the focus; what stays is the mean
+    // field: each post's transmission averaged over its diameter distribution. With the
+    // plane-wave exit (each site multiplied by its post's table entry) the mean of the random
+    // masks' field is exactly the field of the mean-field library, and the random masks'
+    // efficiency is the mean field's plus the incoherent light that lands in the focal disc
+    // (a fraction of the scattered power of order the disc's share of the window) plus
+    // fluctuations of order 1 / sqrt(posts).
+    let dir = tempdir();
+    let d = dir.path();
+    let (loaded, pdk) = small_lens_rcwa(d);
+    let model = ErrorModel {
+        post_sigma_nm: 6.0,
+        post_levels: 5,
+        ..ErrorModel::none()
+    };
+    let opts = small_options(model);
+    let r = &loaded.recipe;
+    let bo = metafab::backsim::BacksimOptions {
+        exit_model: metafab::backsim::options::ExitModel::PlaneWave,
+        ..backsim(&loaded)
+    };
+    let plan = tolerance::plan(
+        &r.system,
+        &bo,
+        &opts,
+        &loaded.origin(),
+        &d.join("o"),
+        &pdk,
+        &Progress::hidden(),
+    )
+    .unwrap();
+    let mut w = plan.worker();
+    let mut s = ErrorModel::none().draw(1, 0, fabricated_cover(&pdk));
+    s.post_sigma_nm = 0.0;
+    // The error-free lens on the same tables (assembled from the solved grid at bias 0).
+    let nominal = plan
+        .run_tables(
+            &plan.mean_field(&s).unwrap(),
+            plan.source(),
+            &s,
+            false,
+            &mut w,
+        )
+        .unwrap();
+    s.post_sigma_nm = 6.0;
+    let mean = plan.mean_field(&s).unwrap();
+    let coherent = plan
+        .run_tables(&mean, plan.source(), &s, false, &mut w)
+        .unwrap();
+    for key in [1u64, 2, 3] {
+        s.post_key = key;
+        let random = plan.run_sample(&s, false, &mut w).unwrap();
+        for ((n, c), x) in nominal.iter().zip(&coherent).zip(&random) {
+            let drop = n.efficiency - c.efficiency;
+            eprintln!(
+                "field {} key {key}: efficiency nominal {:.5} mean field {:.5} random {:.5}; strehl {:.5} {:.5} {:.5}",
+                n.field_deg, n.efficiency, c.efficiency, x.efficiency, n.strehl, c.strehl, x.strehl
+            );
+            assert!(drop > 0.01, "the error must matter: {drop}");
+            assert!(
+                (x.efficiency - c.efficiency).abs() < 0.05 * drop,
+                "field {}: random {} vs mean field {} (drop {drop})",
+                n.field_deg,
+                x.efficiency,
+                c.efficiency
+            );
+        }
+    }
+}
+
+/// The nominal cover of the PDK's library (um).
+fn fabricated_cover(pdk: &metafab::pdk::Pdk) -> f64 {
+    metafab::pdk::build::fabricated::nominal_cover_um(&pdk.library)
 }
 
 #[test]

@@ -243,6 +243,138 @@ impl Buffers {
     }
 }
 
+/// The two propagation plans of one case (field and wavelength on one setup and sampling):
+/// built once and shared (read-only) by every run of that case whose aperture differs only in
+/// shape (`setup.options.aperture`), as the tolerance Monte Carlo's samples do. Each holds a
+/// transfer function as large as the window.
+pub struct CaseSteps {
+    angle_deg: f64,
+    wavelength_um: f64,
+    n: usize,
+    sub: SubstrateStep,
+    sens: SensorStep,
+}
+
+/// Where a case's windows sit: what its two steps are planned from.
+struct CaseGeometry {
+    n: usize,
+    q: f64,
+    shift: f64,
+    sin_t: f64,
+    n_sub: f64,
+    sin_g: f64,
+    x_f: f64,
+    site_f: i64,
+    a_src: f64,
+    b_ms: f64,
+}
+
+fn geometry(setup: &Setup, sampling: &Sampling, angle_deg: f64, wl: f64) -> Result<CaseGeometry> {
+    let p = sampling.pitch_um;
+    // The propagation grid: the lattice (one sample per post), or for the sub-cell model m
+    // samples per cell and axis at the midpoints of the sub-cells (pitch q = p / m; for even m
+    // the midpoints sit half a sub-pitch off the lattice points, in x and y).
+    let sub_m = setup.options.samples_per_cell();
+    let n = sampling.n * sub_m;
+    let q = p / sub_m as f64;
+    let shift = if sub_m % 2 == 0 { 0.5 * q } else { 0.0 };
+    let sin_t = angle_deg.to_radians().sin();
+    let n_sub = setup.substrate.n(wl)?;
+    let sin_g = sin_t / n_sub;
+    let x_f = setup.substrate_um * sin_g / (1.0 - sin_g * sin_g).sqrt();
+    let site_f = (x_f / p).round() as i64;
+    let m = setup.margin_um(wl)?;
+    Ok(CaseGeometry {
+        n,
+        q,
+        shift,
+        sin_t,
+        n_sub,
+        sin_g,
+        x_f,
+        site_f,
+        a_src: setup.aperture_radius_um + p,
+        b_ms: setup.aperture_radius_um + m,
+    })
+}
+
+fn substrate_step(
+    setup: &Setup,
+    sampling: &Sampling,
+    g: &CaseGeometry,
+    wl: f64,
+    planner: &mut FftPlanner<f64>,
+) -> Result<SubstrateStep> {
+    SubstrateStep::new(
+        Grid {
+            n: g.n,
+            pitch_um: g.q,
+            cx_um: g.shift,
+            cy_um: g.shift,
+        },
+        g.site_f as f64 * sampling.pitch_um,
+        wl,
+        Layer {
+            thickness_um: setup.substrate_um,
+            index: g.n_sub,
+        },
+        g.a_src,
+        g.b_ms,
+        planner,
+    )
+}
+
+fn sensor_step(
+    setup: &Setup,
+    sampling: &Sampling,
+    g: &CaseGeometry,
+    out: Grid,
+    wl: f64,
+    planner: &mut FftPlanner<f64>,
+) -> Result<SensorStep> {
+    let p = sampling.pitch_um;
+    let x_pred = setup.predicted_image_um(g.sin_t, g.x_f, wl)?;
+    let image_site = (x_pred / p).round() as i64;
+    SensorStep::new(
+        out,
+        // On the lattice's points (the sub-cell grid too: its PSF is read at the lattice pitch).
+        [image_site as f64 * p, 0.0],
+        wl,
+        setup.sensor_layers(wl)?,
+        g.b_ms,
+        setup.options.psf_half_width_um,
+        // Each post multiplies its whole cell of the incident wave (lateral frequency
+        // sin(theta) / lambda, conserved through the substrate) by one transmission.
+        (setup.options.cell_model == CellModel::Cell).then_some(Cells {
+            side_um: p,
+            carrier_per_um: [g.sin_t / wl, 0.0],
+        }),
+        planner,
+    )
+}
+
+impl CaseSteps {
+    /// Plan the case's substrate and sensor steps.
+    pub fn new(
+        setup: &Setup,
+        sampling: &Sampling,
+        angle_deg: f64,
+        wl: f64,
+        planner: &mut FftPlanner<f64>,
+    ) -> Result<CaseSteps> {
+        let g = geometry(setup, sampling, angle_deg, wl)?;
+        let sub = substrate_step(setup, sampling, &g, wl, planner)?;
+        let sens = sensor_step(setup, sampling, &g, sub.output, wl, planner)?;
+        Ok(CaseSteps {
+            angle_deg,
+            wavelength_um: wl,
+            n: g.n,
+            sub,
+            sens,
+        })
+    }
+}
+
 /// Simulate one field (deg in air) at one wavelength (um).
 #[allow(clippy::too_many_arguments)]
 pub fn simulate(
@@ -255,20 +387,56 @@ pub fn simulate(
     planner: &mut FftPlanner<f64>,
     buf: &mut Buffers,
 ) -> Result<CaseResult> {
+    simulate_with(
+        setup, sampling, None, library, source, angle_deg, wl, planner, buf,
+    )
+}
+
+/// [`simulate`] with the case's steps planned beforehand (`steps`: from [`CaseSteps::new`] on
+/// this setup's windows, at this field and wavelength; `None`: planned here, and each freed as
+/// soon as it is done). The same numbers either way, bit for bit.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_with(
+    setup: &Setup,
+    sampling: &Sampling,
+    steps: Option<&CaseSteps>,
+    library: &Library,
+    source: &dyn PostSource,
+    angle_deg: f64,
+    wl: f64,
+    planner: &mut FftPlanner<f64>,
+    buf: &mut Buffers,
+) -> Result<CaseResult> {
     let p = sampling.pitch_um;
     let opts = &setup.options;
-    // The propagation grid: the lattice (one sample per post), or for the sub-cell model m
-    // samples per cell and axis at the midpoints of the sub-cells (pitch q = p / m; for even m
-    // the midpoints sit half a sub-pitch off the lattice points, in x and y).
+    let g = geometry(setup, sampling, angle_deg, wl)?;
+    if let Some(st) = steps {
+        if st.angle_deg.to_bits() != angle_deg.to_bits()
+            || st.wavelength_um.to_bits() != wl.to_bits()
+            || st.n != g.n
+        {
+            return Err(Error::numerical(
+                "backsim",
+                format!(
+                    "planned steps of {} deg, {} um used for {angle_deg} deg, {wl} um",
+                    st.angle_deg, st.wavelength_um
+                ),
+            ));
+        }
+    }
     let sub_m = opts.samples_per_cell();
-    let n = sampling.n * sub_m;
-    let q = p / sub_m as f64;
-    let shift = if sub_m % 2 == 0 { 0.5 * q } else { 0.0 };
+    let CaseGeometry {
+        n,
+        q,
+        sin_t,
+        sin_g,
+        x_f,
+        site_f,
+        b_ms,
+        ..
+    } = g;
     buf.ensure(n);
     let mut warnings = Vec::new();
-    let sin_t = angle_deg.to_radians().sin();
-    let n_sub = setup.substrate.n(wl)?;
-    let sin_g = sin_t / n_sub;
     let incidence_deg = sin_g.asin().to_degrees();
     if incidence_deg > library.max_angle_deg() + 1e-9 {
         warnings.push(format!(
@@ -276,11 +444,6 @@ pub fn simulate(
             library.max_angle_deg()
         ));
     }
-    let x_f = setup.substrate_um * sin_g / (1.0 - sin_g * sin_g).sqrt();
-    let site_f = (x_f / p).round() as i64;
-    let m = setup.margin_um(wl)?;
-    let a_src = setup.aperture_radius_um + p;
-    let b_ms = setup.aperture_radius_um + m;
     if x_f.abs() + setup.aperture_radius_um > setup.metasurface_radius_um {
         warnings.push(format!(
             "the aperture's shadow ({:.1} +- {:.1} um) reaches beyond the metasurface radius {:.1} um",
@@ -288,23 +451,15 @@ pub fn simulate(
         ));
     }
     // Aperture -> metasurface.
-    let sub = SubstrateStep::new(
-        Grid {
-            n,
-            pitch_um: q,
-            cx_um: shift,
-            cy_um: shift,
-        },
-        site_f as f64 * p,
-        wl,
-        Layer {
-            thickness_um: setup.substrate_um,
-            index: n_sub,
-        },
-        a_src,
-        b_ms,
-        planner,
-    )?;
+    let mut own_sub = match steps {
+        Some(_) => None,
+        None => Some(substrate_step(setup, sampling, &g, wl, planner)?),
+    };
+    let sub: &SubstrateStep = match (steps, &own_sub) {
+        (Some(st), _) => &st.sub,
+        (None, Some(o)) => o,
+        (None, None) => unreachable!("planned above"),
+    };
     let disc;
     let shape = match &opts.aperture {
         Some(a) => a,
@@ -324,7 +479,8 @@ pub fn simulate(
     let acc = sub.run(&mut buf.aperture, &mut buf.tmp)?;
     let out = sub.output;
     // The plan's transfer function is as large as a field: free it before the sensor's.
-    drop(sub);
+    own_sub = None;
+    drop(own_sub);
     let sub_cut = (acc.power_aliased + acc.power_evanescent) / p_ap;
     if sub_cut > opts.substrate_cut_tolerance {
         return Err(Error::numerical(
@@ -377,24 +533,16 @@ pub fn simulate(
     }
     // Sensor step.
     let x_pred = setup.predicted_image_um(sin_t, x_f, wl)?;
-    let image_site = (x_pred / p).round() as i64;
     let layers = setup.sensor_layers(wl)?;
-    let sens = SensorStep::new(
-        out,
-        // On the lattice's points (the sub-cell grid too: its PSF is read at the lattice pitch).
-        [image_site as f64 * p, 0.0],
-        wl,
-        layers.clone(),
-        b_ms,
-        opts.psf_half_width_um,
-        // Each post multiplies its whole cell of the incident wave (lateral frequency
-        // sin(theta) / lambda, conserved through the substrate) by one transmission.
-        (opts.cell_model == CellModel::Cell).then_some(Cells {
-            side_um: p,
-            carrier_per_um: [sin_t / wl, 0.0],
-        }),
-        planner,
-    )?;
+    let own_sens = match steps {
+        Some(_) => None,
+        None => Some(sensor_step(setup, sampling, &g, out, wl, planner)?),
+    };
+    let sens: &SensorStep = match (steps, &own_sens) {
+        (Some(st), _) => &st.sens,
+        (None, Some(o)) => o,
+        (None, None) => unreachable!("planned above"),
+    };
     let pols: &[(Polarisation, f64)] = match opts.polarisations {
         Polarisations::Both => &[(Polarisation::Te, 0.5), (Polarisation::Tm, 0.5)],
         Polarisations::Te => &[(Polarisation::Te, 1.0)],

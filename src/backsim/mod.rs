@@ -2,10 +2,13 @@
 //! wave of a point at a finite object distance, [`pupil::incident`]) through the front
 //! aperture and the substrate, the metasurface as each post's complex transmission (local
 //! periodic approximation), air gap and cover glass to the pixel plane; PSF, MTF, Strehl,
-//! efficiency and USAF contrast per field and wavelength.
+//! efficiency and USAF contrast per field and wavelength. A run is pieces that the whole run
+//! ([`stage_to`]) and one shard of it ([`shard::stage_shard`], joined by [`merge`]) share:
+//! [`with_inputs`], [`prepare`], [`run_cases`], [`header`], [`assemble`], [`write_report`].
 
 pub mod efficiency;
 pub mod engine;
+pub mod merge;
 pub mod metasurface;
 pub mod mtf;
 pub mod options;
@@ -14,6 +17,7 @@ pub mod propagate;
 pub mod psf;
 pub mod pupil;
 pub mod report;
+pub mod shard;
 pub mod synthetic;
 pub mod usaf;
 
@@ -30,6 +34,7 @@ use metasurface::{check_source, PostSource};
 use options::Polarisations;
 use report::{BacksimReport, Definitions, DiffractionLimit, FieldResult, UsafResult};
 use rustfft::FftPlanner;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// What a back-simulation reads.
@@ -94,9 +99,74 @@ pub fn check_inputs(inp: &Inputs, setup: &Setup) -> Result<()> {
     check_source(inp.source, inp.library)
 }
 
-/// Run every field and wavelength; write `out/mtf.json`, PSFs (PNG + NPY), landing maps and
-/// figures. Cases run one after another, each parallel inside (rayon).
-pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimReport> {
+/// What every case of a run shares: the setup and grid (chosen from all the wavelengths, so a
+/// shard's grid is the whole run's), the cases in order and the sampling's warning.
+pub struct Prepared {
+    pub setup: Setup,
+    pub sampling: engine::Sampling,
+    /// The cases in run order ([`case_list`]).
+    pub cases: Vec<(f64, f64)>,
+    /// Warnings about the whole run (the sampling's), ahead of the cases' own.
+    pub warnings: Vec<String>,
+}
+
+/// The cases of a run in the order they run and are reported: `(wavelength um, field deg)`,
+/// every field at the first wavelength, then every field at the second, ...; case `k` is field
+/// `k % fields` at wavelength `k / fields`.
+pub fn case_list(options: &BacksimOptions) -> Vec<(f64, f64)> {
+    options
+        .wavelengths_um
+        .iter()
+        .flat_map(|&wl| options.fields_deg.iter().map(move |&a| (wl, a)))
+        .collect()
+}
+
+/// The case whose PSF gives the USAF contrast: the smallest field at the first wavelength (the
+/// first such case where a field is listed twice); None for no case.
+pub fn axis_case(cases: &[(f64, f64)]) -> Option<usize> {
+    let first = cases.first()?.0;
+    cases
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.0 == first)
+        .min_by(|a, b| a.1 .1.total_cmp(&b.1 .1))
+        .map(|(k, _)| k)
+}
+
+/// One case as the report holds it: its [`FieldResult`] (the files it wrote, relative to the
+/// output folder), its warnings (prefixed with the field and wavelength) and, for the
+/// [`axis_case`], the USAF contrast.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CaseRecord {
+    /// Its place in [`case_list`].
+    pub index: usize,
+    pub wavelength_um: f64,
+    pub angle_deg: f64,
+    pub field: FieldResult,
+    pub warnings: Vec<String>,
+    pub usaf: Option<UsafResult>,
+}
+
+/// Everything of `mtf.json` but the cases: what the run as a whole decides.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    pub recipe: String,
+    pub version: String,
+    pub post_source: String,
+    pub library: String,
+    pub pdk: Option<PdkRecord>,
+    pub sampling: engine::Sampling,
+    pub polarisation: String,
+    pub cell_model: String,
+    pub exit_model: String,
+    pub object_distance_mm: Option<f64>,
+    /// Warnings ahead of the cases' own (where the posts came from, the sampling).
+    pub warnings: Vec<String>,
+    pub definitions: Definitions,
+}
+
+/// The setup, the checks and the grid of a run.
+pub fn prepare(inp: &Inputs) -> Result<Prepared> {
     let setup = setup(
         inp.system,
         inp.options,
@@ -106,7 +176,6 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
     );
     check_inputs(inp, &setup)?;
     let sampling = setup.sampling()?;
-    let opts = &setup.options;
     let mut warnings = Vec::new();
     if sampling.grid_nyquist_per_um < sampling.air_band_per_um {
         warnings.push(format!(
@@ -114,38 +183,54 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
             sampling.grid_nyquist_per_um, sampling.air_band_per_um
         ));
     }
+    let cases = case_list(&setup.options);
+    Ok(Prepared {
+        setup,
+        sampling,
+        cases,
+        warnings,
+    })
+}
+
+/// Simulate the cases `which` (indices into `prep.cases`, in order), then write their PSFs
+/// (PNG + NPY), stray and landing maps and MTF figures to `out`; their records. Cases run one
+/// after another, each parallel inside (rayon); each case's numbers depend on that case alone.
+pub fn run_cases(
+    inp: &Inputs,
+    prep: &Prepared,
+    which: &[usize],
+    out: &Path,
+    progress: &Progress,
+) -> Result<Vec<CaseRecord>> {
+    let (setup, sampling) = (&prep.setup, &prep.sampling);
     let mut planner = FftPlanner::new();
     let mut buf = Buffers::new(sampling.n * sampling.samples_per_cell);
-    let mut cases: Vec<CaseResult> = Vec::new();
-    progress.set_len((opts.fields_deg.len() * opts.wavelengths_um.len()) as u64);
-    for &wl in &opts.wavelengths_um {
-        for &angle in &opts.fields_deg {
-            progress.set_message(&format!("{angle} deg {:.0} nm", wl * 1e3));
-            let c = simulate(
-                &setup,
-                &sampling,
-                inp.library,
-                inp.source,
-                angle,
-                wl,
-                &mut planner,
-                &mut buf,
-            )?;
-            warnings.extend(
-                c.warnings
-                    .iter()
-                    .map(|w| format!("{angle} deg, {:.0} nm: {w}", wl * 1e3)),
-            );
-            cases.push(c);
-            progress.inc(1);
-        }
+    let mut cases: Vec<(usize, CaseResult)> = Vec::new();
+    progress.set_len(which.len() as u64);
+    for &k in which {
+        let (wl, angle) = prep.cases[k];
+        progress.set_message(&format!("{angle} deg {:.0} nm", wl * 1e3));
+        let c = simulate(
+            setup,
+            sampling,
+            inp.library,
+            inp.source,
+            angle,
+            wl,
+            &mut planner,
+            &mut buf,
+        )?;
+        cases.push((k, c));
+        progress.inc(1);
     }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let psf_dir = out.join("psf");
     std::fs::create_dir_all(&psf_dir).map_err(|e| Error::io(&psf_dir, e))?;
-    let mut fields = Vec::new();
-    let first = opts.wavelengths_um[0];
-    for c in &cases {
+    let first = setup.options.wavelengths_um[0];
+    let axis = axis_case(&prep.cases);
+    let mut records = Vec::new();
+    for (k, c) in &cases {
+        let (wl, angle) = prep.cases[*k];
         // No dots in stems: the figure writer sets the extension.
         let deg = format!("{:.1}", c.angle_deg).replace('.', "p");
         let tag = format!("{deg}deg_{:.0}nm", c.wavelength_um * 1e3);
@@ -175,7 +260,7 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
             files.push(format!("{stem}.png"));
             files.push(format!("{stem}.svg"));
         }
-        fields.push(FieldResult {
+        let field = FieldResult {
             angle_deg: c.angle_deg,
             wavelength_nm: c.wavelength_um * 1e3,
             strehl_excl_post_loss: c.strehl_excl_post_loss,
@@ -218,23 +303,46 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
                 power: c.stray.power.iter().sum(),
             }),
             aperture_face: None,
+        };
+        // USAF at the centre: the on-axis PSF at the first wavelength (0 deg if simulated).
+        let usaf = (axis == Some(*k)).then(|| {
+            let lp = usaf::usaf_lp_per_mm(8, 3);
+            let cv = usaf::contrast(&c.psf, lp, true);
+            let ch = usaf::contrast(&c.psf, lp, false);
+            UsafResult {
+                group: 8,
+                element: 3,
+                lp_per_mm: lp,
+                line_width_um: 1e3 / (2.0 * lp),
+                wavelength_nm: first * 1e3,
+                contrast_vertical: cv,
+                contrast_horizontal: ch,
+                criterion: 0.2,
+                pass: cv > 0.2 && ch > 0.2,
+            }
+        });
+        records.push(CaseRecord {
+            index: *k,
+            wavelength_um: wl,
+            angle_deg: angle,
+            field,
+            warnings: c
+                .warnings
+                .iter()
+                .map(|w| format!("{angle} deg, {:.0} nm: {w}", wl * 1e3))
+                .collect(),
+            usaf,
         });
     }
-    plots::efficiency_chart(
-        &out.join("efficiency_vs_angle"),
-        &cases,
-        &opts.wavelengths_um,
-    )?;
-    // USAF at the centre: the on-axis PSF at the first wavelength (0 deg if simulated).
-    let axis = cases
-        .iter()
-        .filter(|c| c.wavelength_um == first)
-        .min_by(|a, b| a.angle_deg.total_cmp(&b.angle_deg))
-        .expect("cases");
-    let lp = usaf::usaf_lp_per_mm(8, 3);
-    let cv = usaf::contrast(&axis.psf, lp, true);
-    let ch = usaf::contrast(&axis.psf, lp, false);
-    let report = BacksimReport {
+    Ok(records)
+}
+
+/// The report's header: what the run as a whole decides; `leading` goes ahead of every warning.
+pub fn header(inp: &Inputs, prep: &Prepared, leading: Option<String>) -> Header {
+    let opts = &prep.setup.options;
+    let sampling = prep.sampling;
+    let first = opts.wavelengths_um[0];
+    Header {
         recipe: inp.origin.name.to_string(),
         version: inp.origin.version.to_string(),
         post_source: inp.source.describe(),
@@ -261,24 +369,61 @@ pub fn run(inp: &Inputs, out: &Path, progress: &Progress) -> Result<BacksimRepor
             (options::ExitModel::PlaneWave, _) => "plane wave: the uniform array's zero order, leaving at the incident plane wave's direction",
         }
         .into(),
-        fields,
-        usaf: UsafResult {
-            group: 8,
-            element: 3,
-            lp_per_mm: lp,
-            line_width_um: 1e3 / (2.0 * lp),
-            wavelength_nm: first * 1e3,
-            contrast_vertical: cv,
-            contrast_horizontal: ch,
-            criterion: 0.2,
-            pass: cv > 0.2 && ch > 0.2,
-        },
-        warnings,
+        warnings: leading.into_iter().chain(prep.warnings.iter().cloned()).collect(),
         definitions: Definitions::default(),
-    };
-    crate::io::write_json(out.join("mtf.json"), &report)?;
-    progress.finish();
-    Ok(report)
+    }
+}
+
+/// `mtf.json` from the header and every case's record in [`case_list`] order: the fields in
+/// that order, the header's warnings then each case's, the USAF of the [`axis_case`].
+pub fn assemble(header: Header, records: Vec<CaseRecord>) -> Result<BacksimReport> {
+    let usaf = records
+        .iter()
+        .find_map(|r| r.usaf.clone())
+        .ok_or_else(|| Error::numerical("backsim", "no case holds the on-axis USAF contrast"))?;
+    let mut warnings = header.warnings;
+    let mut fields = Vec::with_capacity(records.len());
+    for r in records {
+        warnings.extend(r.warnings);
+        fields.push(r.field);
+    }
+    // Every field of the report, named: a field added to the report must be added here.
+    Ok(BacksimReport {
+        recipe: header.recipe,
+        version: header.version,
+        post_source: header.post_source,
+        library: header.library,
+        pdk: header.pdk,
+        sampling: header.sampling,
+        polarisation: header.polarisation,
+        cell_model: header.cell_model,
+        exit_model: header.exit_model,
+        object_distance_mm: header.object_distance_mm,
+        fields,
+        usaf,
+        warnings,
+        definitions: header.definitions,
+    })
+}
+
+/// Write the efficiency chart (from `points`: wavelength um, field deg, efficiency, in case
+/// order) and `mtf.json`, last, to `out`.
+pub fn write_report(
+    out: &Path,
+    wavelengths_um: &[f64],
+    points: &[(f64, f64, f64)],
+    report: &BacksimReport,
+) -> Result<()> {
+    plots::efficiency_chart(&out.join("efficiency_vs_angle"), points, wavelengths_um)?;
+    crate::io::write_json(out.join("mtf.json"), report)
+}
+
+/// The efficiency chart's points of `records`.
+pub fn efficiency_points(records: &[CaseRecord]) -> Vec<(f64, f64, f64)> {
+    records
+        .iter()
+        .map(|r| (r.wavelength_um, r.angle_deg, r.field.efficiency))
+        .collect()
 }
 
 /// The stage: read `dir/design.json`, the library and the posts (`dir/metasurface.gds` when
@@ -300,13 +445,13 @@ pub fn stage(
 
 /// Add to every field the light of the aperture face's clear areas besides the stop
 /// ([`crate::straylight::field_light`]), read from the masks' `aperture.gds`.
-fn aperture_face_light(
+pub fn aperture_face_light(
     system: &System,
     design: &DesignFile,
     air_gap_um: f64,
     pdk: &Pdk,
     path: &Path,
-    rep: &mut BacksimReport,
+    fields: &mut [FieldResult],
 ) -> Result<()> {
     use crate::straylight as sl;
     let o = sl::StrayOptions::default();
@@ -331,7 +476,7 @@ fn aperture_face_light(
         .map(|&k| face.regions[k].area_um2)
         .sum::<f64>()
         + 0.0;
-    for f in &mut rep.fields {
+    for f in fields {
         let stack = spec.stack(&design.phase, f.wavelength_nm * 1e-3, air_gap_um)?;
         let s = (f.angle_deg.to_radians().sin(), 0.0);
         let light = sl::field_light(&face, &stack, s, &sensor, stop_area);
@@ -375,17 +520,37 @@ pub fn load_design(system: &System, origin: &Origin, dir: &Path) -> Result<(Desi
     Ok((design, air_gap_um))
 }
 
-/// [`stage`] with the results written to `out` instead of the options' folder in `dir` (the
-/// digital twin's bank: the same masks and design, another library or aperture).
-pub fn stage_to(
+/// Where a run's posts come from and which mask files it reads.
+pub struct Sources {
+    /// The posts are the masks' (`metasurface.gds` read against the PDK).
+    pub from_masks: bool,
+    /// `dir/metasurface.gds`, when the posts came from it.
+    pub metasurface_gds: Option<std::path::PathBuf>,
+    /// `dir/aperture.gds`, when its clear areas are traced ([`aperture_face_light`]).
+    pub aperture_gds: Option<std::path::PathBuf>,
+}
+
+impl Sources {
+    /// The warning ahead of every other when the posts are not the masks'.
+    pub fn leading_warning(&self, options: &BacksimOptions) -> Option<String> {
+        (!self.from_masks).then(|| match options.ideal_levels {
+            Some(n) => format!("an ideal {n}-level metasurface on the design phase, not the masks (--ideal)"),
+            None => "posts from the design phase, not from the masks (no metasurface.gds or synthetic library)".into(),
+        })
+    }
+}
+
+/// Read what a back-simulation of `dir` needs (the design, the library, the posts) and call
+/// `f` with it: [`stage_to`] and a shard ([`shard::stage_shard`]) read their inputs alike.
+pub fn with_inputs<T>(
     system: &System,
     options: &BacksimOptions,
     origin: &Origin,
     dir: &Path,
     pdk: Option<&Pdk>,
-    out: &Path,
     progress: &Progress,
-) -> Result<BacksimReport> {
+    f: impl FnOnce(&Inputs, &Sources) -> Result<T>,
+) -> Result<T> {
     let (design, air_gap_um) = load_design(system, origin, dir)?;
     let diameter = system.metasurface.diameter_um;
     let synthetic;
@@ -433,6 +598,12 @@ pub fn stage_to(
             library,
         ))
     };
+    let aperture = dir.join(crate::io::names::APERTURE_GDS);
+    let sources = Sources {
+        from_masks,
+        metasurface_gds: from_masks.then_some(gds),
+        aperture_gds: (pdk.is_some() && aperture.is_file()).then_some(aperture),
+    };
     let inputs = Inputs {
         system,
         options,
@@ -444,21 +615,63 @@ pub fn stage_to(
         pdk: pdk.map(Pdk::record),
         source: source.as_ref(),
     };
-    let mut rep = run(&inputs, out, progress)?;
-    let aperture = dir.join(crate::io::names::APERTURE_GDS);
-    if let (Some(pdk), true) = (pdk, aperture.is_file()) {
-        aperture_face_light(system, &design, air_gap_um, pdk, &aperture, &mut rep)?;
-        crate::io::write_json(out.join("mtf.json"), &rep)?;
+    f(&inputs, &sources)
+}
+
+/// Trace the aperture face's clear areas into `records` where the run reads `aperture.gds`.
+pub fn trace_aperture_face(
+    inp: &Inputs,
+    sources: &Sources,
+    pdk: Option<&Pdk>,
+    records: &mut [CaseRecord],
+) -> Result<()> {
+    if let (Some(pdk), Some(path)) = (pdk, &sources.aperture_gds) {
+        let mut fields: Vec<FieldResult> = records.iter().map(|r| r.field.clone()).collect();
+        aperture_face_light(
+            inp.system,
+            inp.design,
+            inp.air_gap_um,
+            pdk,
+            path,
+            &mut fields,
+        )?;
+        for (r, f) in records.iter_mut().zip(fields) {
+            r.field = f;
+        }
     }
-    if !from_masks {
-        rep.warnings.insert(
-            0,
-            match options.ideal_levels {
-                Some(n) => format!("an ideal {n}-level metasurface on the design phase, not the masks (--ideal)"),
-                None => "posts from the design phase, not from the masks (no metasurface.gds or synthetic library)".into(),
-            },
-        );
-        crate::io::write_json(out.join("mtf.json"), &rep)?;
-    }
-    Ok(rep)
+    Ok(())
+}
+
+/// [`stage`] with the results written to `out` instead of the options' folder in `dir` (the
+/// digital twin's bank: the same masks and design, another library or aperture). Every case
+/// runs; `mtf.json` is written last.
+pub fn stage_to(
+    system: &System,
+    options: &BacksimOptions,
+    origin: &Origin,
+    dir: &Path,
+    pdk: Option<&Pdk>,
+    out: &Path,
+    progress: &Progress,
+) -> Result<BacksimReport> {
+    with_inputs(
+        system,
+        options,
+        origin,
+        dir,
+        pdk,
+        progress,
+        |inp, sources| {
+            let prep = prepare(inp)?;
+            let all: Vec<usize> = (0..prep.cases.len()).collect();
+            let mut records = run_cases(inp, &prep, &all, out, progress)?;
+            trace_aperture_face(inp, sources, pdk, &mut records)?;
+            let header = header(inp, &prep, sources.leading_warning(options));
+            let points = efficiency_points(&records);
+            let rep = assemble(header, records)?;
+            write_report(out, &prep.setup.options.wavelengths_um, &points, &rep)?;
+            progress.finish();
+            Ok(rep)
+        },
+    )
 }

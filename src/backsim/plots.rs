@@ -34,10 +34,11 @@ pub fn mtf_chart(stem: &Path, c: &CaseResult) -> Result<Vec<PathBuf>> {
     )
 }
 
-/// Efficiency against angle, one series per wavelength.
+/// Efficiency against angle, one series per wavelength; `points` are (wavelength um, field
+/// deg, efficiency) in case order.
 pub fn efficiency_chart(
     stem: &Path,
-    cases: &[CaseResult],
+    points: &[(f64, f64, f64)],
     wavelengths: &[f64],
 ) -> Result<Vec<PathBuf>> {
     let series: Vec<Series> = wavelengths
@@ -45,10 +46,10 @@ pub fn efficiency_chart(
         .map(|&wl| {
             Series::line(
                 format!("{:.0} nm", wl * 1e3),
-                cases
+                points
                     .iter()
-                    .filter(|c| c.wavelength_um == wl)
-                    .map(|c| (c.angle_deg, 100.0 * c.efficiency))
+                    .filter(|p| p.0 == wl)
+                    .map(|p| (p.1, 100.0 * p.2))
                     .collect(),
             )
         })

@@ -1,7 +1,8 @@
-//! `metafab backsim RECIPE [--out DIR] [--ideal N] [--object-distance-mm D]`: back-simulate
-//! PSF, MTF and efficiency per field and wavelength from the posts (object at infinity, or a
-//! point source at D mm); print the sampling chosen, warnings and a summary table (or JSON
-//! with `--json`).
+//! `metafab backsim RECIPE [--out DIR] [--ideal N] [--object-distance-mm D] [--shard I/N]`:
+//! back-simulate PSF, MTF and efficiency per field and wavelength from the posts (object at
+//! infinity, or a point source at D mm); print the sampling chosen, warnings and a summary
+//! table (or JSON with `--json`). With `--shard I/N`, only shard I's share of the cases, as a
+//! partial for `metafab merge` (`metafab::backsim::shard`).
 
 use super::Global;
 use metafab::backsim::report::BacksimReport;
@@ -36,9 +37,21 @@ pub struct Args {
     /// `backsim_d12.5mm`).
     #[arg(long, value_name = "D", allow_negative_numbers = true)]
     object_distance_mm: Option<f64>,
+    /// Run only shard I of N (I from 1 to N) of the (field, wavelength) cases: case k when
+    /// k mod N = I - 1, in the order fields within wavelengths. Writes
+    /// `DIR/backsim_shards/shard-I-of-N/` (its cases' files and `partial.json`); `metafab merge`
+    /// joins the N partials into the `DIR/backsim/` the unsharded run writes.
+    #[arg(long, value_name = "I/N", allow_hyphen_values = true)]
+    shard: Option<String>,
 }
 
 pub fn run(global: &Global, args: Args) -> Result<()> {
+    // A bad --shard is refused before anything is read or written.
+    let shard = args
+        .shard
+        .as_deref()
+        .map(metafab::backsim::shard::Shard::parse)
+        .transpose()?;
     let mut loaded = metafab::recipe::load(&args.recipe)?;
     if args.ideal.is_some() {
         loaded.recipe.backsim.ideal_levels = args.ideal;
@@ -49,6 +62,16 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
         );
     }
     let out = args.out.unwrap_or_else(|| super::default_out_dir(&loaded));
+    if let Some(shard) = shard {
+        return run_shard(
+            global,
+            &loaded,
+            &out,
+            &args.pdk,
+            args.synthetic_library,
+            shard,
+        );
+    }
     // A folder that does not exist holds no design: the read names the missing file.
     let _lock = out
         .is_dir()
@@ -58,6 +81,94 @@ pub fn run(global: &Global, args: Args) -> Result<()> {
     let sub = metafab::backsim::options::folder_name(&loaded.recipe.backsim);
     print_summary(global, &rep, &out.join(sub));
 
+    Ok(())
+}
+
+/// `--shard I/N`: run the shard into `DIR/<folder>_shards/shard-I-of-N/` (holding that
+/// folder's lock, not the run folder's: the shards of a run run side by side) and print where
+/// its partial is and which cases it holds.
+fn run_shard(
+    global: &Global,
+    loaded: &metafab::recipe::LoadedRecipe,
+    out: &std::path::Path,
+    pdk: &super::PdkArgs,
+    synthetic: bool,
+    shard: metafab::backsim::shard::Shard,
+) -> Result<()> {
+    use metafab::backsim::shard;
+    let r = &loaded.recipe;
+    let cases = metafab::backsim::case_list(&r.backsim);
+    shard.check_total(cases.len())?;
+    let pdk = if synthetic {
+        None
+    } else {
+        Some(pdk.resolve(loaded)?)
+    };
+    let shards_dir = out.join(shard::shards_folder(&r.backsim));
+    let created = !shards_dir.exists();
+    // A folder that does not exist holds no design: the read names the missing file.
+    let lock = out
+        .is_dir()
+        .then(|| metafab::io::DirLock::acquire(&shards_dir.join(shard.dir_name())))
+        .transpose()?;
+    let progress = Progress::bar(1, "backsim", global.quiet);
+    let result = shard::stage_shard(
+        &r.system,
+        &r.backsim,
+        &loaded.origin(),
+        out,
+        pdk.as_ref(),
+        shard,
+        &metafab::io::sha256_hex(loaded.text.as_bytes()),
+        &progress,
+    );
+    drop(lock);
+    let (path, partial) = match result {
+        Ok(v) => v,
+        Err(e) => {
+            if created {
+                // Fails (and is meant to) unless the failed shard left it empty.
+                let _ = std::fs::remove_dir(&shards_dir);
+            }
+            return Err(e);
+        }
+    };
+    let b = &partial.body;
+    if !global.quiet {
+        for w in b
+            .header
+            .warnings
+            .iter()
+            .chain(b.cases.iter().flat_map(|c| &c.warnings))
+        {
+            eprintln!("warning: {w}");
+        }
+    }
+    let list: Vec<usize> = b.cases.iter().map(|c| c.index).collect();
+    if global.json {
+        let v = serde_json::json!({
+            "partial": path,
+            "shard": b.shard.index,
+            "of": b.shard.count,
+            "cases": list,
+            "total_cases": b.total_cases,
+        });
+        outln!("{}", serde_json::to_string_pretty(&v).expect("json"));
+    } else {
+        let what: Vec<String> = b
+            .cases
+            .iter()
+            .map(|c| format!("{} deg {:.0} nm", c.angle_deg, c.wavelength_um * 1e3))
+            .collect();
+        outln!(
+            "{}: shard {} of {}, cases {list:?} of {} ({})",
+            path.display(),
+            b.shard.index,
+            b.shard.count,
+            b.total_cases,
+            what.join(", ")
+        );
+    }
     Ok(())
 }
 

@@ -19,9 +19,11 @@ mod compare_mtf;
 mod compare_quality;
 mod design;
 mod layout;
+mod merge;
 mod pdk;
 mod predict;
 mod render;
+mod report;
 mod restore;
 mod run;
 mod tolerance;
@@ -116,6 +118,8 @@ enum Command {
     Verify(verify::Args),
     /// Back-simulate PSF, MTF and efficiency per field and wavelength from the posts.
     Backsim(backsim::Args),
+    /// Join the partials of `backsim --shard I/N` into the folder the unsharded backsim writes.
+    Merge(merge::Args),
     /// Compare an mtf.json against a baseline; exit 3 past the tolerance.
     CompareMtf(compare_mtf::Args),
     /// The capture of a scene through the masks' PSF bank (the seed's Eq. 1).
@@ -130,6 +134,8 @@ enum Command {
     Train(train::Args),
     /// The digital twin of the fabricated camera: process errors through RCWA and backsim, stage 2's pairs (simulated).
     Twin(twin::Args),
+    /// The datasheet report.html of an output folder, from the files the stages wrote.
+    Report(report::Args),
     /// Fabrication tolerance: Monte Carlo of the masks under the recipe's process error model, yield against its spec.
     Tolerance(tolerance::Args),
 }
@@ -153,6 +159,7 @@ pub fn run() -> Result<()> {
         Command::Layout(a) => layout::run(&cli.global, a),
         Command::Verify(a) => verify::run(&cli.global, a),
         Command::Backsim(a) => backsim::run(&cli.global, a),
+        Command::Merge(a) => merge::run(&cli.global, a),
         Command::Render(a) => render::run(&cli.global, a),
         Command::CompareMtf(a) => compare_mtf::run(&cli.global, a),
         Command::Predict(a) => predict::run(&cli.global, a),
@@ -161,6 +168,7 @@ pub fn run() -> Result<()> {
         Command::Train(a) => train::run(&cli.global, a),
         Command::Twin(a) => twin::run(&cli.global, a),
         Command::Tolerance(a) => tolerance::run(&cli.global, a),
+        Command::Report(a) => report::run(&cli.global, a),
     }
 }
 

@@ -69,8 +69,10 @@ pub fn run(global: &Global, a: Args) -> Result<()> {
             "yield": rep.yield_,
             "nominal_passes": rep.nominal_passes,
             "tolerances": rep.tolerances.iter().map(|t| serde_json::json!({
-                "error": t.error, "low": t.tolerance_low, "high": t.tolerance_high,
-                "limited_within_range": t.limited_within_range})).collect::<Vec<_>>(),
+                "error": t.error, "low": t.spec_low, "high": t.spec_high,
+                "limited_within_range": t.spec_limited_within_range,
+                "mtf_low": t.tolerance_low, "mtf_high": t.tolerance_high,
+                "efficiency_low": t.efficiency_low, "efficiency_high": t.efficiency_high})).collect::<Vec<_>>(),
             "files": files,
             "seconds": secs,
         });

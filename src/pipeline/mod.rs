@@ -5,7 +5,8 @@
 //! (an output edited, emptied, replaced by a standalone command or left half-written by a killed
 //! one re-runs its stage); then the MTF regression against a baseline. The caller holds the
 //! folder's lock ([`crate::io::DirLock`]). A failed design rule or an MTF regression past
-//! tolerance makes the run fail (after every stage has run and `run.json` is written).
+//! tolerance makes the run fail (after every stage has run and `run.json` is written). The run
+//! ends with `report.html` ([`crate::report`]), written whether the checks passed or not.
 
 use crate::error::{Error, Result};
 use crate::io::names;
@@ -425,5 +426,13 @@ pub fn run(
         outputs: Default::default(),
     });
     crate::io::write_json(dir.join(names::RUN_JSON), &record)?;
+    // The datasheet of the folder, from the files just written (it runs no stage).
+    crate::report::write(
+        dir,
+        &crate::report::ReportOptions {
+            recipe: Some(recipe.path.clone()),
+            ..Default::default()
+        },
+    )?;
     Ok(record)
 }

@@ -161,3 +161,21 @@ pub fn line_chart(
         },
     )
 }
+
+/// The same line chart as SVG text in memory (900 x 600), for pages that inline their figures.
+pub fn line_chart_svg(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<String> {
+    super::draw_svg(
+        (900, 600),
+        &LineChart {
+            title,
+            x_label,
+            y_label,
+            series,
+        },
+    )
+}

@@ -6,7 +6,7 @@ mod font;
 mod line;
 
 pub use font::ensure_font;
-pub use line::{line_chart, Series, SeriesStyle};
+pub use line::{line_chart, line_chart_svg, Series, SeriesStyle};
 
 use crate::error::{Error, Result};
 use image::ImageEncoder;
@@ -56,6 +56,19 @@ pub fn draw_both(
     }
     crate::io::write_atomic(&svg, svg_text.as_bytes())?;
     Ok(vec![png, svg])
+}
+
+/// Render `d` to SVG text in memory (what [`draw_both`] writes as `<stem>.svg`).
+pub fn draw_svg(size: (u32, u32), d: &impl Drawable) -> Result<String> {
+    ensure_font()?;
+    let mut svg_text = String::new();
+    {
+        let area = SVGBackend::with_string(&mut svg_text, size).into_drawing_area();
+        area.fill(&WHITE).map_err(plot_err)?;
+        d.draw(&area)?;
+        area.present().map_err(plot_err)?;
+    }
+    Ok(svg_text)
 }
 
 /// Map a plotters error into the crate error.

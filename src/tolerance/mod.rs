@@ -6,10 +6,10 @@
 //! each figure's distribution, the yield against the spec, the one-at-a-time tolerances),
 //! `tolerance.md` and the sensitivity charts.
 //!
-//! Errors modelled: a global diameter bias and the cover thickness (through RCWA of the post
-//! layer and the cover's etalon), burrs on the aperture's edge, the aperture's decentre and
-//! the face-to-face overlay (through the propagation). Not modelled yet, and said so in the
-//! report: a random per-post diameter error (it needs per-site tables in the engine).
+//! Errors modelled: a global diameter bias, a random per-post diameter error ([`per_post`]:
+//! Gauss-Hermite levels, each post's level drawn from a hash of its site) and the cover
+//! thickness (through RCWA of the post layer and the cover's etalon), burrs on the aperture's
+//! edge, the aperture's decentre and the face-to-face overlay (through the propagation).
 //!
 //! Plan once, run many: the design, the masks (38.5 M posts read once), the response grid,
 //! the window sampling (sized for the largest aperture the model can draw, so every sample
@@ -18,15 +18,16 @@
 
 pub mod model;
 pub mod options;
+pub mod per_post;
 pub mod plots;
 pub mod report;
 pub mod response;
 
-use crate::backsim::engine::{simulate, Buffers, CaseResult, Sampling, Setup};
+use crate::backsim::engine::{simulate_with, Buffers, CaseResult, CaseSteps, Sampling, Setup};
 use crate::backsim::mtf::mtf_curve;
 use crate::backsim::BacksimOptions;
 use crate::error::{Error, Result};
-use crate::pdk::Pdk;
+use crate::pdk::{Library, Pdk};
 use crate::progress::Progress;
 use crate::system::{Origin, System};
 use model::Sample;
@@ -72,6 +73,12 @@ pub struct Plan<'a> {
     opts: &'a ToleranceOptions,
     freqs: Vec<f64>,
     radius_um: f64,
+    /// The per-post error's levels (`None`: the model has none).
+    levels: Option<per_post::GaussLevels>,
+    /// Each field's propagation steps on the Monte Carlo's windows and on the sweeps' (planned
+    /// once: a sample changes the stop's shape, not the windows).
+    steps: Vec<CaseSteps>,
+    sweep_steps: Vec<CaseSteps>,
 }
 
 /// One worker's FFT planner and buffers.
@@ -81,32 +88,96 @@ pub struct Worker {
 }
 
 impl Plan<'_> {
-    fn worker(&self) -> Worker {
+    pub fn worker(&self) -> Worker {
         Worker {
             planner: FftPlanner::new(),
             buf: Buffers::new(0),
         }
     }
 
+    /// The tables and posts a sample runs: its library and, when the model has the per-post
+    /// error, the masks' posts at their levels (every sample but the exactly nominal one, so
+    /// that a sample without per-post error and one at sigma 0 run the same tables).
+    pub fn tables(&self, s: &Sample) -> Result<(Library, Option<per_post::PerPostSource<'_>>)> {
+        let zero = s.bias_nm == 0.0
+            && s.cover_um == self.response.nominal_cover_um
+            && s.post_sigma_nm == 0.0;
+        match &self.levels {
+            Some(g) if !zero => {
+                let libs =
+                    self.response
+                        .level_libraries(s.bias_nm, s.post_sigma_nm, s.cover_um, g)?;
+                Ok((
+                    per_post::interleave(&libs)?,
+                    Some(per_post::PerPostSource {
+                        inner: &self.source,
+                        levels: g,
+                        key: s.post_key,
+                    }),
+                ))
+            }
+            _ => Ok((self.response.library(s.bias_nm, s.cover_um)?, None)),
+        }
+    }
+
+    /// The per-post error's ensemble-mean library: each post's tables averaged over the
+    /// levels with their weights (the coherent part of the sample's transmission; with the
+    /// plane-wave exit the mean field of the random masks exactly). The sample's own library
+    /// when the model has no per-post error.
+    pub fn mean_field(&self, s: &Sample) -> Result<Library> {
+        match &self.levels {
+            Some(g) => per_post::mean_field(
+                &self
+                    .response
+                    .level_libraries(s.bias_nm, s.post_sigma_nm, s.cover_um, g)?,
+                g,
+            ),
+            None => self.response.library(s.bias_nm, s.cover_um),
+        }
+    }
+
+    /// The masks' posts as read.
+    pub fn source(&self) -> &crate::mask::MaskPosts {
+        &self.source
+    }
+
     /// Every field of one sample, on the Monte Carlo's windows (`sweep`: the sweeps').
     pub fn run_sample(&self, s: &Sample, sweep: bool, w: &mut Worker) -> Result<Vec<CaseFigures>> {
-        let lib = self.response.library(s.bias_nm, s.cover_um)?;
-        let (base, sampling) = if sweep {
-            (&self.sweep_setup, &self.sweep_sampling)
+        let (lib, leveled) = self.tables(s)?;
+        let source: &dyn crate::mask::PostSource = match &leveled {
+            Some(p) => p,
+            None => &self.source,
+        };
+        self.run_tables(&lib, source, s, sweep, w)
+    }
+
+    /// Every field with the given tables and posts, through `s`'s aperture.
+    pub fn run_tables(
+        &self,
+        lib: &Library,
+        source: &dyn crate::mask::PostSource,
+        s: &Sample,
+        sweep: bool,
+        w: &mut Worker,
+    ) -> Result<Vec<CaseFigures>> {
+        let (base, sampling, steps) = if sweep {
+            (&self.sweep_setup, &self.sweep_sampling, &self.sweep_steps)
         } else {
-            (&self.setup, &self.sampling)
+            (&self.setup, &self.sampling, &self.steps)
         };
         let mut setup = base.clone();
         setup.options.aperture = Some(s.aperture(self.radius_um));
         self.opts
             .fields_deg
             .iter()
-            .map(|&f| {
-                let c = simulate(
+            .zip(steps)
+            .map(|(&f, st)| {
+                let c = simulate_with(
                     &setup,
                     sampling,
-                    &lib,
-                    &self.source,
+                    Some(st),
+                    lib,
+                    source,
                     f,
                     self.opts.wavelength_um,
                     &mut w.planner,
@@ -161,7 +232,7 @@ pub fn plan<'a>(
     let cache = folder(dir).join("response.json");
     let response = Response::build(
         pdk,
-        opts.model.bias_nm,
+        opts.model.bias_reach_nm()?,
         opts.model.cover_um,
         opts.bias_step_nm,
         opts.wavelength_um,
@@ -170,6 +241,26 @@ pub fn plan<'a>(
     )?;
     let radius_um = 0.5 * system.aperture.diameter_um;
     let m = &opts.model;
+    let levels = if m.post_sigma_nm > 0.0 {
+        let g = per_post::GaussLevels::new(m.post_levels)?;
+        use crate::mask::PostSource as _;
+        let entries = source.post_count() * g.len();
+        if entries > per_post::MAX_ENTRIES {
+            return Err(Error::input(
+                &gds,
+                "tolerance.model.post_levels",
+                format!(
+                    "{} levels x {} posts = {entries} library entries (allowed: at most {})",
+                    g.len(),
+                    source.post_count(),
+                    per_post::MAX_ENTRIES
+                ),
+            ));
+        }
+        Some(g)
+    } else {
+        None
+    };
     let bo = BacksimOptions {
         fields_deg: opts.fields_deg.clone(),
         wavelengths_um: vec![opts.wavelength_um],
@@ -187,6 +278,16 @@ pub fn plan<'a>(
     let mut sweep_setup = base;
     sweep_setup.aperture_radius_um = radius_um + opts.sweep_scale * reach;
     let sweep_sampling = sweep_setup.sampling()?;
+    progress.set_message("tolerance: plan the propagation");
+    let mut planner = FftPlanner::new();
+    let mut plan_steps = |setup: &Setup, sampling: &Sampling| -> Result<Vec<CaseSteps>> {
+        opts.fields_deg
+            .iter()
+            .map(|&f| CaseSteps::new(setup, sampling, f, opts.wavelength_um, &mut planner))
+            .collect()
+    };
+    let steps = plan_steps(&setup, &sampling)?;
+    let sweep_steps = plan_steps(&sweep_setup, &sweep_sampling)?;
     Ok(Plan {
         setup,
         sampling,
@@ -197,6 +298,9 @@ pub fn plan<'a>(
         opts,
         freqs: opts.frequencies(),
         radius_um,
+        levels,
+        steps,
+        sweep_steps,
     })
 }
 
@@ -321,30 +425,39 @@ pub fn summary(r: &ToleranceReport) -> String {
     use std::fmt::Write as _;
     let mut t = String::new();
     let y = &r.yield_;
+    let sp = &r.options.spec;
     let _ = writeln!(
         t,
-        "yield {}/{} = {:.3} (Wilson 95 %: {:.3} to {:.3}); spec: MTF at {} cycles/mm >= {} at every field; nominal {}",
+        "yield {}/{} = {:.3} (Wilson 95 %: {:.3} to {:.3}); spec: MTF at {} cycles/mm >= {}{} at every field; nominal {}",
         y.passed,
         y.samples,
         y.fraction,
         y.wilson_95[0],
         y.wilson_95[1],
-        r.options.spec.frequency_cyc_per_mm,
-        r.options.spec.min_mtf,
+        sp.frequency_cyc_per_mm,
+        sp.min_mtf,
+        if sp.efficiency_in_pass {
+            format!(" and efficiency >= {} x nominal", sp.efficiency_floor)
+        } else {
+            String::new()
+        },
         if r.nominal_passes { "passes" } else { "FAILS" }
     );
     let f = |v: Option<f64>| v.map_or("-".into(), |x| format!("{x:+.4}"));
     let whole = |limited: bool| if limited { "" } else { " (whole sweep)" };
     let _ = writeln!(
         t,
-        "  each error alone: where the spec holds | where every field keeps {} of its efficiency",
-        r.options.spec.efficiency_floor
+        "  each error alone: where the spec holds | the MTF's part | where every field keeps {} of its efficiency",
+        sp.efficiency_floor
     );
     for t2 in &r.tolerances {
         let _ = writeln!(
             t,
-            "  {:<16} {} to {}{} | {} to {}{}",
+            "  {:<16} {} to {}{} | {} to {}{} | {} to {}{}",
             t2.error,
+            f(t2.spec_low),
+            f(t2.spec_high),
+            whole(t2.spec_limited_within_range),
             f(t2.tolerance_low),
             f(t2.tolerance_high),
             whole(t2.limited_within_range),
@@ -365,12 +478,14 @@ pub fn markdown(r: &ToleranceReport) -> String {
     let m = &r.options.model;
     let _ = writeln!(
         md,
-        "Samples: {}, seed {}; fields {:?} deg at {} nm. Error model (each uniform over its range; assumptions, not process data): bias +-{} nm; cover {} +- {} um above the posts; 0 to {} burrs of height {:?} um and half-width {:?} deg; decentre within {} um; overlay within {} um. The post layer was solved by RCWA at biases {:?} nm and interpolated between them.\n",
+        "Samples: {}, seed {}; fields {:?} deg at {} nm. Error model (each uniform over its range; assumptions, not process data): bias +-{} nm; per-post diameter error Gaussian of sigma 0 to {} nm ({} Gauss-Hermite levels); cover {} +- {} um above the posts; 0 to {} burrs of height {:?} um and half-width {:?} deg; decentre within {} um; overlay within {} um. The post layer was solved by RCWA at biases {:?} nm and interpolated between them.\n",
         r.yield_.samples,
         r.seed,
         r.options.fields_deg,
         r.options.wavelength_um * 1e3,
         m.bias_nm,
+        m.post_sigma_nm,
+        m.post_levels,
         r.nominal_cover_um,
         m.cover_um,
         m.max_burrs,

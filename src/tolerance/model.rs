@@ -31,13 +31,20 @@ pub struct ErrorModel {
     /// Overlay error of the aperture face against the metasurface face (the back-side
     /// alignment): a point uniform in a disc of this radius (um).
     pub overlay_um: f64,
+    /// Random per-post diameter error, independent post to post: a Gaussian whose sigma is
+    /// uniform in 0 to this (nm), on top of the global bias.
+    pub post_sigma_nm: f64,
+    /// Levels the per-post Gaussian is carried by (its Gauss-Hermite rule,
+    /// `tolerance::per_post`); each costs one assembled library per sample.
+    pub post_levels: usize,
 }
 
 impl Default for ErrorModel {
     /// Assumptions, not measurements: a +-10 nm EBL/etch bias window (the example),
     /// +-0.1 um of cover (10 % of a 1 um PECVD film; half the etalon's 0.182 um period), up to
     /// 24 burrs as the twin draws them, 1 um of decentre and 2 um of front-to-back overlay
-    /// (a typical back-side mask aligner's figure).
+    /// (a typical back-side mask aligner's figure), and a per-post diameter sigma up to 2 nm
+    /// (EBL line-edge roughness of a few nm, averaged around a post's perimeter).
     fn default() -> Self {
         ErrorModel {
             bias_nm: 10.0,
@@ -47,6 +54,8 @@ impl Default for ErrorModel {
             burr_half_width_deg: [0.5, 4.0],
             decentre_um: 1.0,
             overlay_um: 2.0,
+            post_sigma_nm: 2.0,
+            post_levels: 7,
         }
     }
 }
@@ -62,7 +71,20 @@ impl ErrorModel {
             burr_half_width_deg: [1.0, 1.0],
             decentre_um: 0.0,
             overlay_um: 0.0,
+            post_sigma_nm: 0.0,
+            post_levels: 7,
         }
+    }
+
+    /// How far the response grid must reach: the global bias plus the outermost per-post
+    /// level at the largest sigma (nm).
+    pub fn bias_reach_nm(&self) -> Result<f64> {
+        let levels = if self.post_sigma_nm > 0.0 {
+            super::per_post::GaussLevels::new(self.post_levels)?.reach()
+        } else {
+            0.0
+        };
+        Ok(self.bias_nm + levels * self.post_sigma_nm)
     }
 
     pub fn validate(&self, file: &Path) -> Result<()> {
@@ -107,6 +129,20 @@ impl ErrorModel {
                 return bad(k, v.to_string(), "0 to 50 um");
             }
         }
+        if !range(self.post_sigma_nm, 0.0, 10.0) {
+            return bad(
+                "post_sigma_nm",
+                self.post_sigma_nm.to_string(),
+                "0 to 10 nm",
+            );
+        }
+        if !(1..=36).contains(&self.post_levels) {
+            return bad(
+                "post_levels",
+                self.post_levels.to_string(),
+                "1 to 36 (posts x levels must stay below 255 library entries)",
+            );
+        }
         Ok(())
     }
 
@@ -144,6 +180,14 @@ impl ErrorModel {
             self.burr_height_um,
             self.burr_half_width_deg,
         );
+        // Drawn last, so that adding the per-post error left every other error of a seed's
+        // samples as it was.
+        let post_sigma_nm = if self.post_sigma_nm > 0.0 {
+            rng.random_range(0.0..self.post_sigma_nm)
+        } else {
+            0.0
+        };
+        let post_key = rng.random::<u64>();
         Sample {
             index: i,
             bias_nm,
@@ -151,6 +195,8 @@ impl ErrorModel {
             decentre_um,
             overlay_um,
             burrs,
+            post_sigma_nm,
+            post_key,
         }
     }
 }
@@ -165,6 +211,10 @@ pub struct Sample {
     pub decentre_um: [f64; 2],
     pub overlay_um: [f64; 2],
     pub burrs: Vec<Burr>,
+    /// The per-post diameter error's sigma (nm; 0: none).
+    pub post_sigma_nm: f64,
+    /// The key of its pattern over the sites (`per_post::PerPostSource`).
+    pub post_key: u64,
 }
 
 impl Sample {

@@ -13,9 +13,13 @@ use std::path::Path;
 pub struct Spec {
     pub frequency_cyc_per_mm: f64,
     pub min_mtf: f64,
-    /// Also reported (not part of the pass): each error's range over which every field keeps
-    /// at least this fraction of its nominal focusing efficiency.
+    /// Each error's range over which every field keeps at least this fraction of its
+    /// nominal focusing efficiency is reported; part of the pass when `efficiency_in_pass`.
     pub efficiency_floor: f64,
+    /// Whether a lens must also keep `efficiency_floor` of the nominal efficiency at every
+    /// field to pass (the MTF, normalised to its own zero frequency, does not see the light
+    /// the errors scatter out of the focus; the efficiency does).
+    pub efficiency_in_pass: bool,
 }
 
 impl Default for Spec {
@@ -24,6 +28,7 @@ impl Default for Spec {
             frequency_cyc_per_mm: 200.0,
             min_mtf: 0.3,
             efficiency_floor: 0.9,
+            efficiency_in_pass: false,
         }
     }
 }

@@ -38,8 +38,12 @@ impl CaseFigures {
 }
 
 /// The errors of a sample as the charts use them.
-pub const ERRORS: [(&str, &str); 6] = [
+pub const ERRORS: [(&str, &str); 7] = [
     ("bias_nm", "global diameter bias (nm)"),
+    (
+        "post_sigma_nm",
+        "random per-post diameter error, sigma (nm)",
+    ),
     ("cover_delta_um", "cover above the posts minus nominal (um)"),
     ("burr_area_rel", "clear area added by the burrs (relative)"),
     ("decentre_um", "aperture decentre (um)"),
@@ -55,6 +59,8 @@ pub const ERRORS: [(&str, &str); 6] = [
 pub struct SampleRecord {
     pub index: usize,
     pub bias_nm: f64,
+    /// Sigma of the random per-post diameter error (nm).
+    pub post_sigma_nm: f64,
     pub cover_delta_um: f64,
     pub burrs: usize,
     pub burr_area_rel: f64,
@@ -72,6 +78,7 @@ impl SampleRecord {
         SampleRecord {
             index: s.index,
             bias_nm: s.bias_nm,
+            post_sigma_nm: s.post_sigma_nm,
             cover_delta_um: s.cover_um - nominal_cover,
             burrs: s.burrs.len(),
             burr_area_rel: s.burr_area_rel(radius_um),
@@ -87,6 +94,7 @@ impl SampleRecord {
     pub fn error(&self, name: &str) -> f64 {
         match name {
             "bias_nm" => self.bias_nm,
+            "post_sigma_nm" => self.post_sigma_nm,
             "cover_delta_um" => self.cover_delta_um,
             "burr_area_rel" => self.burr_area_rel,
             "decentre_um" => self.decentre_um,
@@ -97,9 +105,19 @@ impl SampleRecord {
     }
 }
 
-/// Whether every field meets the spec (frequency index `k`).
-pub fn passes(cases: &[CaseFigures], k: usize, min_mtf: f64) -> bool {
-    cases.iter().all(|c| c.mtf_min(k) >= min_mtf)
+/// Whether every field meets the spec: the MTF at frequency index `k` at least `min_mtf` in
+/// both directions, and (`efficiency_floor` given) the efficiency at least that fraction of
+/// the field's in `nominal`.
+pub fn passes(
+    cases: &[CaseFigures],
+    nominal: &[CaseFigures],
+    k: usize,
+    min_mtf: f64,
+    efficiency_floor: Option<f64>,
+) -> bool {
+    cases.iter().zip(nominal).all(|(c, n)| {
+        c.mtf_min(k) >= min_mtf && efficiency_floor.is_none_or(|f| c.efficiency >= f * n.efficiency)
+    })
 }
 
 /// A figure's distribution over the samples at one field.
@@ -179,7 +197,12 @@ pub struct ErrorTolerance {
     /// Strehl and efficiency per field at each point, in `points`' order.
     pub strehl: Vec<Vec<f64>>,
     pub efficiency: Vec<Vec<f64>>,
-    /// The spec holds for the error in [low, high] (interpolated between the sweep's points;
+    /// The whole spec (the MTF's and, when in the pass, the efficiency's) holds for the
+    /// error in [spec_low, spec_high]; the same conventions as the MTF's range below.
+    pub spec_low: Option<f64>,
+    pub spec_high: Option<f64>,
+    pub spec_limited_within_range: bool,
+    /// The MTF's part of the spec holds for the error in [low, high] (interpolated between the sweep's points;
     /// `None`: the nominal lens already fails, or the spec holds over the whole range swept,
     /// reported as the range's end with `within_range` false).
     pub tolerance_low: Option<f64>,
@@ -211,6 +234,10 @@ pub fn sweep_samples(
         decentre_um: [0.0, 0.0],
         overlay_um: [0.0, 0.0],
         burrs: Vec::new(),
+        post_sigma_nm: 0.0,
+        // One fixed pattern of per-post errors for the sigma sweep (its points differ only
+        // in sigma, so the sweep is smooth).
+        post_key: 0x005E_ED0F_5EED_u64,
     };
     let mut out = Vec::new();
     if points == 0 {
@@ -231,6 +258,18 @@ pub fn sweep_samples(
                 "bias_nm".into(),
                 Sample {
                     bias_nm: b,
+                    ..zero.clone()
+                },
+            ));
+        }
+    }
+    if m.post_sigma_nm > 0.0 {
+        // Within the model's range: the response grid reaches no further.
+        for sd in one_sided(m.post_sigma_nm) {
+            out.push((
+                "post_sigma_nm".into(),
+                Sample {
+                    post_sigma_nm: sd,
                     ..zero.clone()
                 },
             ));
@@ -340,15 +379,22 @@ pub fn build(
         .position(|&f| f == opts.spec.frequency_cyc_per_mm)
         .expect("added");
     let min_mtf = opts.spec.min_mtf;
+    let eff_req = opts
+        .spec
+        .efficiency_in_pass
+        .then_some(opts.spec.efficiency_floor);
     for s in samples.iter_mut() {
-        s.pass = passes(&s.cases, k, min_mtf);
+        s.pass = passes(&s.cases, &nominal, k, min_mtf, eff_req);
     }
     let passed = samples.iter().filter(|s| s.pass).count();
     let n = samples.len();
     let yield_curve = (0..=20)
         .map(|i| {
             let t = i as f64 * 0.05;
-            let y = samples.iter().filter(|s| passes(&s.cases, k, t)).count();
+            let y = samples
+                .iter()
+                .filter(|s| passes(&s.cases, &nominal, k, t, eff_req))
+                .count();
             [t, y as f64 / n as f64]
         })
         .collect();
@@ -370,7 +416,7 @@ pub fn build(
         push("stray".into(), &|c| c.stray);
         push("post_loss".into(), &|c| c.post_loss);
     }
-    let nominal_passes = passes(&nominal, k, min_mtf);
+    let nominal_passes = passes(&nominal, &nominal, k, min_mtf, eff_req);
     let worst = |cases: &[CaseFigures]| {
         cases
             .iter()
@@ -413,12 +459,23 @@ pub fn build(
         eff.insert(at0, [0.0, 1.0]);
         let floor = opts.spec.efficiency_floor;
         let (elo, ehi, elim) = crossing(&eff, at0, floor);
+        // The whole spec's range: the MTF's, cut by the efficiency's when it is in the pass.
+        let (slo, shi, slim) = match (eff_req, lo, hi, elo, ehi) {
+            (Some(_), Some(a), Some(b), Some(c), Some(d)) => {
+                (Some(a.max(c)), Some(b.min(d)), limited || elim)
+            }
+            (Some(_), ..) => (None, None, true),
+            (None, ..) => (lo, hi, limited),
+        };
         tolerances.push(ErrorTolerance {
             error: name.into(),
             label: label.into(),
             points,
             strehl,
             efficiency,
+            spec_low: slo,
+            spec_high: shi,
+            spec_limited_within_range: slim,
             tolerance_low: lo,
             tolerance_high: hi,
             limited_within_range: limited,
@@ -435,15 +492,30 @@ pub fn build(
             "efficiency: power in the focal disc (radius 3 x FWHM) over the power through the aperture".into(),
             "mtf_tangential / mtf_sagittal: |OTF| of the PSF along x / y at the listed frequencies (cycles/mm)".into(),
             "zero_order: undiffracted part of the transmitted power; stray: power landing beyond the PSF window; post_loss: 1 - |t|^2 at the posts; all over the power through the aperture".into(),
-            format!("pass: every field's MTF at {} cycles/mm is at least {} in both directions", opts.spec.frequency_cyc_per_mm, opts.spec.min_mtf),
+            format!(
+                "pass: every field's MTF at {} cycles/mm is at least {} in both directions{}",
+                opts.spec.frequency_cyc_per_mm,
+                opts.spec.min_mtf,
+                if opts.spec.efficiency_in_pass {
+                    format!(", and every field keeps at least {} of its nominal focusing efficiency", opts.spec.efficiency_floor)
+                } else {
+                    String::new()
+                }
+            ),
             "yield: passing samples / samples, with the Wilson score interval at 95 %".into(),
             "tolerance: the range of one error, the others zero, over which the spec holds (linear interpolation between the sweep's points)".into(),
-            format!("efficiency tolerance: the same range for every field keeping at least {} of its nominal efficiency (reported, not part of the pass)", opts.spec.efficiency_floor),
+            format!(
+                "efficiency tolerance: the same range for every field keeping at least {} of its nominal efficiency ({})",
+                opts.spec.efficiency_floor,
+                if opts.spec.efficiency_in_pass { "part of the pass" } else { "reported, not part of the pass" }
+            ),
+            "random per-post diameter error: each post independently Gaussian of the sample's sigma around the global bias, carried by the Gauss-Hermite levels of model.post_levels (each level's table is the periodic lattice's at that diameter: coupling between unlike neighbours is not modelled)".into(),
             "each error is uniform over its range; the stop's shift against the posts is decentre + overlay (the optics sees their sum)".into(),
         ],
         not_modelled: vec![
-            "random per-post diameter error (needs per-site response tables in the engine)".into(),
-            "aperture-face windows' stray light (issue 16's window check)".into(),
+            "coupling between neighbouring posts of unlike diameter under the per-post error (each post takes the periodic lattice's response at its diameter)".into(),
+            "light through the aperture face's other clear areas (verify's stray-light check: stray_light.json; none for the kerf mark design)".into(),
+            "Fresnel reflections between the faces, and scatter from the marks".into(),
         ],
         options: opts.clone(),
         samples_requested: run.samples,

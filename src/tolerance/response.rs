@@ -107,17 +107,25 @@ impl Response {
         let (_, post) = crate::pdk::build::materials::load_for(&nominal.material, &pdk.dir)?;
         let biases = bias_grid(range_nm, step_nm);
         let wls = fabricated::bracketing_wavelengths(&nominal, &[wavelength_um])?;
-        let key = serde_json::json!({
-            "library_sha256": pdk.library_sha256,
-            "material": nominal.material,
-            "biases_nm": biases,
-            "wavelengths_um": wls,
-            "version": 1,
-        });
-        let cached = std::fs::read(cache)
+        // The cache is keyed on what a layer depends on (the library, its material, the
+        // wavelengths); each layer is kept under its own bias, so a wider grid solves only
+        // the biases it adds.
+        let key = |stored: &[f64]| {
+            serde_json::json!({
+                "library_sha256": pdk.library_sha256,
+                "material": nominal.material,
+                "biases_nm": stored,
+                "wavelengths_um": wls,
+                "version": 1,
+            })
+        };
+        let mut stored: Vec<FabricatedLayer> = std::fs::read(cache)
             .ok()
             .and_then(|b| serde_json::from_slice::<CacheFile>(&b).ok())
-            .filter(|c| c.key == key)
+            .filter(|c| {
+                let listed: Vec<f64> = c.layers.iter().map(|l| l.bias_nm).collect();
+                c.key == key(&listed)
+            })
             .and_then(|c| {
                 c.layers
                     .into_iter()
@@ -136,25 +144,21 @@ impl Response {
                     })
                     .collect::<Option<Vec<_>>>()
             })
-            .filter(|g| g.len() == biases.len());
+            .unwrap_or_default();
+        stored.retain(|l| l.wavelengths_um == wls);
         let rot = fabricated::nominal_reference(&nominal, post.clone())?;
-        if let Some(grid) = cached {
-            return Ok(Response {
-                nominal,
-                assembly: Some((post, rot)),
-                grid,
-                nominal_cover_um,
-                reused: true,
-            });
-        }
-        let mut grid = Vec::with_capacity(biases.len());
-        for (k, &b) in biases.iter().enumerate() {
+        let missing: Vec<f64> = biases
+            .iter()
+            .copied()
+            .filter(|b| !stored.iter().any(|l| l.bias_nm.to_bits() == b.to_bits()))
+            .collect();
+        for (k, &b) in missing.iter().enumerate() {
             progress.set_message(&format!(
                 "tolerance: RCWA at bias {b:+.2} nm ({}/{})",
                 k + 1,
-                biases.len()
+                missing.len()
             ));
-            grid.push(fabricated::fabricated_layer(
+            stored.push(fabricated::fabricated_layer(
                 &nominal,
                 post.clone(),
                 b,
@@ -162,36 +166,44 @@ impl Response {
                 progress,
             )?);
         }
-        let file = CacheFile {
-            key,
-            layers: grid
-                .iter()
-                .map(|g| {
-                    let l = &g.layer;
-                    CachedLayer {
-                        bias_nm: g.bias_nm,
-                        wavelengths_um: g.wavelengths_um.clone(),
-                        shape: [l.t_te.len(), l.t_te[0].len(), l.t_te[0][0].len()],
-                        bits: [
-                            flatten(&l.t_te),
-                            flatten(&l.t_tm),
-                            flatten(&l.r_te),
-                            flatten(&l.r_tm),
-                        ],
-                    }
-                })
-                .collect(),
-        };
-        if let Some(d) = cache.parent() {
-            std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+        stored.sort_by(|a, b| a.bias_nm.total_cmp(&b.bias_nm));
+        if !missing.is_empty() {
+            let listed: Vec<f64> = stored.iter().map(|l| l.bias_nm).collect();
+            let file = CacheFile {
+                key: key(&listed),
+                layers: stored
+                    .iter()
+                    .map(|g| {
+                        let l = &g.layer;
+                        CachedLayer {
+                            bias_nm: g.bias_nm,
+                            wavelengths_um: g.wavelengths_um.clone(),
+                            shape: [l.t_te.len(), l.t_te[0].len(), l.t_te[0][0].len()],
+                            bits: [
+                                flatten(&l.t_te),
+                                flatten(&l.t_tm),
+                                flatten(&l.r_te),
+                                flatten(&l.r_tm),
+                            ],
+                        }
+                    })
+                    .collect(),
+            };
+            if let Some(d) = cache.parent() {
+                std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+            }
+            crate::io::write_json(cache, &file)?;
         }
-        crate::io::write_json(cache, &file)?;
+        let grid: Vec<FabricatedLayer> = stored
+            .into_iter()
+            .filter(|l| biases.iter().any(|b| b.to_bits() == l.bias_nm.to_bits()))
+            .collect();
         Ok(Response {
             nominal,
             assembly: Some((post, rot)),
             grid,
             nominal_cover_um,
-            reused: false,
+            reused: missing.is_empty(),
         })
     }
 
@@ -201,6 +213,28 @@ impl Response {
         if bias_nm == 0.0 && cover_um == self.nominal_cover_um {
             return Ok(self.nominal.clone());
         }
+        self.assembled(bias_nm, cover_um)
+    }
+
+    /// The per-post error's libraries: one per level of `levels`, at `bias_nm + sigma_nm z_l`
+    /// under `cover_um`, every one assembled from the grid (so all share one set of axes,
+    /// even a level at zero error).
+    pub fn level_libraries(
+        &self,
+        bias_nm: f64,
+        sigma_nm: f64,
+        cover_um: f64,
+        levels: &super::per_post::GaussLevels,
+    ) -> Result<Vec<Library>> {
+        levels
+            .nodes
+            .iter()
+            .map(|z| self.assembled(bias_nm + sigma_nm * z, cover_um))
+            .collect()
+    }
+
+    /// The library assembled from the grid at `bias_nm` and `cover_um` (no shortcut).
+    fn assembled(&self, bias_nm: f64, cover_um: f64) -> Result<Library> {
         let Some((post, rot)) = &self.assembly else {
             return Err(Error::input(
                 "tolerance",
