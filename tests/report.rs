@@ -129,6 +129,9 @@ pub struct Seen {
     pub not_loaded: Vec<String>,
     /// Inline SVG figures.
     pub svgs: usize,
+    /// `<image>` elements inside them (the maps' pixels, PNG data URIs); one that fails to
+    /// load is an error event, in `errors`.
+    pub svg_images: usize,
     /// console.error calls, script errors, failed resource loads, and the browser's own
     /// console lines on stderr.
     pub errors: Vec<String>,
@@ -148,7 +151,7 @@ const PROBE: &str = r#"<script>
 window.__errs=[];(function(){var oe=console.error;console.error=function(){window.__errs.push('console.error: '+Array.prototype.join.call(arguments,' '));oe.apply(console,arguments)};
 window.addEventListener('error',function(e){var t=e.target;window.__errs.push(t&&t!==window&&t.tagName?('failed to load: '+t.tagName+' '+String(t.src||(t.href&&t.href.baseVal)||t.href||'').slice(0,120)):('error: '+e.message))},true);
 window.addEventListener('load',function(){var bad=[];for(var i=0;i<document.images.length;i++){var m=document.images[i];if(!(m.complete&&m.naturalWidth>0))bad.push(String(m.src).slice(0,120))}
-var p=document.createElement('pre');p.id='metafab-probe';p.textContent=JSON.stringify({images:document.images.length,bad:bad,svgs:document.querySelectorAll('svg').length,errors:window.__errs});document.body.appendChild(p)})})();
+var p=document.createElement('pre');p.id='metafab-probe';p.textContent=JSON.stringify({images:document.images.length,bad:bad,svgs:document.querySelectorAll('svg').length,svgimages:document.querySelectorAll('svg image').length,errors:window.__errs});document.body.appendChild(p)})})();
 </script>"#;
 
 /// Open `page` in the browser through a probed copy.
@@ -203,6 +206,7 @@ pub fn check_page(browser: &Path, page: &Path) -> Seen {
         images: v["images"].as_u64().unwrap() as usize,
         not_loaded: strs("bad"),
         svgs: v["svgs"].as_u64().unwrap() as usize,
+        svg_images: v["svgimages"].as_u64().unwrap() as usize,
         errors,
     }
 }
@@ -347,8 +351,9 @@ fn chromium_opens_the_report_with_every_image_and_no_console_error() {
     let page = d.join("o/report.html");
     let seen = check_page(&browser, &page);
     assert!(seen.clean(), "{seen:?}");
-    // The PSF and landing PNGs as data URIs, and the SVG figures inline.
-    assert!(seen.images >= 2, "{seen:?}");
+    // The maps' pixels (PSFs, landing maps, phase-error and stray-light maps) as PNG data
+    // URIs inside their SVG figures, and the SVG figures inline.
+    assert!(seen.images + seen.svg_images >= 6, "{seen:?}");
     assert!(seen.svgs >= 10, "{seen:?}");
     let shot_dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("report_screenshots");
     std::fs::create_dir_all(&shot_dir).unwrap();
@@ -411,15 +416,33 @@ fn the_browser_check_fails_on_a_missing_image_a_broken_one_and_a_console_error()
             .any(|s| s.contains("planted_missing_figure.png")),
         "{missing:?}"
     );
-    // An embedded PNG whose bytes are not an image.
-    let png_img = "src=\"data:image/png;base64,iVBOR";
-    assert!(html.contains(png_img), "the report embeds PNGs in <img>");
+    // An embedded PNG whose bytes are not an image: in an <img>, and inside an SVG figure.
     let broken = plant(
         "planted_broken.html",
-        html.replacen(png_img, "src=\"data:image/png;base64,AAAA", 1),
+        html.replacen(
+            "<body>",
+            "<body><img alt=\"planted\" src=\"data:image/png;base64,AAAA\">",
+            1,
+        ),
     );
     assert!(
         !broken.clean() && !broken.not_loaded.is_empty(),
+        "{broken:?}"
+    );
+    let svg_png = "href=\"data:image/png;base64,iVBOR";
+    assert!(
+        html.contains(svg_png),
+        "the report's maps embed PNGs in SVG <image>"
+    );
+    let broken = plant(
+        "planted_broken_svg.html",
+        html.replacen(svg_png, "href=\"data:image/png;base64,AAAA", 1),
+    );
+    assert!(
+        broken
+            .errors
+            .iter()
+            .any(|e| e.contains("failed to load") && e.to_lowercase().contains("image")),
         "{broken:?}"
     );
     // A console error.

@@ -12,6 +12,8 @@
 # (for example a test-name filter).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# apt-get never asks: no debconf prompt can hold a CI run.
+export DEBIAN_FRONTEND=noninteractive
 
 VENV="${METAFAB_TEST_VENV:-$PWD/target/test-venv}"
 if ! "$VENV/bin/python" -c 'import klayout.db' >/dev/null 2>&1; then

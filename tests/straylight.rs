@@ -2,7 +2,7 @@
 //! `mark_design = "window"` are listed by verify with the light they send to the sensor (their
 //! clear area, from the GDS as written, against the closed form of the mark geometry), and the
 //! default `kerf` design leaves the stop as the face's only clear area. Backsim adds each
-//! field's window light to `mtf.json`.
+//! field's window light to `mtf.json` and to the field's landing map.
 
 use crate::layout::{run_layout, run_verify, small_recipe, test_pdk};
 use crate::util::{metafab, tempdir};
@@ -28,6 +28,54 @@ fn stray(d: &Path, extra: &[(&str, &str)]) -> serde_json::Value {
     let md = std::fs::read_to_string(out.join("verify.md")).unwrap();
     assert!(md.contains("## Clear areas of the aperture face"), "{md}");
     serde_json::from_str(&std::fs::read_to_string(out.join("stray_light.json")).unwrap()).unwrap()
+}
+
+/// Back-simulate `d/o` (the masks of [`stray`]) at 0 deg and 532 nm; its field record.
+fn backsim_first_field(d: &Path) -> serde_json::Value {
+    let r = d.join("small.toml");
+    let text = std::fs::read_to_string(&r).unwrap();
+    let one = d.join("small_one_field.toml");
+    let mut t = text.clone();
+    // One field, one wavelength in [backsim]: the record is what is checked.
+    let b = t.find("\n[backsim]").expect("a [backsim] table");
+    // The test lens's short focus reaches past the default margin: the window light, not the
+    // PSF, is what is checked.
+    t.insert_str(
+        b + "\n[backsim]\n".len(),
+        "substrate_cut_tolerance = 0.05\n",
+    );
+    for (key, one) in [
+        ("fields_deg = [", "fields_deg = [0.0]"),
+        ("wavelengths_um = [", "wavelengths_um = [0.532]"),
+    ] {
+        let i = b + t[b..].find(key).expect(key);
+        let j = i + t[i..].find(']').unwrap() + 1;
+        t.replace_range(i..j, one);
+    }
+    std::fs::write(&one, t).unwrap();
+    let pdk = d.join("pdk");
+    let out = d.join("o");
+    let o = metafab(
+        d,
+        &[
+            "--quiet",
+            "backsim",
+            one.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--pdk",
+            pdk.to_str().unwrap(),
+        ],
+    );
+    assert!(
+        o.status.success(),
+        "backsim: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("backsim/mtf.json")).unwrap())
+            .unwrap();
+    m["fields"][0].clone()
 }
 
 #[test]
@@ -82,12 +130,58 @@ fn mark_windows_are_listed_with_their_light_and_kerf_marks_leave_only_the_stop()
     let other = s["other_sensor_power_vs_stop"].as_f64().unwrap();
     assert!(other > 0.5 * want / stop_area, "{other}");
     assert!(s["other_image_circle_vs_stop"].as_f64().unwrap() > 0.0);
+    // Backsim adds each field's window light to its record and to its landing map.
+    let f = backsim_first_field(dir.path());
+    let a = &f["aperture_face"];
+    assert_eq!(a["clear_areas"], 8, "{a}");
+    let (on, ring) = (
+        a["sensor_power_vs_stop"].as_f64().unwrap(),
+        a["image_circle_power_vs_stop"].as_f64().unwrap(),
+    );
+    // A collimated field through 8 windows of about 140 stop areas in all: most of it lands
+    // on the sensor.
+    // All of their light, as a fraction of the stop's, is their area over the stop's.
+    let all = a["area_vs_stop"].as_f64().unwrap();
+    assert!((all - total / stop_area).abs() < 1e-9 * all, "{a}");
+    assert!(on > 0.5 * all && on <= all * (1.0 + 1e-9), "{a}");
+    let files: Vec<&str> = f["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|v| v.as_str())
+        .collect();
+    let npy = files
+        .iter()
+        .find(|n| n.starts_with("psf/clear_areas_"))
+        .expect("a clear-area landing map");
+    let (shape, clear) =
+        metafab::npy::read_npy(dir.path().join("o/backsim").join(npy), 1 << 30).unwrap();
+    assert_eq!(shape.len(), 2);
+    // The map is in the field's power units: its sum over the stop's power is the share of
+    // the windows' light that lands on the map's bins (they reach past the image circle).
+    let landed: f64 = clear.iter().sum::<f64>() / f["power"]["aperture"].as_f64().unwrap();
+    assert!(
+        landed >= ring * (1.0 - 1e-9) && landed <= all * (1.0 + 1e-9),
+        "{landed} {a}"
+    );
+    for ext in ["png", "svg"] {
+        assert!(files
+            .iter()
+            .any(|n| n.starts_with("psf/landing_") && n.ends_with(ext)));
+    }
 
     // The default: marks in the dicing street, outside the die; the film has no window.
     let dir = tempdir();
     let s = stray(dir.path(), &[]);
     let regions = s["regions"].as_array().unwrap();
     assert_eq!(regions.len(), 1, "{s}");
+    let f = backsim_first_field(dir.path());
+    assert_eq!(f["aperture_face"]["clear_areas"], 0, "{f}");
+    assert!(!f["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|v| v.as_str().unwrap().starts_with("psf/clear_areas_")));
     assert!(regions[0]["region"]["is_stop"].as_bool().unwrap());
     assert_eq!(s["other_regions"], 0);
     assert_eq!(s["other_sensor_power_vs_stop"].as_f64(), Some(0.0));

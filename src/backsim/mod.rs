@@ -195,10 +195,13 @@ pub fn prepare(inp: &Inputs) -> Result<Prepared> {
 /// Simulate the cases `which` (indices into `prep.cases`, in order), then write their PSFs
 /// (PNG + NPY), stray and landing maps and MTF figures to `out`; their records. Cases run one
 /// after another, each parallel inside (rayon); each case's numbers depend on that case alone.
+/// With `face`, each record gets the light of the aperture face's other clear areas and the
+/// landing map (figure and `psf/clear_areas_<tag>.npy`) holds it too.
 pub fn run_cases(
     inp: &Inputs,
     prep: &Prepared,
     which: &[usize],
+    face: Option<&ApertureFace>,
     out: &Path,
     progress: &Progress,
 ) -> Result<Vec<CaseRecord>> {
@@ -238,23 +241,44 @@ pub fn run_cases(
         let npy = format!("psf/psf_{tag}.npy");
         npy::write_npy(out.join(&npy), &[c.psf.m, c.psf.m], &c.psf.intensity)?;
         files.push(npy);
-        let png = format!("psf/psf_{tag}.png");
-        plots::grey_png(&out.join(&png), c.psf.m, c.psf.m, &c.psf.intensity, false)?;
-        files.push(png);
+        plots::psf_map(&out.join(format!("psf/psf_{tag}")), c)?;
+        files.push(format!("psf/psf_{tag}.png"));
+        files.push(format!("psf/psf_{tag}.svg"));
         // Every case's map of the light beyond the PSF window (the render places its stray
         // light with it); the landing map and its PNG at the first wavelength.
         let l = &c.stray;
         let npy = format!("psf/stray_{tag}.npy");
         npy::write_npy(out.join(&npy), &[l.ny, l.nx], &l.power)?;
         files.push(npy);
+        // The other clear areas' light on the landing map's bins (the field's power units).
+        let mut clear = face.map(|_| efficiency::LandingMap {
+            power: vec![0.0; c.landing.power.len()],
+            ..c.landing.clone()
+        });
+        let aperture_face = match face {
+            Some(fa) => Some(fa.light(
+                inp.design,
+                inp.air_gap_um,
+                c.wavelength_um,
+                c.angle_deg,
+                clear.as_mut().map(|m| (m, c.budget.aperture)),
+            )?),
+            None => None,
+        };
         if c.wavelength_um == first {
             let l = &c.landing;
             let npy = format!("psf/landing_{tag}.npy");
             npy::write_npy(out.join(&npy), &[l.ny, l.nx], &l.power)?;
             files.push(npy);
-            let png = format!("psf/landing_{tag}.png");
-            plots::grey_png(&out.join(&png), l.nx, l.ny, &l.power, true)?;
-            files.push(png);
+            let clear = clear.filter(|_| face.is_some_and(|f| f.clear_areas() > 0));
+            if let Some(m) = &clear {
+                let npy = format!("psf/clear_areas_{tag}.npy");
+                npy::write_npy(out.join(&npy), &[m.ny, m.nx], &m.power)?;
+                files.push(npy);
+            }
+            plots::landing_map(&out.join(format!("psf/landing_{tag}")), c, clear.as_ref())?;
+            files.push(format!("psf/landing_{tag}.png"));
+            files.push(format!("psf/landing_{tag}.svg"));
             let stem = format!("mtf_{deg}deg");
             plots::mtf_chart(&out.join(&stem), c)?;
             files.push(format!("{stem}.png"));
@@ -302,7 +326,7 @@ pub fn run_cases(
                 ny: c.stray.ny,
                 power: c.stray.power.iter().sum(),
             }),
-            aperture_face: None,
+            aperture_face,
         };
         // USAF at the centre: the on-axis PSF at the first wavelength (0 deg if simulated).
         let usaf = (axis == Some(*k)).then(|| {
@@ -443,64 +467,133 @@ pub fn stage(
     stage_to(system, options, origin, dir, pdk, &out, progress)
 }
 
-/// Add to every field the light of the aperture face's clear areas besides the stop
-/// ([`crate::straylight::field_light`]), read from the masks' `aperture.gds`.
-pub fn aperture_face_light(
-    system: &System,
-    design: &DesignFile,
-    air_gap_um: f64,
-    pdk: &Pdk,
-    path: &Path,
-    fields: &mut [FieldResult],
-) -> Result<()> {
-    use crate::straylight as sl;
-    let o = sl::StrayOptions::default();
-    let face = sl::read_face(path, pdk, &crate::mask::read::MaskOptions::default(), &o)?;
-    let spec = sl::StackSpec {
-        system: system.clone(),
-    };
-    let design_stack = spec.stack(&design.phase, system.optics.wavelength_um, air_gap_um)?;
-    let sensor = sl::Sensor {
-        active_um: system.sensor.active_area_um,
-        image_circle_um: sl::image_circle_um(&design_stack, system.optics.half_fov_deg),
-    };
-    let stop_area = face.regions.iter().find(|r| r.is_stop).map_or(
-        std::f64::consts::PI * (system.aperture.diameter_um / 2.0).powi(2),
-        |r| r.area_um2,
-    );
-    let others: Vec<usize> = (0..face.regions.len())
-        .filter(|&k| !face.regions[k].is_stop)
-        .collect();
-    let area: f64 = others
-        .iter()
-        .map(|&k| face.regions[k].area_um2)
-        .sum::<f64>()
-        + 0.0;
-    for f in fields {
-        let stack = spec.stack(&design.phase, f.wavelength_nm * 1e-3, air_gap_um)?;
-        let s = (f.angle_deg.to_radians().sin(), 0.0);
-        let light = sl::field_light(&face, &stack, s, &sensor, stop_area);
+/// The aperture face's clear areas besides the stop, read once from the masks'
+/// `aperture.gds`, traced per case ([`crate::straylight::field_light`]) into the field's
+/// record and its landing map.
+pub struct ApertureFace {
+    face: crate::straylight::ClearFace,
+    spec: crate::straylight::StackSpec,
+    sensor: crate::straylight::Sensor,
+    stop_area_um2: f64,
+    /// The regions besides the stop.
+    others: Vec<usize>,
+    /// Their clear area (um^2).
+    area_um2: f64,
+}
+
+impl ApertureFace {
+    /// Read `path` (the masks' `aperture.gds`) against the PDK.
+    pub fn read(
+        system: &System,
+        design: &DesignFile,
+        air_gap_um: f64,
+        pdk: &Pdk,
+        path: &Path,
+    ) -> Result<Self> {
+        use crate::straylight as sl;
+        let o = sl::StrayOptions::default();
+        let face = sl::read_face(path, pdk, &crate::mask::read::MaskOptions::default(), &o)?;
+        let spec = sl::StackSpec {
+            system: system.clone(),
+        };
+        let design_stack = spec.stack(&design.phase, system.optics.wavelength_um, air_gap_um)?;
+        let sensor = sl::Sensor {
+            active_um: system.sensor.active_area_um,
+            image_circle_um: sl::image_circle_um(&design_stack, system.optics.half_fov_deg),
+        };
+        let stop_area_um2 = face.regions.iter().find(|r| r.is_stop).map_or(
+            std::f64::consts::PI * (system.aperture.diameter_um / 2.0).powi(2),
+            |r| r.area_um2,
+        );
+        let others: Vec<usize> = (0..face.regions.len())
+            .filter(|&k| !face.regions[k].is_stop)
+            .collect();
+        let area_um2 = others
+            .iter()
+            .map(|&k| face.regions[k].area_um2)
+            .sum::<f64>()
+            + 0.0;
+        Ok(ApertureFace {
+            face,
+            spec,
+            sensor,
+            stop_area_um2,
+            others,
+            area_um2,
+        })
+    }
+
+    /// The face of a run: `Some` where it reads `aperture.gds` with a PDK.
+    pub fn of_run(inp: &Inputs, sources: &Sources, pdk: Option<&Pdk>) -> Result<Option<Self>> {
+        match (pdk, &sources.aperture_gds) {
+            (Some(pdk), Some(path)) => Ok(Some(Self::read(
+                inp.system,
+                inp.design,
+                inp.air_gap_um,
+                pdk,
+                path,
+            )?)),
+            _ => Ok(None),
+        }
+    }
+
+    /// Clear areas besides the stop.
+    pub fn clear_areas(&self) -> usize {
+        self.others.len()
+    }
+
+    /// What the clear areas besides the stop send to the pixels at one field, and their light
+    /// added into `map` (on its bins, in the map's power units: `stop_power` is the power the
+    /// stop takes in those units; light off the map is not added).
+    pub fn light(
+        &self,
+        design: &DesignFile,
+        air_gap_um: f64,
+        wavelength_um: f64,
+        angle_deg: f64,
+        mut map: Option<(&mut efficiency::LandingMap, f64)>,
+    ) -> Result<report::ApertureFaceLight> {
+        let stack = self.spec.stack(&design.phase, wavelength_um, air_gap_um)?;
+        let s = (angle_deg.to_radians().sin(), 0.0);
+        let is_other: Vec<bool> = (0..self.face.regions.len())
+            .map(|k| !self.face.regions[k].is_stop)
+            .collect();
+        let light = crate::straylight::field_light_with(
+            &self.face,
+            &stack,
+            s,
+            &self.sensor,
+            self.stop_area_um2,
+            |k, x, y, w| {
+                if let (true, Some((m, stop_power))) = (is_other[k], map.as_mut()) {
+                    let i = ((x - m.x0_um) / m.bin_um).floor();
+                    let j = ((y - m.y0_um) / m.bin_um).floor();
+                    if i >= 0.0 && j >= 0.0 && (i as usize) < m.nx && (j as usize) < m.ny {
+                        m.power[j as usize * m.nx + i as usize] += w * *stop_power;
+                    }
+                }
+            },
+        );
         let (mut on, mut circle, mut w, mut cx, mut cy) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        for &k in &others {
+        for &k in &self.others {
             let l = light[k];
             on += l.sensor;
             circle += l.circle;
             if let Some(c) = l.centroid_um {
-                let a = face.regions[k].area_um2;
+                let a = self.face.regions[k].area_um2;
                 w += a;
                 cx += a * c[0];
                 cy += a * c[1];
             }
         }
-        f.aperture_face = Some(report::ApertureFaceLight {
-            clear_areas: others.len(),
-            area_vs_stop: area / stop_area,
-            sensor_power_vs_stop: sensor.active_um.map(|_| on + 0.0),
+        Ok(report::ApertureFaceLight {
+            clear_areas: self.others.len(),
+            area_vs_stop: self.area_um2 / self.stop_area_um2,
+            sensor_power_vs_stop: self.sensor.active_um.map(|_| on + 0.0),
             image_circle_power_vs_stop: circle + 0.0,
             centroid_um: (w > 0.0).then(|| [cx / w, cy / w]),
-        });
+        })
     }
-    Ok(())
 }
 
 /// The design a back-simulation of `dir` reads: its `design.json`, checked against the
@@ -526,7 +619,7 @@ pub struct Sources {
     pub from_masks: bool,
     /// `dir/metasurface.gds`, when the posts came from it.
     pub metasurface_gds: Option<std::path::PathBuf>,
-    /// `dir/aperture.gds`, when its clear areas are traced ([`aperture_face_light`]).
+    /// `dir/aperture.gds`, when its clear areas are traced ([`ApertureFace`]).
     pub aperture_gds: Option<std::path::PathBuf>,
 }
 
@@ -618,30 +711,6 @@ pub fn with_inputs<T>(
     f(&inputs, &sources)
 }
 
-/// Trace the aperture face's clear areas into `records` where the run reads `aperture.gds`.
-pub fn trace_aperture_face(
-    inp: &Inputs,
-    sources: &Sources,
-    pdk: Option<&Pdk>,
-    records: &mut [CaseRecord],
-) -> Result<()> {
-    if let (Some(pdk), Some(path)) = (pdk, &sources.aperture_gds) {
-        let mut fields: Vec<FieldResult> = records.iter().map(|r| r.field.clone()).collect();
-        aperture_face_light(
-            inp.system,
-            inp.design,
-            inp.air_gap_um,
-            pdk,
-            path,
-            &mut fields,
-        )?;
-        for (r, f) in records.iter_mut().zip(fields) {
-            r.field = f;
-        }
-    }
-    Ok(())
-}
-
 /// [`stage`] with the results written to `out` instead of the options' folder in `dir` (the
 /// digital twin's bank: the same masks and design, another library or aperture). Every case
 /// runs; `mtf.json` is written last.
@@ -664,8 +733,8 @@ pub fn stage_to(
         |inp, sources| {
             let prep = prepare(inp)?;
             let all: Vec<usize> = (0..prep.cases.len()).collect();
-            let mut records = run_cases(inp, &prep, &all, out, progress)?;
-            trace_aperture_face(inp, sources, pdk, &mut records)?;
+            let face = ApertureFace::of_run(inp, sources, pdk)?;
+            let records = run_cases(inp, &prep, &all, face.as_ref(), out, progress)?;
             let header = header(inp, &prep, sources.leading_warning(options));
             let points = efficiency_points(&records);
             let rep = assemble(header, records)?;

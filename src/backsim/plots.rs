@@ -1,11 +1,12 @@
 //! Figures of the back-simulation: MTF against the diffraction limit per field (tangential and
-//! sagittal, seed Fig. 2b), efficiency against field angle per wavelength, PSF images (PNG,
-//! linear, normalised to the peak) and the landing map (PNG, sqrt scale).
+//! sagittal, seed Fig. 2b), efficiency against field angle per wavelength, the PSF and the
+//! landing map on axes in um with a log colour bar (PNG and SVG through `plot::map`).
 
+use super::efficiency::LandingMap;
 use super::engine::CaseResult;
-use crate::error::{Error, Result};
+use crate::error::Result;
+use crate::plot::map::{write_map, Map, MapStyle, Scale};
 use crate::plot::{line_chart, Series};
-use image::ImageEncoder;
 use std::path::{Path, PathBuf};
 
 fn pts(c: &[[f64; 2]]) -> Vec<(f64, f64)> {
@@ -63,24 +64,89 @@ pub fn efficiency_chart(
     )
 }
 
-/// Write a grey-scale PNG of `data` (row-major `[y][x]`, `w` wide), scaled by `f` of the max.
-pub fn grey_png(path: &Path, w: usize, h: usize, data: &[f64], sqrt: bool) -> Result<()> {
-    let max = data
-        .iter()
-        .copied()
-        .fold(0.0, f64::max)
-        .max(f64::MIN_POSITIVE);
-    let px: Vec<u8> = data
+/// The PSF on axes in um (position on the pixel plane), log colour bar over five decades.
+pub fn psf_map(stem: &Path, c: &CaseResult) -> Result<Vec<PathBuf>> {
+    let p = &c.psf;
+    let map = Map {
+        nx: p.m,
+        ny: p.m,
+        data: &p.intensity,
+        x0_um: p.x(0),
+        y0_um: p.y(0),
+        dx_um: p.pitch_um,
+        dy_um: p.pitch_um,
+    };
+    write_map(
+        stem,
+        &map,
+        &MapStyle::new(
+            format!(
+                "PSF {:.1} deg, {:.0} nm",
+                c.angle_deg,
+                c.wavelength_um * 1e3
+            ),
+            "intensity (power / um^2), log",
+            Scale::Log { decades: 5.0 },
+        ),
+    )
+}
+
+/// Where the field's light lands on the pixel plane: each bin's share of all the light that
+/// lands, log over four decades; white where none lands. With `clear` (the aperture face's
+/// other clear areas' light on the same bins and in the same units) the map is their sum.
+pub fn landing_map(
+    stem: &Path,
+    c: &CaseResult,
+    clear: Option<&LandingMap>,
+) -> Result<Vec<PathBuf>> {
+    let l = &c.landing;
+    let sum: Vec<f64> = match clear {
+        Some(m) if m.power.len() == l.power.len() => {
+            l.power.iter().zip(&m.power).map(|(a, b)| a + b).collect()
+        }
+        _ => l.power.clone(),
+    };
+    let total: f64 = sum.iter().sum();
+    let share: Vec<f64> = sum
         .iter()
         .map(|&v| {
-            let t = (v / max).clamp(0.0, 1.0);
-            let t = if sqrt { t.sqrt() } else { t };
-            (255.0 * t).round() as u8
+            if v > 0.0 && total > 0.0 {
+                v / total
+            } else {
+                f64::NAN
+            }
         })
         .collect();
-    let mut bytes = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut bytes)
-        .write_image(&px, w as u32, h as u32, image::ExtendedColorType::L8)
-        .map_err(|e| Error::io(path, std::io::Error::other(e)))?;
-    crate::io::write_atomic(path, &bytes)
+    let map = Map {
+        nx: l.nx,
+        ny: l.ny,
+        data: &share,
+        x0_um: l.x0_um + 0.5 * l.bin_um,
+        y0_um: l.y0_um + 0.5 * l.bin_um,
+        dx_um: l.bin_um,
+        dy_um: l.bin_um,
+    };
+    write_map(
+        stem,
+        &map,
+        &MapStyle::new(
+            format!(
+                "Where the light lands, {:.1} deg, {:.0} nm{}",
+                c.angle_deg,
+                c.wavelength_um * 1e3,
+                match clear {
+                    Some(m) => format!(
+                        " (with the clear areas' {:.2e})",
+                        m.power.iter().sum::<f64>() / total.max(f64::MIN_POSITIVE)
+                    ),
+                    None => String::new(),
+                }
+            ),
+            format!(
+                "share of the landed power per {:.0} um bin, log; white: none",
+                l.bin_um
+            ),
+            Scale::Log { decades: 4.0 },
+        ),
+    )
 }

@@ -239,8 +239,8 @@ pub fn stage_shard(
         |inp, sources| {
             let prep = super::prepare(inp)?;
             let which = shard.cases(prep.cases.len());
-            let mut records = super::run_cases(inp, &prep, &which, &out, progress)?;
-            super::trace_aperture_face(inp, sources, pdk, &mut records)?;
+            let face = super::ApertureFace::of_run(inp, sources, pdk)?;
+            let records = super::run_cases(inp, &prep, &which, face.as_ref(), &out, progress)?;
             let header = super::header(inp, &prep, sources.leading_warning(options));
             let mut files: Vec<FileDigest> = Vec::new();
             for r in &records {

@@ -4,6 +4,7 @@
 
 mod font;
 mod line;
+pub mod map;
 
 pub use font::ensure_font;
 pub use line::{line_chart, line_chart_svg, Series, SeriesStyle};

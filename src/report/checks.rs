@@ -2,7 +2,7 @@
 //! criterion and its status (pass, fail, reported without a criterion, or not run), from the
 //! stages' JSON files only.
 
-use super::inputs::{arr, b, f, s, Json};
+use super::inputs::{arr, b, f, get, s, Json};
 use super::page::{cell, esc, num, table};
 use super::Outputs;
 
@@ -208,6 +208,37 @@ pub fn checks(o: &Outputs) -> Vec<Check> {
                     worst,
                     num(f(r, &["estimated_error"]), 4),
                     num(f(r, &["estimated_error_se"]), 4)
+                ),
+                criterion: "none in the pipeline (reported)".into(),
+                status: Status::Info,
+            }
+        }
+    });
+    // Fabrication yield (metafab tolerance, not part of metafab run).
+    const T: &str = "tolerance/tolerance.json";
+    v.push(match o.tolerance.value() {
+        None => not_run(
+            "fabrication yield",
+            T,
+            format!("{} (metafab tolerance RECIPE; not part of metafab run)", o.tolerance.why(T)),
+        ),
+        Some(t) => {
+            let w = get(t, &["yield", "wilson_95"]);
+            let wi = |k: usize| w.and_then(|w| w.get(k)).and_then(|x| x.as_f64());
+            Check {
+                name: "fabrication yield".into(),
+                source: T.into(),
+                value: format!(
+                    "{} of {} samples meet the recipe's spec (Wilson 95 %: {} to {}); the nominal lens {}",
+                    num(f(t, &["yield", "passed"]), 0),
+                    num(f(t, &["yield", "samples"]), 0),
+                    num(wi(0), 3),
+                    num(wi(1), 3),
+                    match t.get("nominal_passes").and_then(|x| x.as_bool()) {
+                        Some(true) => "meets it",
+                        Some(false) => "does not meet it",
+                        None => "-",
+                    }
                 ),
                 criterion: "none in the pipeline (reported)".into(),
                 status: Status::Info,

@@ -491,7 +491,7 @@ fn axes(fr: &Frame, um: f64) -> String {
         "<rect x=\"{ML}\" y=\"{MT}\" width=\"{S}\" height=\"{S}\" fill=\"none\" stroke=\"#000\"/>"
     );
     let (x0, x1, y0, y1) = (fr.r.x0 * um, fr.r.x1 * um, fr.r.y0 * um, fr.r.y1 * um);
-    let step = super::raster::tick_step(x1 - x0);
+    let step = crate::plot::map::tick_step(x1 - x0);
     let digits = if step >= 1.0 {
         0
     } else {

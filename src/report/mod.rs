@@ -15,7 +15,6 @@ mod inputs;
 mod masks;
 mod page;
 mod pdkfig;
-mod raster;
 mod sections;
 
 pub use checks::{Check, Status};
@@ -101,6 +100,7 @@ pub struct Outputs {
     pub mtf: Json,
     pub compare: Json,
     pub quality: Json,
+    pub tolerance: Json,
 }
 
 impl Outputs {
@@ -118,6 +118,7 @@ impl Outputs {
             mtf: r("backsim/mtf.json"),
             compare: r("backsim/compare_mtf.json"),
             quality: r("predict/quality.json"),
+            tolerance: r("tolerance/tolerance.json"),
         }
     }
 
@@ -203,7 +204,7 @@ pub fn build(dir: &Path, opts: &ReportOptions) -> Result<(String, ReportSummary)
         if overall { "fail" } else { "pass" },
         if overall { "a check FAILED" } else { "no check failed" }
     );
-    h.push_str("<nav><a href=\"#summary\">summary</a><a href=\"#design\">design</a><a href=\"#pdk\">PDK</a><a href=\"#masks\">masks</a><a href=\"#verify\">verification</a><a href=\"#backsim\">back-simulation</a><a href=\"#render\">renders</a><a href=\"#recipe\">recipe</a><a href=\"#files\">files</a></nav>\n");
+    h.push_str("<nav><a href=\"#summary\">summary</a><a href=\"#design\">design</a><a href=\"#pdk\">PDK</a><a href=\"#masks\">masks</a><a href=\"#verify\">verification</a><a href=\"#backsim\">back-simulation</a><a href=\"#tolerance\">tolerance</a><a href=\"#render\">renders</a><a href=\"#recipe\">recipe</a><a href=\"#files\">files</a></nav>\n");
     h.push_str("<h2>Summary of the checks</h2>\n");
     h.push_str(&checks::summary_html(&rows));
     h.push_str("</header>\n");
@@ -212,6 +213,7 @@ pub fn build(dir: &Path, opts: &ReportOptions) -> Result<(String, ReportSummary)
     h.push_str(&ctx.masks()?);
     h.push_str(&ctx.verify());
     h.push_str(&ctx.backsim());
+    h.push_str(&ctx.tolerance());
     h.push_str(&ctx.renders());
     h.push_str(&ctx.recipe());
     h.push_str(&ctx.files());

@@ -262,9 +262,10 @@ impl<'a> Ctx<'a> {
         h.push_str(&self.fig(
             "",
             "stray_light_map",
-            "Stray-light landing map",
+            "Stray light: the clear areas besides the stop",
             Ctx::definition(&self.o.stray, "definition"),
         ));
+        h.push_str(&self.fig("", "stray_light_stop_map", "Light through the stop", "The same trace for the light through the stop: irradiance on the pixel plane as a fraction of the stop's power per mm^2 (log), the image circle (red) and the sensor's active area (black) drawn over it."));
         h.push_str(&self.fig("", "stray_light_radial", "Stray light against radius", "Power on the pixel plane from the aperture face's clear areas against radius on the sensor (um), as a fraction of the stop's."));
         h.push_str("</section>\n");
         h
@@ -403,6 +404,25 @@ impl<'a> Ctx<'a> {
                 )
             })
             .collect();
+        let mut series = series;
+        // The aperture face's other clear areas: light added to the stop's, on the sensor.
+        let extra: Vec<(f64, f64)> = at
+            .iter()
+            .filter_map(|x| {
+                let a = get(x, &["aperture_face"])?;
+                (f(a, &["clear_areas"])? > 0.0).then_some(())?;
+                Some((
+                    f(x, &["angle_deg"])?,
+                    f(a, &["sensor_power_vs_stop"]).or(f(a, &["image_circle_power_vs_stop"]))?,
+                ))
+            })
+            .collect();
+        if !extra.is_empty() {
+            series.push(crate::plot::Series::dashed(
+                "other clear areas of the aperture face, on the sensor (added)",
+                extra,
+            ));
+        }
         if series.is_empty() {
             return self.miss("power budget", "mtf.json's fields carry no power records");
         }
@@ -421,7 +441,7 @@ impl<'a> Ctx<'a> {
             esc(s(mtf, &["definitions", "psf"]).unwrap_or(""))
         );
         h.push_str(&self.psf_maps(mtf));
-        h.push_str("<h3>Every case as backsim drew it</h3>\n<p>backsim's own PSF images (grey, linear in intensity over the PSF window, no axes) for every field and wavelength.</p>\n");
+        h.push_str("<h3>Every case as backsim drew it</h3>\n<p>backsim's own PSF figures for every field and wavelength: position on the pixel plane (um), colour log10 of intensity over five decades below each PSF's peak.</p>\n");
         let mut grid = String::new();
         let mut landing = String::new();
         let dir = self.o.dir.join("backsim");
@@ -466,7 +486,7 @@ impl<'a> Ctx<'a> {
         }
         let _ = writeln!(h, "<div class=\"grid\">{grid}</div>");
         if !landing.is_empty() {
-            h.push_str("<h3>Stray-light landing maps</h3>\n<p>Where the light outside the PSF window lands on the pixel plane, per field at the design wavelength (backsim's stray maps).</p>\n");
+            h.push_str("<h3>Landing maps</h3>\n<p>Where all the light of each field that reaches the pixel plane lands, at the design wavelength (backsim's landing maps): each bin's share of the landed power, log over four decades; white where none lands.</p>\n");
             let _ = writeln!(h, "<div class=\"grid\">{landing}</div>");
         }
         h
@@ -492,12 +512,12 @@ impl<'a> Ctx<'a> {
             return h;
         };
         let scale = match self.opts.psf_log_decades {
-            Some(d) => super::raster::Scale::Log { decades: d },
-            None => super::raster::Scale::Linear,
+            Some(d) => crate::plot::map::Scale::Log { decades: d },
+            None => crate::plot::map::Scale::Linear,
         };
         let bar = match scale {
-            super::raster::Scale::Log { .. } => "intensity / peak (log)",
-            super::raster::Scale::Linear => "intensity (power/um^2)",
+            crate::plot::map::Scale::Log { .. } => "intensity (power/um^2), log scale",
+            crate::plot::map::Scale::Linear => "intensity (power/um^2)",
         };
         let _ = writeln!(h, "<h3>PSFs at {want:.0} nm on axes in um</h3>");
         for x in fields
@@ -530,7 +550,7 @@ impl<'a> Ctx<'a> {
             ) {
                 Ok((shape, data)) if shape == [m, m] => {
                     let half = (m / 2) as f64 * p;
-                    let map = super::raster::Map {
+                    let map = crate::plot::map::Map {
                         nx: m,
                         ny: m,
                         data: &data,
@@ -539,13 +559,16 @@ impl<'a> Ctx<'a> {
                         dx_um: p,
                         dy_um: p,
                     };
-                    let svg = super::raster::map_svg(&map, &title, bar, scale);
+                    let svg = crate::plot::map::map_svg(
+                        &map,
+                        &crate::plot::map::MapStyle::new(title.clone(), bar, scale),
+                    );
                     let def = format!(
                         "{}. Axes: position on the pixel plane (um), the window centred at ({cx:.2}, {cy:.2}) um, {m} x {m} samples at {p} um; colour: {}.",
                         s(mtf, &["definitions", "psf"]).unwrap_or("PSF intensity").trim_end_matches('.'),
                         match scale {
-                            super::raster::Scale::Log { decades } => format!("log10 of intensity over its peak, {decades} decades"),
-                            super::raster::Scale::Linear => "intensity, linear from 0 to the peak".to_string(),
+                            crate::plot::map::Scale::Log { decades } => format!("log10 of intensity over its peak, {decades} decades"),
+                            crate::plot::map::Scale::Linear => "intensity, linear from 0 to the peak".to_string(),
                         }
                     );
                     h.push_str(&self.drawn(
@@ -562,6 +585,100 @@ impl<'a> Ctx<'a> {
                 Err(e) => h.push_str(&self.miss(&title, &e.to_string())),
             }
         }
+        h
+    }
+
+    /// The fabrication tolerance (`metafab tolerance`, when it was run on this folder).
+    pub fn tolerance(&mut self) -> String {
+        let mut h = String::from("<section id=\"tolerance\"><h2>Fabrication tolerance (Monte Carlo over the process errors)</h2>\n");
+        const T: &str = "tolerance/tolerance.json";
+        let Some(t) = self.o.tolerance.value() else {
+            // The summary's "fabrication yield" row already counts it as not run.
+            h.push_str(&page::missing(
+                "fabrication tolerance",
+                &format!(
+                    "{} (metafab tolerance RECIPE writes it; not part of metafab run)",
+                    self.o.tolerance.why(T)
+                ),
+            ));
+            h.push_str("</section>\n");
+            return h;
+        };
+        let _ = writeln!(h, "<p>{}</p>", esc(s(t, &["what"]).unwrap_or("")));
+        let w = get(t, &["yield", "wilson_95"]);
+        let wi = |k: usize| w.and_then(|w| w.get(k)).and_then(|x| x.as_f64());
+        let _ = writeln!(
+            h,
+            "<p>Yield: <b>{} of {}</b> samples meet the spec (Wilson 95 %: {} to {}), seed {}. Spec: MTF at {} cycles/mm at least {} at every field{}.</p>",
+            num(f(t, &["yield", "passed"]), 0),
+            num(f(t, &["yield", "samples"]), 0),
+            num(wi(0), 3),
+            num(wi(1), 3),
+            num(f(t, &["seed"]), 0),
+            num(f(t, &["options", "spec", "frequency_cyc_per_mm"]), 0),
+            num(f(t, &["options", "spec", "min_mtf"]), 2),
+            match (
+                get(t, &["options", "spec", "efficiency_in_pass"]).and_then(|x| x.as_bool()),
+                f(t, &["options", "spec", "efficiency_floor"]),
+            ) {
+                (Some(true), Some(e)) => format!(", every field keeping at least {e} of its nominal efficiency"),
+                _ => String::new(),
+            }
+        );
+        let rows: Vec<Vec<(String, String)>> = arr(t, "tolerances")
+            .iter()
+            .map(|x| {
+                let limited = get(x, &["spec_limited_within_range"]).and_then(|v| v.as_bool());
+                vec![
+                    cell(s(x, &["label"]).or(s(x, &["error"])).unwrap_or("?")),
+                    ncell(num(f(x, &["spec_low"]), 4)),
+                    ncell(num(f(x, &["spec_high"]), 4)),
+                    cell(match limited {
+                        Some(true) => "yes: the spec fails inside the swept range",
+                        Some(false) => "no: the spec holds over the whole sweep",
+                        None => "-",
+                    }),
+                ]
+            })
+            .collect();
+        h.push_str("<h3>The tolerance of each error alone (the others zero)</h3>\n");
+        h.push_str(&table(
+            &["error", "low end", "high end", "limited within the sweep"],
+            &rows,
+        ));
+        h.push_str("<h3>Definitions</h3>\n<ul>");
+        for d in arr(t, "definitions").iter().filter_map(|v| v.as_str()) {
+            let _ = write!(h, "<li>{}</li>", esc(d));
+        }
+        h.push_str("</ul>\n<p>Not modelled:</p>\n<ul>");
+        for d in arr(t, "not_modelled").iter().filter_map(|v| v.as_str()) {
+            let _ = write!(h, "<li>{}</li>", esc(d));
+        }
+        h.push_str("</ul>\n");
+        h.push_str(&self.fig("tolerance", "yield_curve", "Yield against the spec's MTF threshold", "Share of the Monte Carlo samples meeting the spec as the MTF required at every field (both directions) varies from 0 to 1; the rest of the pass (the efficiency floor) unchanged."));
+        // The sensitivity charts tolerance wrote, by error (listed from the folder: the
+        // report imports no stage).
+        let mut errors: Vec<String> = std::fs::read_dir(self.o.dir.join("tolerance"))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter_map(|e| {
+                let n = e.file_name().to_string_lossy().into_owned();
+                n.strip_prefix("sensitivity_mtf_spec_")
+                    .and_then(|r| r.strip_suffix(".svg").or_else(|| r.strip_suffix(".png")))
+                    .map(str::to_string)
+            })
+            .collect();
+        errors.sort();
+        errors.dedup();
+        if !errors.is_empty() {
+            h.push_str("<h3>Sensitivity: each figure against each error</h3>\n");
+        }
+        for e in errors {
+            h.push_str(&self.fig("tolerance", &format!("sensitivity_mtf_spec_{e}"), &format!("MTF at the spec frequency against {e}"), "MTF at the spec frequency, the lower of x and y: the Monte Carlo samples per field (points), every field's lowest with this error alone (line), the spec's threshold (dashed)."));
+            h.push_str(&self.fig("tolerance", &format!("sensitivity_efficiency_{e}"), &format!("Efficiency against {e}"), "Focusing efficiency (power in the focal disc over the power through the aperture) per field: the Monte Carlo samples (points) and this error alone (lines)."));
+        }
+        h.push_str("</section>\n");
         h
     }
 

@@ -440,15 +440,30 @@ pub fn field_light(
     sensor: &Sensor,
     stop_area_um2: f64,
 ) -> Vec<FieldLight> {
+    field_light_with(face, stack, s, sensor, stop_area_um2, |_, _, _, _| {})
+}
+
+/// [`field_light`], handing every landing sample to `sink(region, x_um, y_um, power)` (power
+/// a fraction of the stop's), for a landing map.
+pub fn field_light_with(
+    face: &ClearFace,
+    stack: &Stack,
+    s: (f64, f64),
+    sensor: &Sensor,
+    stop_area_um2: f64,
+    mut sink: impl FnMut(usize, f64, f64, f64),
+) -> Vec<FieldLight> {
     let half = sensor.active_um.map(|a| [a[0] / 2.0, a[1] / 2.0]);
     let r2 = sensor.image_circle_um * sensor.image_circle_um;
     face.regions
         .iter()
-        .map(|region| {
+        .enumerate()
+        .map(|(k, region)| {
             let w = region.sample_area_um2 / stop_area_um2.max(f64::MIN_POSITIVE);
             let (mut on, mut circle, mut landed, mut sx, mut sy) = (0.0, 0.0, 0.0, 0.0, 0.0);
             for &p in &region.samples {
                 if let Landing::Pixels { x, y, .. } = stack.land(p, s) {
+                    sink(k, x, y, w);
                     landed += w;
                     sx += w * x;
                     sy += w * y;

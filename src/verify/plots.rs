@@ -1,11 +1,11 @@
 //! Figures of the verification report: phase-error histogram, radial RMS profile and local
 //! sampling (PNG + SVG through the shared line chart), and the downsampled phase-error map
-//! (a PNG image, colour = RMS error per pixel).
+//! (PNG + SVG through the shared map: axes in um, colour bar in rad).
 
 use super::phase_error::PhaseErrorReport;
-use crate::error::{Error, Result};
+use crate::error::Result;
+use crate::plot::map::{write_map, Map, MapStyle, Scale};
 use crate::plot::{line_chart, Series};
-use image::ImageEncoder;
 use std::path::{Path, PathBuf};
 
 /// A figure and the definition printed beside it.
@@ -13,18 +13,6 @@ pub struct Figure {
     pub files: Vec<PathBuf>,
     pub title: &'static str,
     pub definition: String,
-}
-
-/// Blue (0) to yellow (1) to red (beyond), for the map.
-fn colour(v: f64) -> [u8; 3] {
-    if v.is_nan() {
-        return [255, 255, 255];
-    }
-    let t = v.clamp(0.0, 1.0);
-    let r = (255.0 * t.min(0.5) * 2.0) as u8;
-    let g = (255.0 * (1.0 - (t - 0.5).abs() * 2.0).max(0.2)) as u8;
-    let b = (255.0 * (1.0 - t)) as u8;
-    [r, g, b]
 }
 
 /// Write every figure of the phase report into `dir`.
@@ -68,33 +56,37 @@ pub fn phase_figures(dir: &Path, p: &PhaseErrorReport) -> Result<Vec<Figure>> {
         title: "Local sampling",
         definition: format!("posts per 2 pi = 2 pi / (p |grad phi|), p = {:.3} um; below 2 the phase is aliased (|grad phi| > pi / p); aliased area fraction {:.4}{}", p.pitch_um, p.aliased_area_fraction, p.aliased_from_radius_um.map(|r| format!(", from r = {r:.1} um")).unwrap_or_default()),
     });
-    // Map.
+    // Map: pixel (x, y) covers [-R + x d, -R + (x+1) d) with d = 2R / m, row-major from -R.
     let m = p.map_pixels;
+    let d = 2.0 * p.radius_um / m.max(1) as f64;
+    let map = Map {
+        nx: m,
+        ny: m,
+        data: &p.map_rms_rad,
+        x0_um: -p.radius_um + 0.5 * d,
+        y0_um: -p.radius_um + 0.5 * d,
+        dx_um: d,
+        dy_um: d,
+    };
     let vmax = p
         .map_rms_rad
         .iter()
         .copied()
         .filter(|v| v.is_finite())
-        .fold(0.0, f64::max)
-        .max(1e-12);
-    let mut rgb = vec![0u8; m * m * 3];
-    for y in 0..m {
-        for x in 0..m {
-            // Image rows top-down = +y first.
-            let v = p.map_rms_rad[(m - 1 - y) * m + x] / vmax;
-            rgb[(y * m + x) * 3..(y * m + x) * 3 + 3].copy_from_slice(&colour(v));
-        }
-    }
-    let path = dir.join("verify_phase_map.png");
-    let mut bytes = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut bytes)
-        .write_image(&rgb, m as u32, m as u32, image::ExtendedColorType::Rgb8)
-        .map_err(|e| Error::io(&path, std::io::Error::other(e)))?;
-    crate::io::write_atomic(&path, &bytes)?;
+        .fold(0.0, f64::max);
+    let files = write_map(
+        dir.join("verify_phase_map"),
+        &map,
+        &MapStyle::new(
+            "Phase error map (RMS over the posts in each pixel)",
+            "RMS phase error (rad)",
+            Scale::Linear,
+        ),
+    )?;
     figs.push(Figure {
-        files: vec![path],
+        files,
         title: "Phase error map",
-        definition: format!("RMS error of the posts in each of {m} x {m} pixels over the metasurface's bounding square (+x right, +y up); colour from blue (0) through green to red ({vmax:.3} rad, the largest pixel); white: no post"),
+        definition: format!("RMS error of the posts in each of {m} x {m} pixels of {d:.2} um over the metasurface's bounding square (axes: position on the metasurface, um); colour linear from 0 to {vmax:.3} rad, the largest pixel; white: no post"),
     });
     Ok(figs)
 }

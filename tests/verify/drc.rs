@@ -302,6 +302,7 @@ fn cli_writes_reports_and_exits_3_on_failure() {
         "verify_phase_histogram.png",
         "verify_phase_histogram.svg",
         "verify_phase_map.png",
+        "verify_phase_map.svg",
         "verify_sampling.svg",
     ] {
         assert!(out.join(f).exists(), "{f}");
