@@ -44,6 +44,8 @@ pub struct ReportOptions {
     pub psf_map_wavelength_nm: Option<f64>,
     /// Those PSFs on a log scale over this many decades (None: linear).
     pub psf_log_decades: Option<f64>,
+    /// The thumbnails of every case: the PSF binned to at most this many samples a side.
+    pub psf_thumbnail_side: usize,
     /// Largest `.npy` read for a figure (bytes).
     pub max_npy_bytes: u64,
     /// The mask views.
@@ -61,6 +63,7 @@ impl Default for ReportOptions {
             psf_wavelengths_nm: Vec::new(),
             psf_map_wavelength_nm: None,
             psf_log_decades: Some(5.0),
+            psf_thumbnail_side: 128,
             max_npy_bytes: 64 << 20,
             masks: MaskViewOptions::default(),
             hash_all_files: true,

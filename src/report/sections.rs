@@ -245,7 +245,7 @@ impl<'a> Ctx<'a> {
                 h.push_str(&table(&["rule", "severity", "count", "definition"], &rows));
             }
         }
-        h.push_str(&self.fig("", "verify_phase_map", "Phase-error map", "Wrapped difference (rad) between the library phase of each post as drawn and the design phase at its site, over the metasurface (um)."));
+        h.push_str(&self.fig("", "verify_phase_map", "Phase-error map", "RMS over the posts in each pixel of the wrapped difference (rad) between the library phase of each post as drawn and the design phase at its site, about the global offset; axes: position on the metasurface (um); white: no post."));
         h.push_str(&self.fig(
             "",
             "verify_phase_radial",
@@ -441,7 +441,11 @@ impl<'a> Ctx<'a> {
             esc(s(mtf, &["definitions", "psf"]).unwrap_or(""))
         );
         h.push_str(&self.psf_maps(mtf));
-        h.push_str("<h3>Every case as backsim drew it</h3>\n<p>backsim's own PSF figures for every field and wavelength: position on the pixel plane (um), colour log10 of intensity over five decades below each PSF's peak.</p>\n");
+        let _ = writeln!(h, "<h3>Every case</h3>\n<p>Every field and wavelength, drawn from backsim's <code>.npy</code> as thumbnails (the means of blocks, at most {} samples a side): position on the pixel plane (um), colour as above. backsim's own full-resolution figures are <code>backsim/psf/psf_*.{{png,svg}}</code>.</p>", self.opts.psf_thumbnail_side);
+        let scale = match self.opts.psf_log_decades {
+            Some(d) => crate::plot::map::Scale::Log { decades: d },
+            None => crate::plot::map::Scale::Linear,
+        };
         let mut grid = String::new();
         let mut landing = String::new();
         let dir = self.o.dir.join("backsim");
@@ -470,6 +474,19 @@ impl<'a> Ctx<'a> {
                 } else {
                     format!("landing map {a:.1} deg, {w:.0} nm")
                 };
+                if is_psf {
+                    // Thumbnails: drawn from the .npy, binned to at most 128 samples a side
+                    // (the page stays a few MB with 45 cases).
+                    match self.psf_svg(mtf, x, &title, scale, self.opts.psf_thumbnail_side) {
+                        Ok((svg, _, npy)) => {
+                            self.figures += 1;
+                            let img = Image::Svg(svg);
+                            let _ = writeln!(grid, "<figure><div class=\"img\">{}</div><figcaption>{}<br><small><code>backsim/{}</code> (drawn by the report)</small></figcaption></figure>", page::image_html(&img, &title), esc(&title), esc(&npy));
+                        }
+                        Err(why) => h.push_str(&self.miss(&title, &why)),
+                    }
+                    continue;
+                }
                 match page::load_figure(&dir, stem, self.opts.max_png_bytes) {
                     Ok((img, _)) => {
                         self.figures += 1;
@@ -490,6 +507,88 @@ impl<'a> Ctx<'a> {
             let _ = writeln!(h, "<div class=\"grid\">{landing}</div>");
         }
         h
+    }
+
+    /// One case's PSF from backsim's `.npy` as an SVG map on axes in um, mean-binned to at most
+    /// `max_side` samples a side: (svg, definition, npy path), or why not.
+    fn psf_svg(
+        &self,
+        mtf: &serde_json::Value,
+        x: &serde_json::Value,
+        title: &str,
+        scale: crate::plot::map::Scale,
+        max_side: usize,
+    ) -> std::result::Result<(String, String, String), String> {
+        use crate::plot::map::{map_svg, Map, MapStyle, Scale};
+        let npy = arr(x, "files")
+            .iter()
+            .filter_map(|v| v.as_str())
+            .find(|s| s.starts_with("psf/psf_") && s.ends_with(".npy"))
+            .ok_or("mtf.json lists no PSF .npy for this case")?;
+        let (Some(m), Some(p), Some(cx), Some(cy)) = (
+            f(x, &["psf_window", "m"]),
+            f(x, &["psf_window", "pitch_um"]),
+            get(x, &["psf_window", "centre_um"]).and_then(|c| c.get(0)?.as_f64()),
+            get(x, &["psf_window", "centre_um"]).and_then(|c| c.get(1)?.as_f64()),
+        ) else {
+            return Err("mtf.json has no psf_window for this case".into());
+        };
+        let m = m as usize;
+        let (shape, data) = crate::npy::read_npy(
+            self.o.dir.join("backsim").join(npy),
+            self.opts.max_npy_bytes,
+        )
+        .map_err(|e| e.to_string())?;
+        if shape != [m, m] {
+            return Err(format!(
+                "backsim/{npy} has shape {shape:?}, not the [{m}, {m}] of mtf.json"
+            ));
+        }
+        // Sample (i, j) of the window at (cx + (i - m/2) p, cy + (j - m/2) p); b x b blocks
+        // averaged (the last block of a row or column over the samples it has).
+        let b = m.div_ceil(max_side.max(1)).max(1);
+        let n = m.div_ceil(b);
+        let mut binned = vec![0.0; n * n];
+        let mut count = vec![0u32; n * n];
+        for j in 0..m {
+            for i in 0..m {
+                let k = (j / b) * n + i / b;
+                binned[k] += data[j * m + i];
+                count[k] += 1;
+            }
+        }
+        for (v, c) in binned.iter_mut().zip(&count) {
+            *v /= (*c).max(1) as f64;
+        }
+        let half = (m / 2) as f64 * p;
+        let map = Map {
+            nx: n,
+            ny: n,
+            data: &binned,
+            x0_um: cx - half + 0.5 * (b - 1) as f64 * p,
+            y0_um: cy - half + 0.5 * (b - 1) as f64 * p,
+            dx_um: b as f64 * p,
+            dy_um: b as f64 * p,
+        };
+        let bar = match scale {
+            Scale::Log { .. } => "intensity (power/um^2), log scale",
+            Scale::Linear => "intensity (power/um^2)",
+        };
+        let svg = map_svg(&map, &MapStyle::new(title, bar, scale));
+        let def = format!(
+            "{}. Axes: position on the pixel plane (um), the window centred at ({cx:.2}, {cy:.2}) um, {m} x {m} samples at {p} um{}; colour: {}.",
+            s(mtf, &["definitions", "psf"]).unwrap_or("PSF intensity").trim_end_matches('.'),
+            if b > 1 {
+                format!(", drawn as the means of {b} x {b} blocks")
+            } else {
+                String::new()
+            },
+            match scale {
+                Scale::Log { decades } => format!("log10 of intensity over its peak, {decades} decades"),
+                Scale::Linear => "intensity, linear from 0 to the peak".to_string(),
+            }
+        );
+        Ok((svg, def, npy.to_string()))
     }
 
     /// The PSFs at one wavelength drawn from backsim's `.npy` files on axes in um with a
@@ -515,10 +614,6 @@ impl<'a> Ctx<'a> {
             Some(d) => crate::plot::map::Scale::Log { decades: d },
             None => crate::plot::map::Scale::Linear,
         };
-        let bar = match scale {
-            crate::plot::map::Scale::Log { .. } => "intensity (power/um^2), log scale",
-            crate::plot::map::Scale::Linear => "intensity (power/um^2)",
-        };
         let _ = writeln!(h, "<h3>PSFs at {want:.0} nm on axes in um</h3>");
         for x in fields
             .iter()
@@ -526,63 +621,14 @@ impl<'a> Ctx<'a> {
         {
             let a = f(x, &["angle_deg"]).unwrap_or(f64::NAN);
             let title = format!("PSF {a:.1} deg, {want:.0} nm");
-            let Some(npy) = arr(x, "files")
-                .iter()
-                .filter_map(|v| v.as_str())
-                .find(|s| s.starts_with("psf/psf_") && s.ends_with(".npy"))
-            else {
-                h.push_str(&self.miss(&title, "mtf.json lists no PSF .npy for this case"));
-                continue;
-            };
-            let (Some(m), Some(p), Some(cx), Some(cy)) = (
-                f(x, &["psf_window", "m"]),
-                f(x, &["psf_window", "pitch_um"]),
-                get(x, &["psf_window", "centre_um"]).and_then(|c| c.get(0)?.as_f64()),
-                get(x, &["psf_window", "centre_um"]).and_then(|c| c.get(1)?.as_f64()),
-            ) else {
-                h.push_str(&self.miss(&title, "mtf.json has no psf_window for this case"));
-                continue;
-            };
-            let m = m as usize;
-            match crate::npy::read_npy(
-                self.o.dir.join("backsim").join(npy),
-                self.opts.max_npy_bytes,
-            ) {
-                Ok((shape, data)) if shape == [m, m] => {
-                    let half = (m / 2) as f64 * p;
-                    let map = crate::plot::map::Map {
-                        nx: m,
-                        ny: m,
-                        data: &data,
-                        x0_um: cx - half,
-                        y0_um: cy - half,
-                        dx_um: p,
-                        dy_um: p,
-                    };
-                    let svg = crate::plot::map::map_svg(
-                        &map,
-                        &crate::plot::map::MapStyle::new(title.clone(), bar, scale),
-                    );
-                    let def = format!(
-                        "{}. Axes: position on the pixel plane (um), the window centred at ({cx:.2}, {cy:.2}) um, {m} x {m} samples at {p} um; colour: {}.",
-                        s(mtf, &["definitions", "psf"]).unwrap_or("PSF intensity").trim_end_matches('.'),
-                        match scale {
-                            crate::plot::map::Scale::Log { decades } => format!("log10 of intensity over its peak, {decades} decades"),
-                            crate::plot::map::Scale::Linear => "intensity, linear from 0 to the peak".to_string(),
-                        }
-                    );
-                    h.push_str(&self.drawn(
-                        &Image::Svg(svg),
-                        &title,
-                        &def,
-                        &format!("backsim/{npy} (drawn by the report)"),
-                    ));
-                }
-                Ok((shape, _)) => h.push_str(&self.miss(
+            match self.psf_svg(mtf, x, &title, scale, usize::MAX) {
+                Ok((svg, def, npy)) => h.push_str(&self.drawn(
+                    &Image::Svg(svg),
                     &title,
-                    &format!("backsim/{npy} has shape {shape:?}, not the [{m}, {m}] of mtf.json"),
+                    &def,
+                    &format!("backsim/{npy} (drawn by the report)"),
                 )),
-                Err(e) => h.push_str(&self.miss(&title, &e.to_string())),
+                Err(why) => h.push_str(&self.miss(&title, &why)),
             }
         }
         h

@@ -242,32 +242,36 @@ pub fn check(inputs: &VerifyInputs, opts: &VerifyOptions, progress: &Progress) -
         .filter(|p| p.layer == marks_l)
         .collect();
     let back: Vec<&OtherPoly> = ap_polys.iter().filter(|p| p.layer == marks_l).collect();
+    let m = &pdk.rules.marks;
+    let vr = drc::vernier::VernierRules {
+        bars: m.vernier_bars,
+        pitch_um: m.vernier_pitch_um,
+        step_um: m.vernier_step_um,
+        bar_um: m.vernier_bar_um,
+        tol_um: opts.mark_tol_um,
+    };
+    // The alignment marks are the marks layer's polygons that are not vernier bars (the
+    // verniers are checked on their own).
+    let not_bar = |v: &Vec<&OtherPoly>| -> Vec<usize> {
+        (0..v.len())
+            .filter(|&k| m.vernier_bars == 0 || drc::vernier::bar(v[k], dbu_um, &vr).is_none())
+            .collect()
+    };
+    let (front_marks, back_marks): (Vec<&OtherPoly>, Vec<&OtherPoly>) = (
+        not_bar(&front).into_iter().map(|k| front[k]).collect(),
+        not_bar(&back).into_iter().map(|k| back[k]).collect(),
+    );
     let marks = drc::marks::run(
-        &front,
-        &back,
+        &front_marks,
+        &back_marks,
         mirror_x,
         dbu_um,
         opts.mark_cluster_um,
         opts.mark_tol_um,
         &mut f,
     );
-    let m = &pdk.rules.marks;
-    let verniers = (m.vernier_bars > 0).then(|| {
-        drc::vernier::run(
-            &front,
-            &back,
-            mirror_x,
-            dbu_um,
-            &drc::vernier::VernierRules {
-                bars: m.vernier_bars,
-                pitch_um: m.vernier_pitch_um,
-                step_um: m.vernier_step_um,
-                bar_um: m.vernier_bar_um,
-                tol_um: opts.mark_tol_um,
-            },
-            &mut f,
-        )
-    });
+    let verniers = (m.vernier_bars > 0)
+        .then(|| drc::vernier::run(&front, &back, mirror_x, dbu_um, &vr, &mut f));
     unknown_layers(&ap_polys, &known, "aperture face: ", u, &mut f);
     let face = crate::straylight::face(pdk, &ap_polys, mirror_x, &opts.stray)?;
     tm.aperture_s = t.elapsed().as_secs_f64();

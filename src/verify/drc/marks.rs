@@ -1,4 +1,5 @@
-//! Front and back alignment marks: polygons on the marks layer of each face are grouped into
+//! Front and back alignment marks: polygons on the marks layer of each face (less the vernier
+//! bars, which `vernier` checks) are grouped into
 //! marks (bounding boxes closer than the cluster distance); a mark's centre is the centre of
 //! the bounding box of its polygons with more than 3 vertices (triangles are orientation flags
 //! beside a mark; a group of triangles only is a flag, counted, not a mark). Back-face centres are mirrored into the front frame (x -> -x) and every mark

@@ -58,37 +58,51 @@ struct Row {
 }
 
 /// The rows of one face; `mx` mirrors x into the metasurface frame.
-fn rows(polys: &[&OtherPoly], mx: f64, dbu_um: f64, r: &VernierRules) -> Vec<Row> {
-    let tol = 1e-3; // um: bars are drawn on the grid, exactly
+/// Bars are drawn on the grid, exactly (um).
+const BAR_TOL_UM: f64 = 1e-3;
+
+/// Whether `p` is a vernier bar of the rules (an axis-aligned rectangle of the bar's width and
+/// its length or 1.5 times it): `Some((vertical, centre bar))`.
+pub fn bar(p: &OtherPoly, dbu_um: f64, r: &VernierRules) -> Option<(bool, bool)> {
+    let tol = BAR_TOL_UM;
     let [w, l] = r.bar_um;
+    if p.verts.len() != 4 {
+        return None;
+    }
+    let b = geo::bounds(&p.verts);
+    let (bw, bh) = ((b[2] - b[0]) * dbu_um, (b[3] - b[1]) * dbu_um);
+    // A rectangle: its area fills its bounding box.
+    if (geo::area(&p.verts).abs() * dbu_um * dbu_um - bw * bh).abs() > tol * (bw + bh) {
+        return None;
+    }
+    let (short, long, vertical) = if bw < bh {
+        (bw, bh, true)
+    } else {
+        (bh, bw, false)
+    };
+    if (short - w).abs() > tol {
+        return None;
+    }
+    let centre = (long - 1.5 * l).abs() <= tol;
+    if !centre && (long - l).abs() > tol {
+        return None;
+    }
+    Some((vertical, centre))
+}
+
+fn rows(polys: &[&OtherPoly], mx: f64, dbu_um: f64, r: &VernierRules) -> Vec<Row> {
+    let tol = BAR_TOL_UM;
     // (vertical, line, across, centre bar)
     let mut bars: Vec<(bool, f64, f64, bool)> = Vec::new();
     for p in polys {
-        if p.verts.len() != 4 {
+        let Some((vertical, centre)) = bar(p, dbu_um, r) else {
             continue;
-        }
+        };
         let b = geo::bounds(&p.verts);
-        let (bw, bh) = ((b[2] - b[0]) * dbu_um, (b[3] - b[1]) * dbu_um);
-        // A rectangle: its area fills its bounding box.
-        if (geo::area(&p.verts).abs() * dbu_um * dbu_um - bw * bh).abs() > tol * (bw + bh) {
-            continue;
-        }
         let (cx, cy) = (
             (b[0] + b[2]) / 2.0 * dbu_um * mx,
             (b[1] + b[3]) / 2.0 * dbu_um,
         );
-        let (short, long, vertical) = if bw < bh {
-            (bw, bh, true)
-        } else {
-            (bh, bw, false)
-        };
-        if (short - w).abs() > tol {
-            continue;
-        }
-        let centre = (long - 1.5 * l).abs() <= tol;
-        if !centre && (long - l).abs() > tol {
-            continue;
-        }
         let (line, across) = if vertical { (cy, cx) } else { (cx, cy) };
         bars.push((vertical, line, across, centre));
     }
