@@ -157,11 +157,12 @@ fn mark_windows_are_listed_with_their_light_and_kerf_marks_leave_only_the_stop()
     let (shape, clear) =
         metafab::npy::read_npy(dir.path().join("o/backsim").join(npy), 1 << 30).unwrap();
     assert_eq!(shape.len(), 2);
-    // The map is in the field's power units: its sum over the stop's power is the share of
-    // the windows' light that lands on the map's bins (they reach past the image circle).
+    // The map is in the field's power units (light beyond it in its edge bins): its sum over
+    // the stop's power is all of the windows' light that reaches the pixel plane, at least
+    // what lands in the image circle and on the sensor.
     let landed: f64 = clear.iter().sum::<f64>() / f["power"]["aperture"].as_f64().unwrap();
     assert!(
-        landed >= ring * (1.0 - 1e-9) && landed <= all * (1.0 + 1e-9),
+        landed >= ring.max(on) * (1.0 - 1e-9) && landed <= all * (1.0 + 1e-9),
         "{landed} {a}"
     );
     for ext in ["png", "svg"] {

@@ -544,7 +544,7 @@ impl ApertureFace {
 
     /// What the clear areas besides the stop send to the pixels at one field, and their light
     /// added into `map` (on its bins, in the map's power units: `stop_power` is the power the
-    /// stop takes in those units; light off the map is not added).
+    /// stop takes in those units; light beyond the map in its edge bins, as backsim's own).
     pub fn light(
         &self,
         design: &DesignFile,
@@ -566,11 +566,11 @@ impl ApertureFace {
             self.stop_area_um2,
             |k, x, y, w| {
                 if let (true, Some((m, stop_power))) = (is_other[k], map.as_mut()) {
-                    let i = ((x - m.x0_um) / m.bin_um).floor();
-                    let j = ((y - m.y0_um) / m.bin_um).floor();
-                    if i >= 0.0 && j >= 0.0 && (i as usize) < m.nx && (j as usize) < m.ny {
-                        m.power[j as usize * m.nx + i as usize] += w * *stop_power;
-                    }
+                    // Beyond the map: its edge bins, as `efficiency::accumulate_landing`.
+                    let i = ((x - m.x0_um) / m.bin_um).floor().max(0.0) as usize;
+                    let j = ((y - m.y0_um) / m.bin_um).floor().max(0.0) as usize;
+                    let (i, j) = (i.min(m.nx - 1), j.min(m.ny - 1));
+                    m.power[j * m.nx + i] += w * *stop_power;
                 }
             },
         );
