@@ -164,8 +164,13 @@ const BAR_WRAP: usize = 22;
 impl Layout {
     fn of(map: &Map) -> Self {
         let (nx, ny) = (map.nx.max(1), map.ny.max(1));
-        let (x0, y0) = (map.x0_um - 0.5 * map.dx_um, map.y0_um - 0.5 * map.dy_um);
-        let (x1, y1) = (x0 + nx as f64 * map.dx_um, y0 + ny as f64 * map.dy_um);
+        // A degenerate grid (a step not positive and finite, an origin not finite) is drawn
+        // on unit steps from 0 rather than on NaN coordinates.
+        let step = |d: f64| if d.is_finite() && d > 0.0 { d } else { 1.0 };
+        let at = |v: f64| if v.is_finite() { v } else { 0.0 };
+        let (dx, dy) = (step(map.dx_um), step(map.dy_um));
+        let (x0, y0) = (at(map.x0_um) - 0.5 * dx, at(map.y0_um) - 0.5 * dy);
+        let (x1, y1) = (x0 + nx as f64 * dx, y0 + ny as f64 * dy);
         let span = (x1 - x0).max(y1 - y0).max(1e-12);
         let (w, h) = (
             ((x1 - x0) / span * S).round().max(1.0),
@@ -629,6 +634,25 @@ mod tests {
             img.get_pixel(ML as u32 + 10, MT as u32 + 550).0,
             [255, 255, 255]
         );
+    }
+
+    #[test]
+    fn an_empty_or_degenerate_map_draws_finite_geometry() {
+        let map = Map {
+            nx: 0,
+            ny: 3,
+            data: &[],
+            x0_um: f64::NAN,
+            y0_um: 0.0,
+            dx_um: 0.0,
+            dy_um: -1.0,
+        };
+        let style = MapStyle::new("t", "u", Scale::Log { decades: 3.0 });
+        let svg = map_svg(&map, &style);
+        assert!(!svg.contains("NaN") && !svg.contains("inf"), "{svg}");
+        assert!(svg.contains("every sample 0 or none"));
+        let png = map_png(&map, &style).unwrap();
+        assert!(image::load_from_memory(&png).is_ok());
     }
 
     #[test]
