@@ -250,11 +250,14 @@ pub fn run_cases(
         let npy = format!("psf/stray_{tag}.npy");
         npy::write_npy(out.join(&npy), &[l.ny, l.nx], &l.power)?;
         files.push(npy);
-        // The other clear areas' light on the landing map's bins (the field's power units).
-        let mut clear = face.map(|_| efficiency::LandingMap {
-            power: vec![0.0; c.landing.power.len()],
-            ..c.landing.clone()
-        });
+        // The other clear areas' light on the landing map's bins (the field's power units),
+        // drawn at the first wavelength as the landing map is.
+        let mut clear = face
+            .filter(|_| c.wavelength_um == first)
+            .map(|_| efficiency::LandingMap {
+                power: vec![0.0; c.landing.power.len()],
+                ..c.landing.clone()
+            });
         let aperture_face = match face {
             Some(fa) => Some(fa.light(
                 inp.design,
