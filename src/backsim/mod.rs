@@ -478,8 +478,9 @@ pub struct ApertureFace {
     spec: crate::straylight::StackSpec,
     sensor: crate::straylight::Sensor,
     stop_area_um2: f64,
-    /// The regions besides the stop.
+    /// The regions besides the stop, and whether each region is one.
     others: Vec<usize>,
+    is_other: Vec<bool>,
     /// Their clear area (um^2).
     area_um2: f64,
 }
@@ -516,12 +517,14 @@ impl ApertureFace {
             .map(|&k| face.regions[k].area_um2)
             .sum::<f64>()
             + 0.0;
+        let is_other = face.regions.iter().map(|r| !r.is_stop).collect();
         Ok(ApertureFace {
             face,
             spec,
             sensor,
             stop_area_um2,
             others,
+            is_other,
             area_um2,
         })
     }
@@ -558,9 +561,6 @@ impl ApertureFace {
     ) -> Result<report::ApertureFaceLight> {
         let stack = self.spec.stack(&design.phase, wavelength_um, air_gap_um)?;
         let s = (angle_deg.to_radians().sin(), 0.0);
-        let is_other: Vec<bool> = (0..self.face.regions.len())
-            .map(|k| !self.face.regions[k].is_stop)
-            .collect();
         let light = crate::straylight::field_light_with(
             &self.face,
             &stack,
@@ -568,7 +568,7 @@ impl ApertureFace {
             &self.sensor,
             self.stop_area_um2,
             |k, x, y, w| {
-                if let (true, Some((m, stop_power))) = (is_other[k], map.as_mut()) {
+                if let (true, Some((m, stop_power))) = (self.is_other[k], map.as_mut()) {
                     // Beyond the map: its edge bins, as `efficiency::accumulate_landing`.
                     let i = ((x - m.x0_um) / m.bin_um).floor().max(0.0) as usize;
                     let j = ((y - m.y0_um) / m.bin_um).floor().max(0.0) as usize;

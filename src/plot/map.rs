@@ -8,7 +8,7 @@
 //! into its plotting area, nearest sample) and as SVG (the map a PNG inside the SVG, the axes,
 //! labels and bar SVG); both have the same geometry.
 
-use super::plot_err;
+use super::{escape as esc, plot_err};
 use crate::error::{Error, Result};
 use base64::Engine as _;
 use image::ImageEncoder;
@@ -546,13 +546,6 @@ fn wrap(text: &str, width: usize) -> Vec<String> {
         }
     }
     lines
-}
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
 }
 
 /// Write the map to `<stem>.png` and `<stem>.svg` (atomically); both paths.

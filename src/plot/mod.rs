@@ -72,6 +72,23 @@ pub fn draw_svg(size: (u32, u32), d: &impl Drawable) -> Result<String> {
     Ok(svg_text)
 }
 
+/// Escape text for XML / HTML element content and attribute values (the maps' SVG, the
+/// report's page).
+pub fn escape(s: &str) -> String {
+    let mut o = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => o.push_str("&amp;"),
+            '<' => o.push_str("&lt;"),
+            '>' => o.push_str("&gt;"),
+            '"' => o.push_str("&quot;"),
+            '\'' => o.push_str("&#39;"),
+            _ => o.push(c),
+        }
+    }
+    o
+}
+
 /// Map a plotters error into the crate error.
 pub fn plot_err<E: std::fmt::Display>(e: E) -> Error {
     Error::numerical("plot", e.to_string())

@@ -65,6 +65,21 @@ fn pass(p: Option<bool>) -> Status {
     }
 }
 
+/// `tolerance.json`'s yield as printed: passed, samples, and the Wilson interval's ends.
+pub(super) fn yield_figures(t: &serde_json::Value) -> [String; 4] {
+    let w = |k: usize| {
+        get(t, &["yield", "wilson_95"])
+            .and_then(|w| w.get(k))
+            .and_then(|x| x.as_f64())
+    };
+    [
+        num(f(t, &["yield", "passed"]), 0),
+        num(f(t, &["yield", "samples"]), 0),
+        num(w(0), 3),
+        num(w(1), 3),
+    ]
+}
+
 /// Every check, in pipeline order.
 pub fn checks(o: &Outputs) -> Vec<Check> {
     let mut v = Vec::new();
@@ -223,17 +238,12 @@ pub fn checks(o: &Outputs) -> Vec<Check> {
             format!("{} (metafab tolerance RECIPE; not part of metafab run)", o.tolerance.why(T)),
         ),
         Some(t) => {
-            let w = get(t, &["yield", "wilson_95"]);
-            let wi = |k: usize| w.and_then(|w| w.get(k)).and_then(|x| x.as_f64());
+            let [passed, samples, lo, hi] = yield_figures(t);
             Check {
                 name: "fabrication yield".into(),
                 source: T.into(),
                 value: format!(
-                    "{} of {} samples meet the recipe's spec (Wilson 95 %: {} to {}); the nominal lens {}",
-                    num(f(t, &["yield", "passed"]), 0),
-                    num(f(t, &["yield", "samples"]), 0),
-                    num(wi(0), 3),
-                    num(wi(1), 3),
+                    "{passed} of {samples} samples meet the recipe's spec (Wilson 95 %: {lo} to {hi}); the nominal lens {}",
                     match t.get("nominal_passes").and_then(|x| x.as_bool()) {
                         Some(true) => "meets it",
                         Some(false) => "does not meet it",

@@ -6,21 +6,7 @@ use base64::Engine as _;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// Escape text for HTML element content and attribute values.
-pub fn esc(s: &str) -> String {
-    let mut o = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => o.push_str("&amp;"),
-            '<' => o.push_str("&lt;"),
-            '>' => o.push_str("&gt;"),
-            '"' => o.push_str("&quot;"),
-            '\'' => o.push_str("&#39;"),
-            _ => o.push(c),
-        }
-    }
-    o
-}
+pub use crate::plot::escape as esc;
 
 /// A number for a table: `digits` decimals, `-` for NaN or absent, no `-0`.
 pub fn num(v: Option<f64>, digits: usize) -> String {

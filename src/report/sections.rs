@@ -651,15 +651,10 @@ impl<'a> Ctx<'a> {
             return h;
         };
         let _ = writeln!(h, "<p>{}</p>", esc(s(t, &["what"]).unwrap_or("")));
-        let w = get(t, &["yield", "wilson_95"]);
-        let wi = |k: usize| w.and_then(|w| w.get(k)).and_then(|x| x.as_f64());
+        let [passed, samples, lo, hi] = super::checks::yield_figures(t);
         let _ = writeln!(
             h,
-            "<p>Yield: <b>{} of {}</b> samples meet the spec (Wilson 95 %: {} to {}), seed {}. Spec: MTF at {} cycles/mm at least {} at every field{}.</p>",
-            num(f(t, &["yield", "passed"]), 0),
-            num(f(t, &["yield", "samples"]), 0),
-            num(wi(0), 3),
-            num(wi(1), 3),
+            "<p>Yield: <b>{passed} of {samples}</b> samples meet the spec (Wilson 95 %: {lo} to {hi}), seed {}. Spec: MTF at {} cycles/mm at least {} at every field{}.</p>",
             num(f(t, &["seed"]), 0),
             num(f(t, &["options", "spec", "frequency_cyc_per_mm"]), 0),
             num(f(t, &["options", "spec", "min_mtf"]), 2),
