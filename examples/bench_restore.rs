@@ -11,6 +11,11 @@
 //!   skimage at the balance that puts its Laplacian regulariser equal to ours at our filter's
 //!   crossover frequency (on the fx axis, where |H|^2 = sigma^2 / P: both filters then have
 //!   half the inverse's gain there).
+//! * wiener auto: both self-tuned, nothing set by hand: ours with the noise model's variance
+//!   and the fitted spectrum, the fit timed too, against skimage's `unsupervised_wiener` (its
+//!   Gibbs sampler over the noise and prior precisions; seeded).
+//! * wiener planned: ours planned once (the kernel's spectrum), only `apply` timed, as for a
+//!   stack of captures through one PSF; against the same skimage call as the wiener row.
 //! * wiener oracle: ours with the true scene's periodogram as its spectrum, against skimage at
 //!   the balance of a 25-point sweep (x1e-3 to x1e3 of the matched one) with the least error
 //!   against the truth. Both use the ground truth.
@@ -19,12 +24,16 @@
 //!   32-pixel border).
 //! * rl discrepancy: ours stopped by the discrepancy principle on the noise model's per-pixel
 //!   variance; skimage run for the same number of iterations (it has no stopping rule).
+//! * rl equal psnr: the same run of ours against skimage at the first iteration count of a
+//!   sweep whose interior PSNR reaches ours (the time to equal accuracy; the truth picks the
+//!   count, as it picks the oracle balance).
 //!
 //! Timed: the restorer from capture and kernel to the estimate (ours: `Wiener::new` +
 //! `apply`, `Convolution::new` + `richardson_lucy`; skimage: the one call), median of the same
-//! repeats on both sides, wall time (the ratio column) and process CPU time (steadier on a
+//! repeats on both sides (at most 3 for skimage's slow `unsupervised_wiener` and the
+//! equal-PSNR call), wall time (the ratio column) and process CPU time (steadier on a
 //! shared machine; the CPU ratio column); estimating the spectrum and the balance is not
-//! timed. Both sides are single-threaded (rustfft; numpy / scipy.fft without workers) and keep
+//! timed, except in the wiener auto row. Both sides are single-threaded (rustfft; numpy / scipy.fft without workers) and keep
 //! freed memory for reuse (ours by `metafab::alloc::keep_freed_memory`, as the binary does;
 //! the peer by the same `GLIBC_TUNABLES`). Ours
 //! runs twice, its transforms in f64 and in f32 (`restore::wiener::Precision`), each row
@@ -58,6 +67,9 @@ const BITS: u32 = 12;
 const SEED: u64 = 20260;
 const RL_ITERATIONS: usize = 30;
 const BORDER: usize = 32;
+/// The iteration counts skimage's Richardson-Lucy is tried at, in order, to find the first that
+/// reaches our discrepancy stop's interior PSNR (it stops early once reached or past its peak).
+const RL_SWEEP: [usize; 14] = [4, 6, 8, 10, 12, 15, 20, 25, 30, 40, 50, 70, 100, 150];
 
 /// The astronaut in grey ([0, 1]), `s x s` (a multiple of its 256), row-major: larger sizes
 /// tile it with mirrored copies (seamless on the periodic grid, and the same statistics per
@@ -284,6 +296,7 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
     let mut outputs = Vec::new();
     let mut rep = None;
     let mut iters = vec![RL_ITERATIONS];
+    let mut target = None;
     for precision in [Precision::F64, Precision::F32] {
         let pn = match precision {
             Precision::F64 => "f64",
@@ -296,6 +309,26 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
         });
         ours.push(json!({"method": "wiener", "precision": pn, "ours": "noise model + restore::prior::fit spectrum A / (f^2 + f0^2)", "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
         outputs.push(("wiener".to_string(), x));
+        // Self-tuned, as `metafab restore` runs it: the noise variance from the noise model at
+        // the capture's mean level and the spectrum fitted to the capture, both timed.
+        let (x, t, ts, cpu) = timed(repeats, || {
+            let mean = capture.iter().sum::<f64>() / capture.len() as f64;
+            let var = model.variance_dn(mean * dn_white) / (dn_white * dn_white);
+            let w = Wiener::with_precision(kernel, KSIDE, s, precision).expect("wiener");
+            let law = metafab::restore::prior::fit(&w, &capture, var);
+            w.apply(&capture, var, &move |fx: f64, fy: f64| law.at(fx, fy))
+                .expect("wiener")
+        });
+        ours.push(json!({"method": "wiener auto", "precision": pn, "ours": "noise model + restore::prior::fit, both timed", "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
+        outputs.push(("wiener auto".to_string(), x));
+        // Planned once (the kernel's spectrum), applied per frame: a video or a stack of
+        // captures through one PSF.
+        let planned = Wiener::with_precision(kernel, KSIDE, s, precision)?;
+        let (x, t, ts, cpu) = timed(repeats, || {
+            planned.apply(&capture, sigma2, &power_law).expect("wiener")
+        });
+        ours.push(json!({"method": "wiener planned", "precision": pn, "ours": "Wiener planned once; apply per frame timed", "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
+        outputs.push(("wiener planned".to_string(), x));
         let (x, t, ts, cpu) = timed(repeats, || {
             Wiener::with_precision(kernel, KSIDE, s, precision)
                 .and_then(|w| w.apply(&capture, sigma2, &oracle))
@@ -335,7 +368,12 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
             richardson_lucy(&capture, &c, &stopped).expect("rl")
         });
         ours.push(json!({"method": "rl discrepancy", "precision": pn, "ours": format!("discrepancy stop at {} iterations (residual {:.4} of the noise)", r.iterations, r.discrepancy), "iterations": r.iterations, "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
-        outputs.push(("rl discrepancy".to_string(), x));
+        // The same run against skimage at the iteration count that first reaches its
+        // interior PSNR (the time to equal accuracy).
+        ours.push(json!({"method": "rl equal psnr", "precision": pn, "ours": format!("the discrepancy stop ({} iterations) against skimage run to the same interior PSNR", r.iterations), "iterations": r.iterations, "median_s": t, "times_s": ts, "cpu_median_s": cpu}));
+        target.get_or_insert(psnr_interior(&x, &truth, s));
+        outputs.push(("rl discrepancy".to_string(), x.clone()));
+        outputs.push(("rl equal psnr".to_string(), x));
         if !iters.contains(&r.iterations) {
             iters.push(r.iterations);
         }
@@ -354,6 +392,9 @@ fn run_ours(s: usize, kernel: &[f64], dir: &Path) -> metafab::Result<Case> {
         "capture": file("capture"), "kernel": file("kernel"), "truth": file("truth"),
         "out_dir": out_dir, "balance_matched": balance, "balance_sweep": sweep,
         "rl_iterations": iters,
+        "border": BORDER, "rl_target_psnr_interior": target, "rl_sweep": RL_SWEEP,
+        "rng_seed": SEED,
+        "repeats_slow": repeats.min(3),
     });
     let facts = json!({
         "noise_var_white_units": sigma2, "power_law_amplitude": amp,
@@ -472,6 +513,9 @@ fn main() -> metafab::Result<()> {
             let sk = pc.and_then(|p| match name.as_str() {
                 "wiener" => Some(p["wiener_matched"].clone()),
                 "wiener oracle" => Some(p["wiener_oracle"].clone()),
+                "wiener auto" => Some(p["unsupervised_wiener"].clone()),
+                "wiener planned" => Some(p["wiener_matched"].clone()),
+                "rl equal psnr" => Some(p["rl_equal"].clone()),
                 _ => p["rl"].as_array().and_then(|a| {
                     a.iter()
                         .find(|r| r["iterations"] == row["iterations"])
@@ -540,7 +584,7 @@ fn main() -> metafab::Result<()> {
     metafab::io::write_json(
         root.join("reports/bench/restore_skimage.json"),
         &json!({
-            "definition": "shift-invariant deconvolution, ours (src/restore) against scikit-image on the same capture in the same run: the time from capture and kernel to the estimate (median of the repeats, wall clock and process CPU; ours Wiener::new + apply and Convolution::new + richardson_lucy; skimage wiener(..., clip=False) and richardson_lucy(..., clip=False)), the ratio skimage / ours, and PSNR (peak 1) against the true scene by metafab::restore::metrics::psnr, over the whole image and leaving out a border",
+            "definition": "shift-invariant deconvolution, ours (src/restore) against scikit-image on the same capture in the same run: the time from capture and kernel to the estimate (median of the repeats, wall clock and process CPU; ours Wiener::new + apply and Convolution::new + richardson_lucy; skimage wiener(..., clip=False), unsupervised_wiener(..., clip=False) and richardson_lucy(..., clip=False)), the ratio skimage / ours, and PSNR (peak 1) against the true scene by metafab::restore::metrics::psnr, over the whole image and leaving out a border",
             "case": {
                 "scene": "photo astronaut (256 x 256), grey (image crate luma of the sRGB PNG) in [0, 1]; 512 and 1024 tile it with mirrored copies (2 x 2, 4 x 4)",
                 "kernel": format!("Gaussian sigma {SIGMA_PX} px, {KSIDE} x {KSIDE}, unit sum"),
@@ -549,7 +593,7 @@ fn main() -> metafab::Result<()> {
                 "seed": format!("StdRng::seed_from_u64({SEED} + size)"),
                 "interior_border_px": BORDER,
             },
-            "rows_note": "wiener: ours with the noise model's variance at the mean level and the restorers' own spectrum fit (restore::prior::fit: A / (f^2 + f0^2), A the median over the band the kernel passes at half and the signal stands twice above the noise); skimage at the balance equal to our regulariser at our crossover frequency on the fx axis (Laplacian |L| = 2 - 2 cos 2 pi f there). wiener oracle: ours with the true scene's periodogram; skimage at the best balance of a 25-point sweep by squared error against the truth. rl: same iteration count both sides; skimage starts at 0.5 and convolves with zero padding (mode='same') where ours is periodic like the blur. rl discrepancy: ours stopped by the discrepancy principle on the noise model's per-pixel variance; skimage run for the same count",
+            "rows_note": "wiener: ours with the noise model's variance at the mean level and the restorers' own spectrum fit (restore::prior::fit: A / (f^2 + f0^2), A the median over the band the kernel passes at half and the signal stands twice above the noise); skimage at the balance equal to our regulariser at our crossover frequency on the fx axis (Laplacian |L| = 2 - 2 cos 2 pi f there). wiener oracle: ours with the true scene's periodogram; skimage at the best balance of a 25-point sweep by squared error against the truth. rl: same iteration count both sides; skimage starts at 0.5 and convolves with zero padding (mode='same') where ours is periodic like the blur. rl discrepancy: ours stopped by the discrepancy principle on the noise model's per-pixel variance; skimage run for the same count. wiener auto: both self-tuned (ours: noise model + prior fit, timed; skimage: unsupervised_wiener, seeded). wiener planned: ours planned once, apply timed; skimage's wiener call as in the wiener row. rl equal psnr: our discrepancy-stopped run against skimage at the first count of its sweep (skimage.rl_equal.sweep_iterations_psnr_interior_db) reaching our interior PSNR",
             "heap": if kept { format!("both sides keep freed memory (glibc malloc: ours by mallopt, metafab::alloc::keep_freed_memory, as the metafab binary does; the peer by GLIBC_TUNABLES={})", metafab::alloc::GLIBC_TUNABLES) } else { "the C library's default (mallopt refused)".to_string() },
             "threads": "single-threaded on both sides (rustfft; numpy/scipy.fft without workers)",
             "machine": "2 cores (shared with other sessions), release build",

@@ -4,16 +4,20 @@ by examples/bench_restore.rs on the captures it makes.
 Usage: python skimage_restore.py PARAMS.json  (or the JSON itself as the one argument). PARAMS:
 {"repeats": R, "cases": [{"size": S, "capture": npy, "kernel": npy, "truth": npy,
 "out_dir": dir, "balance_matched": b, "balance_sweep": [b1, ...], "rl_iterations": [n1, ...],
-"repeats": R (optional, per case)}]}.
+"repeats": R (optional, per case), and optionally "rng_seed": seed, "repeats_slow": R2,
+"rl_target_psnr_interior": dB, "border": px, "rl_sweep": [n1, ...]}]}.
 
 Per case it runs, each timed over R repeats (median reported; wall time by
 time.perf_counter, and process CPU time by time.process_time):
   wiener(image, psf, balance, clip=False) at balance_matched (set by the caller from metafab's
   regularisation) and at the "oracle balance": the balance of balance_sweep whose result has
   the least squared error against the truth (the sweep itself is not timed);
-  richardson_lucy(image, psf, num_iter=n, clip=False) for each n of rl_iterations.
+  richardson_lucy(image, psf, num_iter=n, clip=False) for each n of rl_iterations;
+  with rng_seed, unsupervised_wiener(image, psf, clip=False, rng=seed) (R2 repeats);
+  with rl_target_psnr_interior, richardson_lucy at the first count of rl_sweep whose PSNR
+  (peak 1, a border of `border` px left out) reaches the target (R2 repeats).
 Restored images go to out_dir as .npy (float64); the JSON of timings goes to stdout. The truth
-is read only to pick the oracle balance. Venv outside the repository:
+is read only to pick the oracle balance and the iteration count that reaches the target. Venv outside the repository:
 python3 -m venv /tmp/skv && /tmp/skv/bin/pip install scikit-image numpy.
 """
 import json
@@ -25,7 +29,7 @@ import time
 import numpy as np
 import scipy
 import skimage
-from skimage.restoration import richardson_lucy, wiener
+from skimage.restoration import richardson_lucy, unsupervised_wiener, wiener
 
 
 def timed(f, repeats):
@@ -71,6 +75,50 @@ def run_case(c, repeats):
                             "cpu_median_s": cpu, "output": path,
                             "sweep_balance_mse": sweep}
 
+    # skimage's self-tuned Wiener (a Gibbs sampler over the noise and prior precisions, its
+    # Laplacian prior): the peer of ours with the noise model and the fitted spectrum.
+    if "rng_seed" in c:
+        seed = c["rng_seed"]
+        x, med, all_t, cpu = timed(
+            lambda: unsupervised_wiener(y, psf, clip=False, rng=seed)[0],
+            c.get("repeats_slow", r))
+        path = os.path.join(out_dir, "sk_unsupervised_wiener.npy")
+        np.save(path, x)
+        res["unsupervised_wiener"] = {"call": f"unsupervised_wiener(image, psf, clip=False, rng={seed})",
+                                      "median_s": med, "times_s": all_t,
+                                      "cpu_median_s": cpu, "output": path}
+
+    # Richardson-Lucy run to the caller's interior PSNR: the first count of rl_sweep that
+    # reaches it (the sweep stops there, or once the PSNR falls, past its peak: further
+    # iterations fit the noise), then that count timed. The truth is read only to pick it.
+    target = c.get("rl_target_psnr_interior")
+    if target is not None:
+        b = c["border"]
+
+        def psnr_interior(a):
+            d = a[b:-b, b:-b] - truth[b:-b, b:-b]
+            return float(10.0 * np.log10(1.0 / np.mean(d * d)))
+
+        sweep = []
+        reached = None
+        for n in c["rl_sweep"]:
+            p = psnr_interior(richardson_lucy(y, psf, num_iter=n, clip=False))
+            sweep.append([n, p])
+            if p >= target:
+                reached = n
+                break
+            if len(sweep) >= 2 and p < sweep[-2][1]:
+                break
+        n = reached if reached is not None else max(sweep, key=lambda q: q[1])[0]
+        x, med, all_t, cpu = timed(lambda: richardson_lucy(y, psf, num_iter=n, clip=False),
+                                   c.get("repeats_slow", r))
+        path = os.path.join(out_dir, "sk_rl_equal.npy")
+        np.save(path, x)
+        res["rl_equal"] = {"target_psnr_interior_db": target, "reached": reached is not None,
+                           "iterations": n, "sweep_iterations_psnr_interior_db": sweep,
+                           "median_s": med, "times_s": all_t, "cpu_median_s": cpu,
+                           "output": path}
+
     res["rl"] = []
     for n in c["rl_iterations"]:
         x, med, all_t, cpu = timed(lambda: richardson_lucy(y, psf, num_iter=n, clip=False), r)
@@ -95,6 +143,7 @@ def main():
         "scipy_version": scipy.__version__,
         "python": sys.version.split()[0],
         "calls": ["wiener(image, psf, balance, clip=False)",
+                  "unsupervised_wiener(image, psf, clip=False, rng=seed)",
                   "richardson_lucy(image, psf, num_iter=n, clip=False)"],
         "cases": [run_case(c, repeats) for c in params["cases"]],
     }
