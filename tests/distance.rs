@@ -264,7 +264,10 @@ fn the_render_uses_the_bank_for_the_scenes_distance() {
         let o = crate::util::metafab(d, &args);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
+    // The scene 2 mm wide at 20 mm (2.9 deg half-width), 100 mm wide at 1000 mm (2.9 deg);
+    // 2 mm at 1000 mm would image within one pixel, which the render refuses (below).
     let render = |mm: &str| {
+        let size = if mm == "1000" { "100" } else { "2" };
         crate::util::metafab(
             d,
             &[
@@ -279,7 +282,7 @@ fn the_render_uses_the_bank_for_the_scenes_distance() {
                 "--scene-pixels",
                 "64",
                 "--size-mm",
-                "2",
+                size,
                 "--distance-mm",
                 mm,
                 "--no-noise",

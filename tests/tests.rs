@@ -67,6 +67,10 @@ mod restore_metrics;
 // The restorers' forward model and the restorers end to end on a synthetic bank.
 mod restore_model;
 
+// `metafab render` then `metafab restore` (classical and learned) on the command line, and
+// their refusals.
+mod restore_cli;
+
 // The learned restorer's data: Eq. 2 on the renderer, batches against the noiseless render,
 // the frame set's trust.
 mod learned;

@@ -476,6 +476,21 @@ pub fn render(
             }
         }
     }
+    if channels.iter().all(|c| c.iter().all(|&v| v == 0.0)) {
+        // No cell lit: a black scene, or one whose image falls between the cells' centres
+        // (a capture of nothing, which no exposure can scale and no restorer can read).
+        let across = HeightCurve::new(&bank.psfs[0]).map_or(0.0, |c| {
+            std::f64::consts::SQRT_2 * c.eval(ts.to_radians()).0
+        });
+        return Err(Error::input(
+            "--scene",
+            scene.name.clone(),
+            format!(
+                "lights no pixel: its image is {across:.2} um across on the sensor against render cells of {:.2} um, or the scene is black (allowed: a scene with light whose image covers cells: a larger --size-mm or --extent-deg, or a nearer --distance-mm)",
+                grid.cell_um
+            ),
+        ));
+    }
     let m = n / opts.oversample;
     let (num, den): (Vec<f64>, Vec<f64>) = est_m
         .iter()

@@ -65,20 +65,52 @@ pub fn load(path: &Path) -> Result<LoadedCapture> {
     })?;
     let n = record.pixels;
     let ok = |v: f64| v.is_finite() && v > 0.0;
-    if !(n > 0
-        && n <= 16384
-        && ok(record.pixel_um)
-        && ok(record.electrons_per_unit_power)
-        && ok(record.sensor.full_well_e)
-        && record.sensor.read_noise_e.is_finite()
-        && record.sensor.read_noise_e >= 0.0
-        && (record.sensor.bits == 8 || record.sensor.bits == 16)
-        && record.scene_max_field_deg.is_finite())
-    {
+    let sen = &record.sensor;
+    // Each key on its own, so the error names the one that is wrong and shows its value.
+    let checks: [(&str, String, bool, &str); 7] = [
+        ("pixels", n.to_string(), n > 0 && n <= 16384, "1 to 16384"),
+        (
+            "pixel_um",
+            record.pixel_um.to_string(),
+            ok(record.pixel_um),
+            "a positive finite pitch",
+        ),
+        (
+            "electrons_per_unit_power",
+            record.electrons_per_unit_power.to_string(),
+            ok(record.electrons_per_unit_power),
+            "a positive finite gain (0: the render lit no pixel)",
+        ),
+        (
+            "sensor.full_well_e",
+            sen.full_well_e.to_string(),
+            ok(sen.full_well_e),
+            "positive and finite",
+        ),
+        (
+            "sensor.read_noise_e",
+            sen.read_noise_e.to_string(),
+            sen.read_noise_e.is_finite() && sen.read_noise_e >= 0.0,
+            "finite and >= 0",
+        ),
+        (
+            "sensor.bits",
+            sen.bits.to_string(),
+            sen.bits == 8 || sen.bits == 16,
+            "8 or 16",
+        ),
+        (
+            "scene_max_field_deg",
+            record.scene_max_field_deg.to_string(),
+            record.scene_max_field_deg.is_finite(),
+            "finite",
+        ),
+    ];
+    if let Some((key, v, _, allowed)) = checks.iter().find(|c| !c.2) {
         return Err(Error::input(
             &json,
-            "pixels/pixel_um/electrons_per_unit_power/sensor",
-            "allowed: 1 to 16384 pixels, positive finite pitch, gain and full well, read noise >= 0, 8 or 16 bits",
+            *key,
+            format!("{v} (allowed: {allowed})"),
         ));
     }
     let max_dn = ((1u64 << record.sensor.bits) - 1) as f64;
