@@ -142,21 +142,23 @@ fn render_then_restore_on_the_command_line_and_its_refusals() {
         text.replace(sha, &"0".repeat(sha.len())),
     )
     .unwrap();
-    let o = crate::util::metafab(
-        d,
-        &[
-            "restore",
-            r,
-            "--dir",
-            "o",
-            "--capture",
-            "o/render/other/capture.png",
-            "--method",
-            "rl",
-            "--quiet",
-        ],
-    );
-    refused(&o, &["another recipe"]);
+    let restore_other = || {
+        crate::util::metafab(
+            d,
+            &[
+                "restore",
+                r,
+                "--dir",
+                "o",
+                "--capture",
+                "o/render/other/capture.png",
+                "--method",
+                "rl",
+                "--quiet",
+            ],
+        )
+    };
+    refused(&restore_other(), &["another recipe"]);
     assert!(!other.join("restore_rl").exists());
     // A render that lit nothing (the gain 0) is named by its key.
     std::fs::write(
@@ -170,19 +172,11 @@ fn render_then_restore_on_the_command_line_and_its_refusals() {
         ),
     )
     .unwrap();
-    let o = crate::util::metafab(
-        d,
-        &[
-            "restore",
-            r,
-            "--dir",
-            "o",
-            "--capture",
-            "o/render/other/capture.png",
-            "--quiet",
-        ],
+    refused(
+        &restore_other(),
+        &["electrons_per_unit_power", "lit no pixel"],
     );
-    refused(&o, &["electrons_per_unit_power", "lit no pixel"]);
+    assert!(!other.join("restore_rl").exists());
 
     // A scene whose image falls within one pixel (2 mm at 1 m: 1.3 um on the sensor), and a
     // black one: the render refuses both and writes nothing.
