@@ -228,23 +228,23 @@ fn learned_restore(
     // The network's shape from the state.json `metafab train` wrote beside the weights; weights
     // without one are taken at the default shape (load_net refuses them if they are not).
     let state = weights.with_file_name("state.json");
-    let cfg: NetConfig =
-        match std::fs::read_to_string(&state) {
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => NetConfig::default(),
-            Err(e) => return Err(Error::io(&state, e)),
-            Ok(t) => {
-                serde_json::from_str::<train::State>(&t)
-                    .map_err(|e| {
-                        Error::input(
-                    &state,
-                    format!("line {}", e.line()),
-                    format!("{e} (allowed: the state.json metafab train wrote beside the weights)"),
-                )
-                    })?
-                    .options
-                    .net
-            }
-        };
+    let bad = |e: serde_json::Error| {
+        Error::input(
+            &state,
+            format!("line {}", e.line()),
+            format!("{e} (allowed: the state.json metafab train wrote beside the weights)"),
+        )
+    };
+    let cfg: NetConfig = match std::fs::read_to_string(&state) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => NetConfig::default(),
+        Err(e) => return Err(Error::io(&state, e)),
+        Ok(t) => {
+            serde_json::from_str::<train::State>(&t)
+                .map_err(bad)?
+                .options
+                .net
+        }
+    };
     let dev = train::device();
     let net = train::load_net(&weights, &cfg, &dev)?;
     let n = cap.record.pixels;
