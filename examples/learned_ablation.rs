@@ -6,13 +6,16 @@
 //!
 //! ```text
 //! cargo run --release --features learned --example learned_ablation -- \
-//!     [--out out/fisheye140] name=DIR[:plain] ...
+//!     [--out out/fisheye140] [--nets-only] name=DIR[:plain] ...
 //! ```
 //!
 //! Each `name=DIR` is a training folder (`weights.bpk`, `state.json`); the width and whether
 //! the network has attention are read from `state.json` (`:plain` forces the plain U-Net).
+//! `--nets-only` skips the classical restorers and writes nothing (a look at a run in
+//! progress).
 
 use metafab::learned::net::NetConfig;
+use metafab::learned::precondition::{lit, Precondition};
 use metafab::learned::{infer, pairs, train};
 use metafab::render::bank::Bank;
 use metafab::render::colour::Spectra;
@@ -68,9 +71,13 @@ fn main() -> metafab::Result<()> {
     metafab::alloc::keep_freed_memory();
     let mut out = PathBuf::from("out/fisheye140");
     let mut nets: Vec<(String, PathBuf, bool)> = Vec::new();
+    // Only the networks, printed and not written (a look at a run in progress).
+    let mut nets_only = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
-        if a == "--out" {
+        if a == "--nets-only" {
+            nets_only = true;
+        } else if a == "--out" {
             out = PathBuf::from(args.next().expect("--out DIR"));
         } else if let Some((name, rest)) = a.split_once('=') {
             let (dir, plain) = match rest.strip_suffix(":plain") {
@@ -79,7 +86,7 @@ fn main() -> metafab::Result<()> {
             };
             nets.push((name.to_string(), PathBuf::from(dir), plain));
         } else {
-            eprintln!("usage: learned_ablation [--out DIR] name=DIR[:plain] ...");
+            eprintln!("usage: learned_ablation [--out DIR] [--nets-only] name=DIR[:plain] ...");
             std::process::exit(2);
         }
     }
@@ -136,7 +143,7 @@ fn main() -> metafab::Result<()> {
     rows.push(summarise("capture (flat-fielded)", qs, 0.0));
     // Classical, on the nominal bank.
     let mut per_method: Vec<(Vec<Quality>, f64)> = vec![(Vec::new(), 0.0); Method::ALL.len()];
-    for (p, l) in held.pairs.iter().zip(&layouts) {
+    for (p, l) in held.pairs.iter().zip(&layouts).filter(|_| !nets_only) {
         let y = f64s(&p.dn);
         let prep = prepare(&bank, &m, &Spectra::default(), &noise, &y, true)?;
         let mut multi: Option<[Vec<f64>; 3]> = None;
@@ -161,7 +168,7 @@ fn main() -> metafab::Result<()> {
             per_method[k].1 += r.seconds;
         }
     }
-    for (k, (qs, s)) in per_method.into_iter().enumerate() {
+    for (k, (qs, s)) in per_method.into_iter().enumerate().filter(|_| !nets_only) {
         rows.push(summarise(Method::ALL[k].name(), qs, s));
     }
     // The networks.
@@ -183,10 +190,27 @@ fn main() -> metafab::Result<()> {
             attention: attention && !plain,
         };
         let net = train::load_net(&dir.join("weights.bpk"), &cfg, &d)?;
+        // A run trained through the Wiener preconditioner takes its input through the same
+        // filter, kept beside its weights (the preconditioning is timed with the network).
+        let pre = state
+            .pointer("/options/precondition")
+            .and_then(|v| v.as_bool())
+            .unwrap_or(false)
+            .then(|| Precondition::load(dir))
+            .transpose()?;
+        let inside = lit(&held.white);
+        let run =
+            |input: &[Vec<f32>; 3], s: usize, inside: &[bool]| -> metafab::Result<[Vec<f32>; 3]> {
+                let x = match &pre {
+                    Some(p) => p.apply(input, s, s, inside)?,
+                    None => input.clone(),
+                };
+                Ok(infer::restore_image(&net, &x, s, &d))
+            };
         let t0 = Instant::now();
         let mut qs = Vec::new();
         for (p, l) in held.pairs.iter().zip(&layouts) {
-            let r = infer::restore_image(&net, &p.input, n, &d);
+            let r = run(&p.input, n, &inside)?;
             qs.push(l.measure(&f64s(&r), &f64s(&p.truth), n)?);
         }
         let mut row = summarise(name, qs, t0.elapsed().as_secs_f64());
@@ -198,17 +222,20 @@ fn main() -> metafab::Result<()> {
                 .map(|i| held.pairs[0].input[c][(o + i / s) * n + o + i % s])
                 .collect()
         });
+        let crop_inside: Vec<bool> = (0..s * s)
+            .map(|i| inside[(o + i / s) * n + o + i % s])
+            .collect();
         let best = (0..3)
             .map(|_| {
                 let t = Instant::now();
-                let _ = infer::restore_image(&net, &crop, s, &d);
+                let _ = run(&crop, s, &crop_inside);
                 t.elapsed().as_secs_f64()
             })
             .fold(f64::INFINITY, f64::min);
         row.seconds_540 = Some(best);
         rows.push(row);
     }
-    let best_classical = rows[1..=Method::ALL.len()]
+    let best_classical = rows[1..=if nets_only { 0 } else { Method::ALL.len() }]
         .iter()
         .max_by(|a, b| a.psnr_db.total_cmp(&b.psnr_db))
         .map(|r| r.method.clone())
@@ -218,7 +245,7 @@ fn main() -> metafab::Result<()> {
          The held-out pairs of `metafab twin` (the bar target, the Siemens star, dead leaves of \
          unseen seeds), rendered through the twin's bank with its sensor and noise. Classical \
          restorers use the nominal bank (what the masks' user knows); networks take the capture \
-         flat-fielded by the twin's white field. Means over the pairs; contrast on the bar \
+         flat-fielded by the twin's white field (through the run's Wiener preconditioner, built from the nominal bank, where it was trained with one). Means over the pairs; contrast on the bar \
          target, mean over R, G, B.\n\n\
          | method | PSNR dB | SSIM | contrast centre | contrast edge | s per pair | s per 540^2 |\n|---|---|---|---|---|---|---|\n",
     );
@@ -241,6 +268,9 @@ fn main() -> metafab::Result<()> {
         ));
     }
     print!("{md}");
+    if nets_only {
+        return Ok(());
+    }
     let dir = Path::new("reports/learned");
     std::fs::create_dir_all(dir).expect("reports/learned");
     metafab::io::write_json(

@@ -302,6 +302,8 @@ mod net {
             checkpoint_every: 2,
             augment: false,
             exposure: (1.0, 1.0),
+            precondition: false,
+            ssim_weight: 0.0,
         }
     }
 
@@ -381,6 +383,114 @@ mod net {
             .map(|v| v.to_bits())
             .collect();
         assert_ne!(y1, fresh);
+    }
+
+    /// Through the Wiener preconditioner: the filter is kept beside the weights, the run is
+    /// deterministic, a checkpoint made with another filter is not resumed, and the options
+    /// must say a filter is given.
+    #[test]
+    fn a_preconditioned_run_keeps_its_filter_and_resumes_only_with_it() {
+        use metafab::learned::precondition::{Precondition, Spec};
+        use metafab::learned::train::train_with;
+        let (_d, p) = blurred_pair();
+        let spec = |nv: f64| {
+            let k: Vec<f64> = [1.0, 2.0, 1.0, 2.0, 4.0, 2.0, 1.0, 2.0, 1.0]
+                .iter()
+                .map(|v| v / 16.0)
+                .collect();
+            Precondition::new(Spec {
+                side: 3,
+                kernels: [k.clone(), k.clone(), k],
+                noise_var: [nv; 3],
+                amplitude: [1e-3; 3],
+                f0: 1.0 / 64.0,
+                source: "test".into(),
+            })
+            .unwrap()
+        };
+        let (pa, pb) = (spec(1e-4), spec(1e-2));
+        let o = TrainOptions {
+            precondition: true,
+            ..tiny(4, 3)
+        };
+        let data = Data::Pairs(&p);
+        let h = Progress::hidden();
+        let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        let ra = train_with(&data, Some(&pa), "pair", &o, a.path(), None, &h).unwrap();
+        let rb = train_with(&data, Some(&pa), "pair", &o, b.path(), None, &h).unwrap();
+        assert_eq!(Precondition::load(a.path()).unwrap().spec, pa.spec);
+        // The loss of every step, bit for bit (the weights' files carry burn's parameter ids,
+        // new each run).
+        let bits = |r: &metafab::learned::train::TrainReport| -> Vec<u32> {
+            r.state.losses.iter().map(|l| l.1.to_bits()).collect()
+        };
+        assert_eq!(
+            bits(&ra),
+            bits(&rb),
+            "two preconditioned runs of one seed differ"
+        );
+        // The filter reaches the network: the same run without it has other losses.
+        let c = tempfile::tempdir().unwrap();
+        let rc = train(&data, "pair", &tiny(4, 3), c.path(), None, &h).unwrap();
+        assert_ne!(bits(&ra), bits(&rc), "the preconditioner changed nothing");
+        // Another filter: started afresh, and its filter written.
+        let o6 = TrainOptions {
+            steps: 6,
+            ..o.clone()
+        };
+        let r = train_with(&data, Some(&pb), "pair", &o6, a.path(), None, &h).unwrap();
+        assert_eq!(r.resumed_from, None);
+        assert_eq!(Precondition::load(a.path()).unwrap().spec, pb.spec);
+        // The same filter: resumed.
+        let r = train_with(&data, Some(&pa), "pair", &o6, b.path(), None, &h).unwrap();
+        assert_eq!(r.resumed_from, Some(4));
+        // The options and the filter disagree: a one-line error.
+        let e = train_with(&data, None, "pair", &o, a.path(), None, &h)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("precondition") && !e.contains('\n'), "{e}");
+    }
+
+    /// The structural term against SSIM's closed form: 0 for identical images; for uniform
+    /// images of levels a and b, 1 - (2ab + C1) / (a^2 + b^2 + C1) (the variances vanish and
+    /// the contrast-structure factor is C2 / C2, up to f32 rounding); windows leaving the mask
+    /// do not count.
+    #[test]
+    fn the_ssim_term_meets_its_closed_form() {
+        use burn::prelude::*;
+        use metafab::learned::train::ssim_loss;
+        let d = device();
+        let p = 16;
+        let img = |f: &dyn Fn(usize) -> f32, c: usize| -> Tensor<4> {
+            let v: Vec<f32> = (0..c * p * p).map(f).collect();
+            Tensor::from_data(TensorData::new(v, [1, c, p, p]), &d)
+        };
+        let ones = img(&|_| 1.0, 1);
+        let t = img(&|i| 0.2 + 0.6 * ((i * 7919) % 13) as f32 / 13.0, 3);
+        let same: f32 = ssim_loss(t.clone(), t.clone(), ones.clone()).into_scalar();
+        assert!(same.abs() < 1e-5, "identical: {same}");
+        let (a, b) = (0.3f32, 0.5f32);
+        let want = 1.0 - (2.0 * a * b + 1e-4) / (a * a + b * b + 1e-4);
+        let got: f32 = ssim_loss(img(&|_| a, 3), img(&|_| b, 3), ones).into_scalar();
+        // To 3e-4: the variances are E[x^2] - mu^2 in f32 over 49 samples, which leaves
+        // residues near 1e-7 against C2 = 9e-4.
+        assert!((got - want).abs() < 3e-4, "uniform: {got} vs {want}");
+        // Not the identical images' 0: the closed form is what is met.
+        assert!(want > 0.1);
+        // Half the patch masked off, and the other half identical: still 0.
+        let half = img(&|i| if i % p < p / 2 { 1.0 } else { 0.0 }, 1);
+        let y = img(
+            &|i| {
+                if i % p < p / 2 {
+                    0.2 + 0.6 * ((i * 7919) % 13) as f32 / 13.0
+                } else {
+                    0.9
+                }
+            },
+            3,
+        );
+        let masked: f32 = ssim_loss(y, t, half).into_scalar();
+        assert!(masked.abs() < 1e-5, "masked: {masked}");
     }
 
     #[test]

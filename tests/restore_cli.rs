@@ -41,6 +41,11 @@ fn restored(dir: &Path, n: usize) -> Vec<f64> {
 /// The capture flat-fielded by the model's white field, as the restorers take it (the
 /// library's own calls, as `metafab restore` makes them).
 fn flat(d: &Path, n: usize) -> [Vec<f64>; 3] {
+    flat_and_circle(d, n).0
+}
+
+/// [`flat`] and the model's image circle (where the flat field is above 1e-3 of its peak).
+fn flat_and_circle(d: &Path, n: usize) -> ([Vec<f64>; 3], Vec<bool>) {
     let c = metafab::restore::capture::load(&d.join("o/render/bars/capture.png")).unwrap();
     let bank = metafab::render::bank::Bank::load(&d.join("o/backsim")).unwrap();
     let m = metafab::render::model::build(
@@ -52,7 +57,10 @@ fn flat(d: &Path, n: usize) -> [Vec<f64>; 3] {
         &metafab::render::model::ModelOptions::default(),
     )
     .unwrap();
-    metafab::restore::methods::flat_fielded(&m, &c.dn)
+    (
+        metafab::restore::methods::flat_fielded(&m, &c.dn),
+        metafab::learned::precondition::lit(&m.flat),
+    )
 }
 
 /// The lens with its bank, a capture of the bars over +-9 deg: (folder guard, recipe, pixels).
@@ -293,6 +301,48 @@ fn a_network_trained_on_the_command_line_restores_the_capture() {
             assert_eq!(x[3 * i + k], ch[i] as f64, "pixel {i} channel {k}");
         }
     }
+
+    // Through the Wiener preconditioner: `--wiener` keeps its filter beside the weights, and
+    // restore applies it before the network, value for value as the library does.
+    ok(&crate::util::metafab(
+        d,
+        &[
+            "train", r, "--out", "o", "--quiet", "--stage", "prior", "--steps", "2", "--frames",
+            "1", "--patch", "32", "--batch", "1", "--width", "4", "--wiener",
+        ],
+    ));
+    let wdir = d.join("o/learned/prior_wiener");
+    let ww = wdir.join("weights.bpk");
+    ok(&restore(&[
+        "--weights",
+        ww.to_str().unwrap(),
+        "--out",
+        "pre",
+    ]));
+    let xw = restored(&d.join("pre"), n);
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("pre/restore.json")).unwrap())
+            .unwrap();
+    assert_eq!(rep["parameters"]["wiener_preconditioner"], true);
+    let pre = metafab::learned::precondition::Precondition::load(&wdir).unwrap();
+    let (_, circle) = flat_and_circle(d, n);
+    let filtered = pre.apply(&planes, n, n, &circle).unwrap();
+    assert_ne!(filtered, planes, "the filter changed nothing");
+    let netw = train::load_net(&ww, &cfg, &dev).unwrap();
+    let yw = infer::restore_image(&netw, &filtered, n, &dev);
+    for i in 0..n * n {
+        for (k, ch) in yw.iter().enumerate() {
+            assert_eq!(
+                xw[3 * i + k],
+                ch[i] as f64,
+                "preconditioned: pixel {i} channel {k}"
+            );
+        }
+    }
+    // Its filter gone: a one-line error naming it, nothing written.
+    std::fs::remove_file(wdir.join("precondition.json")).unwrap();
+    let o = restore(&["--weights", ww.to_str().unwrap(), "--out", "bad"]);
+    refused(&o, &["precondition.json", "allowed"]);
 
     // Weights of another shape (a state.json that says width 8), a broken state.json, no
     // weights: one line each, nothing written.

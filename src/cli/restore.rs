@@ -215,6 +215,7 @@ fn learned_restore(
     m: &model::Model,
     dir: &std::path::Path,
 ) -> Result<()> {
+    use metafab::learned::precondition::{lit, Precondition};
     use metafab::learned::{infer, net::NetConfig, train};
     let t0 = std::time::Instant::now();
     let weights = a.weights.clone().unwrap_or_else(|| {
@@ -235,21 +236,32 @@ fn learned_restore(
             format!("{e} (allowed: the state.json metafab train wrote beside the weights)"),
         )
     };
-    let cfg: NetConfig = match std::fs::read_to_string(&state) {
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => NetConfig::default(),
+    let (cfg, wiener): (NetConfig, bool) = match std::fs::read_to_string(&state) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => (NetConfig::default(), false),
         Err(e) => return Err(Error::io(&state, e)),
         Ok(t) => {
-            serde_json::from_str::<train::State>(&t)
+            let o = serde_json::from_str::<train::State>(&t)
                 .map_err(bad)?
-                .options
-                .net
+                .options;
+            (o.net, o.precondition)
         }
+    };
+    // The run's Wiener preconditioner, kept beside its weights.
+    let pre = if wiener {
+        Some(Precondition::load(
+            weights.parent().unwrap_or(std::path::Path::new(".")),
+        )?)
+    } else {
+        None
     };
     let dev = train::device();
     let net = train::load_net(&weights, &cfg, &dev)?;
     let n = cap.record.pixels;
     let flat = metafab::restore::methods::flat_fielded(m, &cap.dn);
-    let planes = flat.map(|c| c.into_iter().map(|v| v as f32).collect::<Vec<f32>>());
+    let mut planes = flat.map(|c| c.into_iter().map(|v| v as f32).collect::<Vec<f32>>());
+    if let Some(p) = &pre {
+        planes = p.apply(&planes, n, n, &lit(&m.flat))?;
+    }
     let y = infer::restore_image(&net, &planes, n, &dev);
     let seconds = t0.elapsed().as_secs_f64();
     let out = a.out.clone().unwrap_or_else(|| {
@@ -265,8 +277,8 @@ fn learned_restore(
         "capture_sha256": cap.sha256,
         "scene": cap.record.scene,
         "method": "learned",
-        "parameters": {"weights": weights, "weights_sha256": metafab::io::sha256_file(&weights), "net": cfg},
-        "why": {"learned": "the network metafab train made from this bank's rendered frames (stage prior) or measured pairs (stage data); input the capture flat-fielded by the model's white field"},
+        "parameters": {"weights": weights, "weights_sha256": metafab::io::sha256_file(&weights), "net": cfg, "wiener_preconditioner": wiener},
+        "why": {"learned": "the network metafab train made from this bank's rendered frames (stage prior) or measured pairs (stage data); input the capture flat-fielded by the model's white field, through the run's Wiener preconditioner (precondition.json beside the weights) when it was trained with one"},
         "seconds": seconds,
         "definitions": {
             "restored.npy": "the ideal image estimate per channel [rows, columns, 3] (R, G, B): the channel's signal relative to white, 1 = white (render::model)",

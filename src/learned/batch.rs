@@ -20,6 +20,7 @@
 //! Layout: `[batch, channels, patch, patch]`, row-major, `f32`.
 
 use super::frames::FrameSet;
+use super::precondition::Precondition;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal, Poisson};
 
@@ -110,6 +111,19 @@ pub fn digitise(
 
 /// Draw a batch from `set` with `rng`.
 pub fn draw(set: &FrameSet, o: &BatchOptions, rng: &mut impl Rng) -> Batch {
+    draw_with(set, None, o, rng)
+}
+
+/// [`draw`], the input through the Wiener preconditioner `pre` when given: the noisy
+/// flat-fielded capture is made over the patch and a margin of the kernel's half-width each
+/// side (clipped to the frame; zeros beyond, as the whole image has), filtered, and the patch
+/// kept.
+pub fn draw_with(
+    set: &FrameSet,
+    pre: Option<&Precondition>,
+    o: &BatchOptions,
+    rng: &mut impl Rng,
+) -> Batch {
     let (n, p) = (set.n, o.patch.min(set.n));
     let pp = p * p;
     let mut input = vec![0f32; o.batch * IN_CHANNELS * pp];
@@ -136,23 +150,62 @@ pub fn draw(set: &FrameSet, o: &BatchOptions, rng: &mut impl Rng) -> Batch {
         // One stream per sample, seeded from the batch's: the noise does not depend on how
         // the pixels are visited.
         let mut nrng = rand::rngs::StdRng::seed_from_u64(rng.random());
+        // Pixel (x, y) of the turned frame: inside the image circle, and its noisy
+        // flat-fielded capture per channel.
+        let pixel = |x: usize, y: usize, nrng: &mut rand::rngs::StdRng| {
+            let (sx, sy) = d4_source(g, x, y, n);
+            let q = sy * n + sx;
+            let inside = (0..3).all(|c| set.flat_per_dpp[c][q] > 1e-3 * fmax[c]);
+            let v = [0, 1, 2].map(|c| {
+                let e = f.power[c][q] as f64 * gain;
+                let dn = digitise(e, o.noise, s, &read, nrng);
+                let flat = set.flat_per_dpp[c][q] as f64 * dpp;
+                if inside && flat > 0.0 {
+                    (dn / flat) as f32
+                } else {
+                    0.0
+                }
+            });
+            (inside, v, q)
+        };
+        let filtered = pre.map(|pre| {
+            let m = pre.margin();
+            let (rx0, ry0) = (x0.saturating_sub(m), y0.saturating_sub(m));
+            let (rx1, ry1) = ((x0 + p + m).min(n), (y0 + p + m).min(n));
+            let (w, h) = (rx1 - rx0, ry1 - ry0);
+            let mut planes: [Vec<f32>; 3] = [0, 1, 2].map(|_| vec![0f32; w * h]);
+            let mut inside = vec![false; w * h];
+            for j in 0..h {
+                for i in 0..w {
+                    let (ins, v, _) = pixel(rx0 + i, ry0 + j, &mut nrng);
+                    inside[j * w + i] = ins;
+                    for c in 0..3 {
+                        planes[c][j * w + i] = v[c];
+                    }
+                }
+            }
+            let r = pre
+                .apply(&planes, w, h, &inside)
+                .expect("planes of the region's size");
+            (r, rx0, ry0, w)
+        });
         for j in 0..p {
             for i in 0..p {
                 let (x, y) = (x0 + i, y0 + j);
-                let (sx, sy) = d4_source(g, x, y, n);
-                let q = sy * n + sx;
                 let o_px = j * p + i;
-                let inside = (0..3).all(|c| set.flat_per_dpp[c][q] > 1e-3 * fmax[c]);
+                let (inside, v, q) = match &filtered {
+                    None => pixel(x, y, &mut nrng),
+                    Some((r, rx0, ry0, w)) => {
+                        let (sx, sy) = d4_source(g, x, y, n);
+                        let k = (y - ry0) * w + x - rx0;
+                        let inside =
+                            (0..3).all(|c| set.flat_per_dpp[c][sy * n + sx] > 1e-3 * fmax[c]);
+                        (inside, [r[0][k], r[1][k], r[2][k]], sy * n + sx)
+                    }
+                };
                 mask[b * pp + o_px] = inside as u8 as f32;
                 for c in 0..3 {
-                    let e = f.power[c][q] as f64 * gain;
-                    let dn = digitise(e, o.noise, s, &read, &mut nrng);
-                    let flat = set.flat_per_dpp[c][q] as f64 * dpp;
-                    input[(b * IN_CHANNELS + c) * pp + o_px] = if inside && flat > 0.0 {
-                        (dn / flat) as f32
-                    } else {
-                        0.0
-                    };
+                    input[(b * IN_CHANNELS + c) * pp + o_px] = v[c];
                     target[(b * OUT_CHANNELS + c) * pp + o_px] = f.ideal[c][q];
                 }
                 input[(b * IN_CHANNELS + 3) * pp + o_px] = ((x as f64 + 0.5 - half) / half) as f32;
@@ -174,6 +227,18 @@ pub fn draw(set: &FrameSet, o: &BatchOptions, rng: &mut impl Rng) -> Batch {
 /// 1 where the white field lit the pixel (every channel's input nonzero there or the truth
 /// nonzero).
 pub fn draw_pairs(pairs: &super::pairs::Pairs, o: &BatchOptions, rng: &mut impl Rng) -> Batch {
+    draw_pairs_with(pairs, None, o, rng)
+}
+
+/// [`draw_pairs`] with the inputs taken from `filtered` (the pairs' flat-fielded captures
+/// through the preconditioner, [`precondition_pairs`]) when given; the mask stays the
+/// captures'.
+pub fn draw_pairs_with(
+    pairs: &super::pairs::Pairs,
+    filtered: Option<&[[Vec<f32>; 3]]>,
+    o: &BatchOptions,
+    rng: &mut impl Rng,
+) -> Batch {
     let (n, p) = (pairs.n, o.patch.min(pairs.n));
     let pp = p * p;
     let mut input = vec![0f32; o.batch * IN_CHANNELS * pp];
@@ -181,7 +246,9 @@ pub fn draw_pairs(pairs: &super::pairs::Pairs, o: &BatchOptions, rng: &mut impl 
     let mut mask = vec![0f32; o.batch * pp];
     let half = 0.5 * n as f64;
     for b in 0..o.batch {
-        let f = &pairs.pairs[rng.random_range(0..pairs.pairs.len())];
+        let k = rng.random_range(0..pairs.pairs.len());
+        let f = &pairs.pairs[k];
+        let src = filtered.map_or(&f.input, |v| &v[k]);
         let g = if o.augment { rng.random_range(0..8) } else { 0 };
         let (x0, y0) = (rng.random_range(0..=n - p), rng.random_range(0..=n - p));
         for j in 0..p {
@@ -193,7 +260,7 @@ pub fn draw_pairs(pairs: &super::pairs::Pairs, o: &BatchOptions, rng: &mut impl 
                 let lit = (0..3).any(|c| f.input[c][q] > 0.0);
                 mask[b * pp + o_px] = lit as u8 as f32;
                 for c in 0..3 {
-                    input[(b * IN_CHANNELS + c) * pp + o_px] = f.input[c][q];
+                    input[(b * IN_CHANNELS + c) * pp + o_px] = src[c][q];
                     target[(b * OUT_CHANNELS + c) * pp + o_px] = f.truth[c][q];
                 }
                 input[(b * IN_CHANNELS + 3) * pp + o_px] = ((x as f64 + 0.5 - half) / half) as f32;
@@ -208,6 +275,20 @@ pub fn draw_pairs(pairs: &super::pairs::Pairs, o: &BatchOptions, rng: &mut impl 
         target,
         mask,
     }
+}
+
+/// Each pair's flat-fielded capture through `pre`, zero outside the white field's image
+/// circle ([`super::precondition::lit`]).
+pub fn precondition_pairs(
+    pairs: &super::pairs::Pairs,
+    pre: &Precondition,
+) -> crate::error::Result<Vec<[Vec<f32>; 3]>> {
+    let inside = super::precondition::lit(&pairs.white);
+    pairs
+        .pairs
+        .iter()
+        .map(|f| pre.apply(&f.input, pairs.n, pairs.n, &inside))
+        .collect()
 }
 
 /// The network's input for a whole flat-fielded image (`n x n` per channel), padded with

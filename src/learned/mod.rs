@@ -5,7 +5,9 @@
 //! Data (plain Rust, always built): [`scenes`] generates dead-leaves training scenes;
 //! [`frames`] renders them over the whole field through the bank, kept before the sensor's
 //! noise, with the ideal image each restores to; [`batch`] cuts patches of frames turned by
-//! the lens's symmetries (the seed's Eq. 2) and draws the sensor's noise afresh for each.
+//! the lens's symmetries (the seed's Eq. 2) and draws the sensor's noise afresh for each;
+//! [`precondition`] is the optional Wiener deconvolution ahead of the network (`train
+//! --wiener`), kept beside the weights so inference applies training's filter.
 //!
 //! The network ([`net`], behind the `learned` cargo feature): burn 0.22 on its `flex` CPU
 //! backend, chosen by a measured comparison with candle 0.11 on this network
@@ -23,6 +25,7 @@ pub mod infer;
 #[cfg(feature = "learned")]
 pub mod net;
 pub mod pairs;
+pub mod precondition;
 pub mod scenes;
 #[cfg(feature = "learned")]
 pub mod train;

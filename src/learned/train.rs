@@ -1,4 +1,7 @@
 //! Training: Adam on the masked Charbonnier loss sqrt((y - t)^2 + eps^2) (eps 1e-3, Uformer's),
+//! plus, when asked, a structural term w (1 - SSIM) (the mix of Zhao et al. 2017, "Loss
+//! functions for image restoration with neural networks": a per-pixel loss alone trades local
+//! contrast for the mean),
 //! over batches drawn from stage 1's frames or stage 2's pairs, checkpointed and resumable.
 //!
 //! Determinism: the network is initialised from the device's generator seeded by `seed` (all
@@ -12,12 +15,17 @@
 //! (Adam's moments) and `state.json` (the options, the data's fingerprint, the step reached,
 //! the loss curve), each written to a temporary file and renamed, `state.json` last: a
 //! checkpoint is the state.json that names its step, and a run resumes only from one whose
-//! options and data match (otherwise it starts afresh and says so).
+//! options and data match (otherwise it starts afresh and says so). A run whose input goes
+//! through the Wiener preconditioner ([`super::precondition`]) also keeps its filter there
+//! (`precondition.json`), which inference applies.
 
-use super::batch::{draw, draw_pairs, Batch, BatchOptions, IN_CHANNELS, OUT_CHANNELS};
+use super::batch::{
+    draw_pairs_with, draw_with, precondition_pairs, Batch, BatchOptions, IN_CHANNELS, OUT_CHANNELS,
+};
 use super::frames::FrameSet;
 use super::net::{Net, NetConfig, MULTIPLE};
 use super::pairs::Pairs;
+use super::precondition::Precondition;
 use crate::error::{Error, Result};
 use crate::progress::Progress;
 use burn::optim::{AdamConfig, GradientsParams};
@@ -39,10 +47,17 @@ pub enum Data<'a> {
 }
 
 impl Data<'_> {
-    fn draw(&self, o: &BatchOptions, rng: &mut rand::rngs::StdRng) -> Batch {
+    /// A batch, through `pre` when given (`filtered`: the pairs' inputs through it).
+    fn draw(
+        &self,
+        pre: Option<&Precondition>,
+        filtered: Option<&[[Vec<f32>; 3]]>,
+        o: &BatchOptions,
+        rng: &mut rand::rngs::StdRng,
+    ) -> Batch {
         match self {
-            Data::Frames(f) => draw(f, o, rng),
-            Data::Pairs(p) => draw_pairs(p, o, rng),
+            Data::Frames(f) => draw_with(f, pre, o, rng),
+            Data::Pairs(p) => draw_pairs_with(p, filtered, o, rng),
         }
     }
 }
@@ -61,6 +76,14 @@ pub struct TrainOptions {
     pub augment: bool,
     /// The exposure range of stage 1's samples ([`BatchOptions::exposure`]).
     pub exposure: (f64, f64),
+    /// The input goes through the Wiener preconditioner kept beside the weights
+    /// ([`super::precondition`]; false in runs made before it existed).
+    #[serde(default)]
+    pub precondition: bool,
+    /// Weight of the structural term: the loss is Charbonnier + `ssim_weight` x (1 - SSIM)
+    /// ([`ssim_loss`]; 0 in runs made before it existed).
+    #[serde(default)]
+    pub ssim_weight: f64,
 }
 
 impl Default for TrainOptions {
@@ -75,6 +98,8 @@ impl Default for TrainOptions {
             checkpoint_every: 100,
             augment: true,
             exposure: (1.0, 1.0),
+            precondition: false,
+            ssim_weight: 0.0,
         }
     }
 }
@@ -121,6 +146,38 @@ fn loss(y: Tensor<4>, t: Tensor<4>, mask: Tensor<4>) -> Tensor<1> {
     l.sum() / n
 }
 
+/// SSIM's constants for a data range of 1 (Wang et al. 2004): (0.01)^2 and (0.03)^2.
+const SSIM_C1: f32 = 1e-4;
+const SSIM_C2: f32 = 9e-4;
+/// Side of SSIM's window (uniform, Wang et al.'s 7 x 7 alternative to the 11 x 11 Gaussian:
+/// it keeps the term a pair of average pools).
+pub const SSIM_WINDOW: usize = 7;
+
+/// 1 - SSIM per channel, mean over the windows that lie wholly inside the mask.
+pub fn ssim_loss(y: Tensor<4>, t: Tensor<4>, mask: Tensor<4>) -> Tensor<1> {
+    use burn::tensor::module::avg_pool2d;
+    let o = burn::tensor::ops::AvgPoolOptions::new([SSIM_WINDOW, SSIM_WINDOW]).with_stride([1, 1]);
+    let pool = |x: Tensor<4>| avg_pool2d(x, o.clone());
+    let (my, mt) = (pool(y.clone()), pool(t.clone()));
+    let syy = pool(y.clone() * y.clone()) - my.clone() * my.clone();
+    let stt = pool(t.clone() * t.clone()) - mt.clone() * mt.clone();
+    let syt = pool(y * t) - my.clone() * mt.clone();
+    let num = (my.clone() * mt.clone())
+        .mul_scalar(2.0)
+        .add_scalar(SSIM_C1)
+        * syt.mul_scalar(2.0).add_scalar(SSIM_C2);
+    let den =
+        (my.clone() * my + mt.clone() * mt).add_scalar(SSIM_C1) * (syy + stt).add_scalar(SSIM_C2);
+    let m = pool(mask).greater_equal_elem(0.999).float();
+    let n = m
+        .clone()
+        .sum()
+        .mul_scalar(OUT_CHANNELS as f32)
+        .clamp_min(1.0);
+    let s = (num / den * m).sum() / n;
+    s.neg().add_scalar(1.0)
+}
+
 fn rec_err(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::input(
         path,
@@ -164,6 +221,28 @@ pub fn train(
     init: Option<&Path>,
     progress: &Progress,
 ) -> Result<TrainReport> {
+    train_with(data, None, fingerprint, o, dir, init, progress)
+}
+
+/// [`train`] with the input through the Wiener preconditioner `pre` (`o.precondition` must
+/// say so); `pre` is written beside the weights, and a checkpoint made with another filter is
+/// not resumed.
+pub fn train_with(
+    data: &Data,
+    pre: Option<&Precondition>,
+    fingerprint: &str,
+    o: &TrainOptions,
+    dir: &Path,
+    init: Option<&Path>,
+    progress: &Progress,
+) -> Result<TrainReport> {
+    if o.precondition != pre.is_some() {
+        return Err(Error::input(
+            "train options",
+            format!("precondition {}", o.precondition),
+            "allowed: true exactly when a preconditioner is given",
+        ));
+    }
     if o.patch % MULTIPLE != 0 || o.patch == 0 || o.batch == 0 || o.steps == 0 {
         return Err(Error::input(
             "train options",
@@ -188,6 +267,11 @@ pub fn train(
     let wpath = dir.join("weights.bpk");
     let opath = dir.join("optimizer.bpk");
     let spath = dir.join("state.json");
+    // The filter the checkpoint was made with, if any: a resume needs the same one.
+    let same_filter = match pre {
+        None => true,
+        Some(p) => Precondition::load(dir).is_ok_and(|q| q.spec == p.spec),
+    };
     let init_name = init.map(|p| p.display().to_string());
     let mut optim = AdamConfig::new()
         .with_beta_1(0.9)
@@ -216,6 +300,9 @@ pub fn train(
                 && s.options.seed == o.seed
                 && s.options.augment == o.augment
                 && s.options.exposure == o.exposure
+                && s.options.precondition == o.precondition
+                && s.options.ssim_weight == o.ssim_weight
+                && same_filter
                 && s.data == fingerprint
                 && s.init == init_name
                 && s.step <= o.steps
@@ -237,6 +324,17 @@ pub fn train(
             }
         }
     }
+    match pre {
+        Some(p) => p.save(dir)?,
+        None => match std::fs::remove_file(dir.join(super::precondition::FILE)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(Error::io(dir, e)),
+            _ => {}
+        },
+    }
+    let filtered = match (pre, data) {
+        (Some(p), Data::Pairs(set)) => Some(precondition_pairs(set, p)?),
+        _ => None,
+    };
     let bo = BatchOptions {
         batch: o.batch,
         patch: o.patch,
@@ -266,13 +364,18 @@ pub fn train(
         let mut rng = rand::rngs::StdRng::seed_from_u64(
             o.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ k as u64,
         );
-        let b = data.draw(&bo, &mut rng);
+        let b = data.draw(pre, filtered.as_deref(), &bo, &mut rng);
         let p = b.patch;
         let x = tensor(b.input, [b.batch, IN_CHANNELS, p, p], &dev);
         let t = tensor(b.target, [b.batch, OUT_CHANNELS, p, p], &dev);
         let m = tensor(b.mask, [b.batch, 1, p, p], &dev);
         let y = net.forward(x);
-        let l = loss(y, t, m);
+        let l = if o.ssim_weight > 0.0 {
+            loss(y.clone(), t.clone(), m.clone())
+                + ssim_loss(y, t, m).mul_scalar(o.ssim_weight as f32)
+        } else {
+            loss(y, t, m)
+        };
         let grads = GradientsParams::from_grads(l.backward(), &net);
         net = optim.step(o.lr, net, grads);
         let lv: f32 = l.into_scalar();
