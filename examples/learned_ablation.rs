@@ -173,6 +173,8 @@ fn main() -> metafab::Result<()> {
     }
     // The networks.
     let d = train::device();
+    // The image circle the preconditioner zeroes outside, from the white field.
+    let inside = lit(&held.white);
     for (name, dir, plain) in &nets {
         let state: serde_json::Value =
             serde_json::from_str(&metafab::io::read_text(dir.join("state.json"))?)
@@ -198,7 +200,6 @@ fn main() -> metafab::Result<()> {
             .unwrap_or(false)
             .then(|| Precondition::load(dir))
             .transpose()?;
-        let inside = lit(&held.white);
         let run =
             |input: &[Vec<f32>; 3], s: usize, inside: &[bool]| -> metafab::Result<[Vec<f32>; 3]> {
                 let x = match &pre {

@@ -187,7 +187,7 @@ pub fn draw_with(
             let r = pre
                 .apply(&planes, w, h, &inside)
                 .expect("planes of the region's size");
-            (r, rx0, ry0, w)
+            (r, inside, rx0, ry0, w)
         });
         for j in 0..p {
             for i in 0..p {
@@ -195,12 +195,10 @@ pub fn draw_with(
                 let o_px = j * p + i;
                 let (inside, v, q) = match &filtered {
                     None => pixel(x, y, &mut nrng),
-                    Some((r, rx0, ry0, w)) => {
+                    Some((r, inside, rx0, ry0, w)) => {
                         let (sx, sy) = d4_source(g, x, y, n);
                         let k = (y - ry0) * w + x - rx0;
-                        let inside =
-                            (0..3).all(|c| set.flat_per_dpp[c][sy * n + sx] > 1e-3 * fmax[c]);
-                        (inside, [r[0][k], r[1][k], r[2][k]], sy * n + sx)
+                        (inside[k], [r[0][k], r[1][k], r[2][k]], sy * n + sx)
                     }
                 };
                 mask[b * pp + o_px] = inside as u8 as f32;
